@@ -1,0 +1,127 @@
+"""``prefgrasp`` command line: run | resume | plot | plugins | schema."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .errors import PrefGraspError
+
+__all__ = ["main"]
+
+
+def _cmd_run(args) -> int:
+    from .experiment import run_experiment
+
+    agg = run_experiment(args.config, out=args.out, overrides=args.set, workers=args.workers,
+                         progress=not args.quiet)
+    _print_result(agg)
+    return 0
+
+
+def _cmd_resume(args) -> int:
+    from .experiment import resume_experiment
+
+    _print_result(resume_experiment(args.run_dir, workers=args.workers, progress=not args.quiet))
+    return 0
+
+
+def _print_result(agg: dict) -> None:
+    for name, a in agg.items():
+        f = a["final"]
+        parts = [f"{name}: {a['rollouts']} rollouts, {a['queries']:.0f} queries"]
+        if f.get("mean_reward") is not None:
+            parts.append(f"mean reward {f['mean_reward']:.3f}")
+        if f.get("regret") is not None:
+            parts.append(f"regret {f['regret']:.3f}")
+        if f.get("correct_option_rate") is not None:
+            parts.append(f"correct option {f['correct_option_rate']:.0%}")
+        if f.get("success_rate") is not None:
+            parts.append(f"success {f['success_rate']:.0%}")
+        print(", ".join(parts))
+
+
+def _cmd_plot(args) -> int:
+    from .plots import plot_run
+
+    for path in plot_run(Path(args.run_dir)):
+        print(path)
+    return 0
+
+
+def _cmd_plugins(args) -> int:
+    from .known_plugins import load_known_plugins
+    from .plugins import get_plugin_manager, get_registry
+
+    registry = get_registry()
+    rows = [(e.kind, e.name, e.distribution, e.version or "-") for e in registry.all_entries()]
+    if args.json:
+        print(json.dumps([dict(zip(("kind", "name", "distribution", "version"), r)) for r in rows], indent=2))
+        return 0
+    width = [max(len(r[i]) for r in rows + [("kind", "name", "distribution", "version")]) for i in range(4)]
+    print("Installed components:")
+    for r in [("kind", "name", "distribution", "version")] + rows:
+        print("  " + "  ".join(c.ljust(w) for c, w in zip(r, width)))
+    failed = get_plugin_manager().failed
+    for name, why in failed.items():
+        print(f"  plugin {name!r} failed to load: {why}")
+    installed = {e.distribution for e in registry.all_entries()}
+    missing = [p for p in load_known_plugins() if p.distribution not in installed]
+    if missing:
+        print("\nKnown but not installed (registry.toml):")
+        for p in missing:
+            provides = ", ".join(f"{k}: {', '.join(v)}" for k, v in p.provides.items())
+            print(f"  {p.distribution}  ({provides})  install: {p.install}")
+    return 0
+
+
+def _cmd_schema(args) -> int:
+    from .config import ExperimentConfig
+
+    print(json.dumps(ExperimentConfig.model_json_schema(), indent=2))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="prefgrasp", description="Learn grasps from human preferences.")
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="run an experiment config")
+    r.add_argument("config")
+    r.add_argument("--out", help="run directory (default runs/<name>-<time>)")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config value")
+    r.add_argument("--workers", type=int, help="parallel trial processes")
+    r.add_argument("--quiet", action="store_true")
+    r.set_defaults(func=_cmd_run)
+    s = sub.add_parser("resume", help="continue a run that was interrupted")
+    s.add_argument("run_dir")
+    s.add_argument("--workers", type=int)
+    s.add_argument("--quiet", action="store_true")
+    s.set_defaults(func=_cmd_resume)
+    pl = sub.add_parser("plot", help="draw the figures of a run directory")
+    pl.add_argument("run_dir")
+    pl.set_defaults(func=_cmd_plot)
+    pg = sub.add_parser("plugins", help="list installed components and installable plugins")
+    pg.add_argument("--available", action="store_true", help="also list known plugins that are not installed")
+    pg.add_argument("--json", action="store_true")
+    pg.set_defaults(func=_cmd_plugins)
+    sc = sub.add_parser("schema", help="print the JSON schema of experiment configs")
+    sc.set_defaults(func=_cmd_schema)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except PrefGraspError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("\ninterrupted; continue with `prefgrasp resume RUN_DIR`", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

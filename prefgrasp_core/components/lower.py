@@ -1,0 +1,60 @@
+"""Built-in lower-level policy: contextual REPS with RBF context features and CECER (Eq. 2.21–2.23, 3.12–3.16)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from pydantic import Field
+
+from ..config import StrictModel
+from ..interfaces import LowerPolicy
+from ..policies.creps import ContextualREPS
+from ..policies.features import RBFContextFeatures
+
+__all__ = ["CREPSConfig", "CREPSPolicy"]
+
+
+class CREPSConfig(StrictModel):
+    epsilon: float = Field(0.5, gt=0, description="KL bound of the REPS update (Eq. 2.18)")
+    cecer_alpha: float | None = Field(0.05, ge=0, description="CECER entropy reduction per effective sample; None: off")
+    n_centres: int = Field(10, ge=1, description="M random context centres of the RBF features (Eq. 3.12)")
+    bandwidth: float = Field(0.5, gt=0, description="RBF bandwidth in units of the context's standard deviation")
+    variance: float = Field(1.0, gt=0)
+    ridge: float = Field(1e-6, ge=0)
+    init_cov_scale: float = Field(1.0, gt=0, description="multiplies the task's initial policy covariance")
+
+
+class CREPSPolicy(LowerPolicy):
+    """pi^k(omega | s) = N(phi(s)^T w, Sigma), updated by contextual REPS."""
+
+    def __init__(self, mean: np.ndarray, cov: np.ndarray, init_contexts: np.ndarray, config: CREPSConfig,
+                 rng: np.random.Generator):
+        self.config = config
+        self.context_dim = init_contexts.shape[1]
+        self.param_dim = mean.shape[0]
+        features = RBFContextFeatures.from_contexts(
+            init_contexts, n_centres=config.n_centres, bandwidth=config.bandwidth, rng=rng,
+            variance=config.variance, bias=True,
+        )
+        self.reps = ContextualREPS(
+            mean, cov * config.init_cov_scale, features, epsilon=config.epsilon,
+            cecer_alpha=config.cecer_alpha, ridge=config.ridge,
+        )
+
+    def _sample(self, S, rng):
+        return self.reps.sample(S, rng)
+
+    def _mean_action(self, S):
+        return self.reps.mean_action(S)
+
+    def _update(self, S, W, R) -> dict[str, Any]:
+        info = self.reps.update(S, W, R)
+        return {k: (float(v) if isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool) else v)
+                for k, v in vars(info).items()}
+
+    def entropy(self) -> float:
+        return float(self.reps.entropy())
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"type": "creps", "config": self.config.model_dump(), "policy": self.reps.to_dict()}

@@ -1,0 +1,39 @@
+"""Built-in preference oracle: the synthetic oracle of thesis §4.
+
+u > v iff R(u) + eps_u > R(v) + eps_v, eps ~ N(0, noise^2). The noise of query ``q`` is drawn from its own stream
+``SeedSequence([seed, q])``, so an answer depends only on the run's seed and the query's number, never on how many
+answers came before: a resumed run that takes earlier answers from its event log asks the same later questions and
+gets the same answers as an uninterrupted run. A synthetic oracle never answers "equal" or "skip" (ties of the noisy
+utilities have probability zero).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import Field
+
+from ..config import StrictModel
+from ..interfaces import PreferenceOracle, Query
+
+__all__ = ["SyntheticOracleConfig", "SyntheticOracle"]
+
+
+class SyntheticOracleConfig(StrictModel):
+    noise: float = Field(1.0, ge=0, description="std of the Gaussian noise on each side of a comparison")
+
+
+class SyntheticOracle(PreferenceOracle):
+    def __init__(self, task, config: SyntheticOracleConfig | None = None, seed: int = 0):
+        self.task = task
+        self.config = config or SyntheticOracleConfig()
+        self.seed = int(seed)
+
+    def noise_for(self, query_id: int) -> np.ndarray:
+        rng = np.random.default_rng(np.random.SeedSequence([self.seed, int(query_id)]))
+        return self.config.noise * rng.standard_normal(2)
+
+    def _ask(self, query: Query):
+        eps = self.noise_for(query.id)
+        r1 = self.task.true_reward(query.first) + eps[0]
+        r2 = self.task.true_reward(query.second) + eps[1]
+        return "first" if r1 > r2 else "second"

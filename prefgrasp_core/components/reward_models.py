@@ -1,0 +1,152 @@
+"""Built-in reward models: the GP preference outcome model and the GP regression context-parameter model.
+
+``kernel`` selects the covariance: ``"se"`` (ARD squared exponential, Eq. 2.2, the thesis) or ``"additive-se"``
+(SE + SE with separate lengthscales, the thesis's §4.3 suggestion for a discontinuous grasp reward).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import Field
+
+from ..active import bald_information_gain, expected_information_gain
+from ..config import StrictModel
+from ..gp.kernels import Kernel, OptionKernel, kernel_from_spec
+from ..gp.preference import GPPreference
+from ..gp.regression import GPRegression
+from ..interfaces import PreferenceRewardModel, RegressionRewardModel, as_pairs
+
+__all__ = ["GPPreferenceConfig", "GPPreferenceModel", "GPRegressionConfig", "GPRegressionModel"]
+
+KernelName = Literal["se", "additive-se"]
+
+
+class GPPreferenceConfig(StrictModel):
+    kernel: KernelName = "se"
+    noise: float = Field(1.0, gt=0, description="sigma_n of Eq. 2.7 (the oracle's assumed noise)")
+    fit_noise: bool = False
+    n_restarts: int = Field(1, ge=0)
+    criterion: Literal["laplace-kl", "bald"] = Field("laplace-kl", description="information gain used by queries")
+
+
+class GPRegressionConfig(StrictModel):
+    kernel: KernelName = "se"
+    noise_variance: float = Field(0.1, gt=0)
+    n_restarts: int = Field(2, ge=0)
+
+
+class GPPreferenceModel(PreferenceRewardModel):
+    """Outcome reward model p(R_o | D_>, o) (Eq. 3.3–3.6).
+
+    With ``option_dim`` set, the first input column is an option index and the kernel is
+    ``OptionKernel * base``: independent latent functions per option tied together only through cross-option
+    preferences (the no-ORM baseline's joint context-parameter model). Inputs are then not standardised by the
+    model; the caller scales them.
+    """
+
+    def __init__(self, input_dim: int, config: GPPreferenceConfig | None = None, option_dim: bool = False):
+        self.input_dim = input_dim
+        self.config = config or GPPreferenceConfig()
+        self.option_dim = option_dim
+        self.model = GPPreference(
+            kernel=self._kernel(), noise=self.config.noise, fit_noise=self.config.fit_noise,
+            n_restarts=self.config.n_restarts, standardize_x=not option_dim,
+        )
+        self._X = np.zeros((0, input_dim))
+        self._pairs = np.zeros((0, 2), dtype=np.int64)
+
+    def _kernel(self) -> Kernel:
+        if not self.option_dim:
+            return kernel_from_spec(self.config.kernel, self.input_dim)
+        base = kernel_from_spec(self.config.kernel, self.input_dim - 1)
+        base = _shift_active_dims(base, 1)
+        return OptionKernel(dim=0) * base
+
+    @property
+    def n_train(self) -> int:
+        return self._X.shape[0]
+
+    def _fit(self, X: np.ndarray, pairs: np.ndarray, rng, optimize: bool) -> None:
+        f_init = None
+        if self.n_train and X.shape[0] >= self.n_train and np.array_equal(X[: self.n_train], self._X):
+            old = self.model.latent_
+            if X.shape[0] > self.n_train:
+                new_mean, _ = self.model.predict(X[self.n_train:])
+                f_init = np.concatenate([old, new_mean])
+            else:
+                f_init = old
+        self.model.fit(X, pairs, rng=rng, f_init=f_init, optimize=optimize and pairs.shape[0] > 0)
+        self._X, self._pairs = X.copy(), pairs.copy()
+
+    def _predict(self, X: np.ndarray):
+        if self.n_train == 0:
+            k = self.model.kernel
+            return np.zeros(X.shape[0]), k.diag(self.model.transform(X))
+        return self.model.predict(X)
+
+    def prob_prefer(self, Xa, Xb) -> np.ndarray:
+        return self.model.prob_prefer(np.asarray(Xa, float), np.asarray(Xb, float))
+
+    def information_gain(self, X, pairs, candidate) -> float:
+        """Expected information gain (nats) of ``candidate`` with hyperparameters fixed (Eq. 3.7, or BALD)."""
+        X = np.asarray(X, dtype=float)
+        pairs = as_pairs(pairs, X.shape[0])
+        if self.config.criterion == "bald":
+            a, b = candidate
+            Z = X[[a, b]]
+            if self.n_train == 0:
+                mean, cov = np.zeros(2), self.model.kernel(self.model.transform(Z))
+            else:
+                mean, cov = self.model.predict(Z, full_cov=True)
+            return float(bald_information_gain(mean, cov, self.model.noise))
+        K = self.model.kernel(self.model.transform(X))
+        return float(expected_information_gain(K, pairs, self.model.noise, tuple(candidate)).value)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"type": "gp-preference", "config": self.config.model_dump(), "model": self.model.to_dict()}
+
+
+def _shift_active_dims(kernel: Kernel, offset: int) -> Kernel:
+    """The same kernel reading columns shifted by ``offset`` (through its JSON form, so composites work)."""
+    spec = kernel.to_dict()
+
+    def shift(node):
+        if isinstance(node, dict):
+            out = {k: shift(v) for k, v in node.items()}
+            if "active_dims" in node:
+                dims = node["active_dims"]
+                n = node.get("input_dim")
+                if dims is None:
+                    dims = list(range(n)) if n is not None else None
+                out["active_dims"] = None if dims is None else [int(d) + offset for d in dims]
+            return out
+        if isinstance(node, list):
+            return [shift(v) for v in node]
+        return node
+
+    return Kernel.from_dict(shift(spec))
+
+
+class GPRegressionModel(RegressionRewardModel):
+    """Context-parameter reward model p(R_{s omega} | D^k, s, omega) (Eq. 3.1–3.2), one per option."""
+
+    def __init__(self, input_dim: int, config: GPRegressionConfig | None = None):
+        self.input_dim = input_dim
+        self.config = config or GPRegressionConfig()
+        self.model = GPRegression(
+            kernel=kernel_from_spec(self.config.kernel, input_dim),
+            noise_variance=self.config.noise_variance, n_restarts=self.config.n_restarts,
+        )
+        self.fitted = False
+
+    def _fit(self, X, y, rng) -> None:
+        self.model.fit(X, y, rng=rng)
+        self.fitted = True
+
+    def _predict(self, X):
+        return self.model.predict(X)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"type": "gp-regression", "config": self.config.model_dump(), "model": self.model.to_dict()}

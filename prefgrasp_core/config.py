@@ -1,0 +1,266 @@
+"""Experiment configuration: TOML files validated by pydantic.
+
+Every component is a table ``{type = "name", ...params}``; its params are validated by the config model its plugin
+registered, so an error names the component, the field and the reason. Unknown keys, NaN and inf are refused
+(``extra="forbid"``, ``allow_inf_nan=False``); cross-field checks raise instead of repairing anything.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import tomllib
+from pathlib import Path
+from typing import Any, Literal, Mapping
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from .errors import ConfigError, PluginNotFound
+
+__all__ = [
+    "StrictModel",
+    "Component",
+    "InitConfig",
+    "ScheduleConfig",
+    "ActiveConfig",
+    "EvaluationConfig",
+    "ExperimentConfig",
+    "COMPONENT_KINDS",
+    "load_config",
+    "parse_config",
+    "apply_overrides",
+    "resolve_components",
+    "dump_toml",
+]
+
+
+class StrictModel(BaseModel):
+    """Base of every config model: unknown keys and non-finite floats are errors."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, validate_assignment=True)
+
+
+class Component(BaseModel):
+    """``{type = "name", ...params}``; params are checked later against the plugin's own model."""
+
+    model_config = ConfigDict(extra="allow", allow_inf_nan=False)
+
+    type: str = Field(min_length=1)
+
+    @property
+    def params(self) -> dict[str, Any]:
+        return dict(self.model_extra or {})
+
+
+class InitConfig(StrictModel):
+    """How the policies and reward models start (Algorithm 1, initialisation)."""
+
+    type: Literal["random", "demonstrations"] = "random"
+    rollouts: int = Field(25, ge=2, description="random initial rollouts per option")
+
+
+class ScheduleConfig(StrictModel):
+    policy_update_every: int = Field(5, ge=1, description="n: update pi^k after every n rollouts of option k")
+    model_update_every: int = Field(50, ge=1, description="m: refit reward-model hyperparameters every m rollouts")
+    policy_window: int = Field(100, ge=2, description="most recent samples of an option used by a policy update")
+    max_resample: int = Field(50, ge=1, description="§3.3.2: attempts to draw a feasible omega before giving up")
+
+
+class ActiveConfig(StrictModel):
+    """When to ask (Eq. 3.7). ``threshold`` lambda is in nats of the chosen criterion."""
+
+    criterion: Literal["always", "laplace-kl", "bald"] = "laplace-kl"
+    threshold: float = Field(0.0, ge=0.0)
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.criterion == "bald" and self.threshold >= 0.6931471805599453:
+            raise ValueError("threshold: BALD information is at most ln 2 = 0.693 nats, so this threshold never asks")
+        return self
+
+
+class EvaluationConfig(StrictModel):
+    every: int = Field(25, ge=1, description="evaluate after every `every` learning rollouts")
+    contexts: int = Field(25, ge=1, description="number of fixed test contexts")
+    seed: int = Field(2017, ge=0, description="seed of the fixed test contexts (shared by all trials)")
+
+
+COMPONENT_KINDS = {
+    "task": "tasks",
+    "candidates": "candidate_generators",
+    "outcome_model": "reward_models",
+    "parameter_model": "reward_models",
+    "lower_policy": "lower_policies",
+    "upper_policy": "upper_policies",
+    "oracle": "oracles",
+    "query": "query_schemes",
+    "executor": "executors",
+}
+
+
+class ExperimentConfig(StrictModel):
+    """One experiment: a learner on a task, repeated over seeded trials and optional variants."""
+
+    name: str = "experiment"
+    seed: int = Field(0, ge=0)
+    trials: int = Field(1, ge=1)
+    workers: int = Field(1, ge=1, description="parallel trial processes (results do not depend on it)")
+    rollouts: int = Field(500, ge=0, description="learning rollouts after initialisation")
+    options: list[int] | None = Field(None, description="subset of the task's options to learn (K = 1 baseline: [0])")
+    use_outcome_model: bool = Field(True, description="False: the thesis's no-ORM baseline")
+    candidates_per_option: int = Field(1, ge=1)
+    checkpoint_every: int = Field(100, ge=1)
+
+    task: Component
+    candidates: Component = Component(type="task")
+    outcome_model: Component = Component(type="gp-preference")
+    parameter_model: Component = Component(type="gp-regression")
+    lower_policy: Component = Component(type="creps")
+    upper_policy: Component = Component(type="gp-ucb")
+    oracle: Component = Component(type="synthetic")
+    query: Component = Component(type="consecutive")
+    executor: Component = Component(type="local")
+
+    init: InitConfig = InitConfig()
+    schedule: ScheduleConfig = ScheduleConfig()
+    active: ActiveConfig = ActiveConfig()
+    evaluation: EvaluationConfig = EvaluationConfig()
+    variants: dict[str, dict[str, Any]] = Field(default_factory=dict)
+
+    @field_validator("options")
+    @classmethod
+    def _options(cls, v):
+        if v is not None:
+            if not v:
+                raise ValueError("must name at least one option")
+            if len(set(v)) != len(v) or min(v) < 0:
+                raise ValueError(f"must be distinct non-negative option indices, got {v}")
+        return v
+
+    @field_validator("variants")
+    @classmethod
+    def _variants(cls, v):
+        for name in v:
+            if not name or "/" in name or name.startswith("."):
+                raise ValueError(f"variant name {name!r} must be a plain directory name")
+        return v
+
+
+def _format_errors(exc: ValidationError, prefix: str = "") -> str:
+    lines = []
+    for err in exc.errors():
+        loc = ".".join(str(p) for p in err["loc"])
+        loc = f"{prefix}.{loc}" if prefix and loc else (prefix or loc)
+        lines.append(f"  {loc or '(top level)'}: {err['msg']}")
+    return "\n".join(lines)
+
+
+def parse_config(data: Mapping[str, Any], source: str = "config") -> ExperimentConfig:
+    try:
+        return ExperimentConfig.model_validate(dict(data))
+    except ValidationError as exc:
+        raise ConfigError(f"{source} is invalid:\n{_format_errors(exc)}") from None
+
+
+def _coerce(value: str) -> Any:
+    try:
+        return tomllib.loads(f"v = {value}")["v"]
+    except tomllib.TOMLDecodeError:
+        return value
+
+
+def apply_overrides(data: dict[str, Any], overrides: list[str] | Mapping[str, Any]) -> dict[str, Any]:
+    """Apply ``dotted.key=value`` overrides (values parsed as TOML, else kept as strings) to a raw config dict."""
+    data = copy.deepcopy(data)
+    items = overrides.items() if isinstance(overrides, Mapping) else [_split(o) for o in overrides]
+    for key, value in items:
+        parts = key.split(".")
+        node = data
+        for part in parts[:-1]:
+            nxt = node.setdefault(part, {})
+            if not isinstance(nxt, dict):
+                raise ConfigError(f"override {key!r}: {part!r} is not a table")
+            node = nxt
+        node[parts[-1]] = _coerce(value) if isinstance(value, str) and not isinstance(overrides, Mapping) else value
+    return data
+
+
+def _split(item: str) -> tuple[str, str]:
+    key, sep, value = item.partition("=")
+    if not sep or not key.strip():
+        raise ConfigError(f"override {item!r} must look like dotted.key=value")
+    return key.strip(), value.strip()
+
+
+def load_config(path: str | Path, overrides: list[str] | None = None) -> tuple[ExperimentConfig, dict[str, Any]]:
+    """Read a TOML config, apply overrides, validate; returns the model and the raw dict."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"config file {path} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path} is not valid TOML: {exc}") from None
+    raw = apply_overrides(raw, overrides or [])
+    return parse_config(raw, source=str(path)), raw
+
+
+def resolve_components(cfg: ExperimentConfig, registry) -> dict[str, tuple[Any, Any]]:
+    """Validate every component's params with its plugin's model: {field: (Entry, params model or dict)}."""
+    out = {}
+    for field_name, kind in COMPONENT_KINDS.items():
+        comp: Component = getattr(cfg, field_name)
+        try:
+            entry = registry[kind].get(comp.type)
+        except PluginNotFound as exc:
+            raise PluginNotFound(f"{field_name}.type: {exc}") from None
+        model = entry.config_model()
+        params = comp.params
+        if model is not None:
+            try:
+                params = model.model_validate(params)
+            except ValidationError as exc:
+                raise ConfigError(
+                    f"{field_name} (type {comp.type!r}, from {entry.distribution}) is invalid:\n"
+                    f"{_format_errors(exc, field_name)}"
+                ) from None
+        elif params:
+            raise ConfigError(f"{field_name}: {comp.type!r} takes no parameters, got {sorted(params)}")
+        out[field_name] = (entry, params)
+    return out
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{_key(k)} = {_toml_value(x)}" for k, x in v.items()) + " }"
+    raise ConfigError(f"cannot write {v!r} to TOML")
+
+
+def _key(k: str) -> str:
+    return k if k.replace("_", "").replace("-", "").isalnum() else json.dumps(k)
+
+
+def dump_toml(data: Mapping[str, Any]) -> str:
+    """Write a resolved config dict as TOML (scalars first, then one table per section)."""
+    lines, tables = [], []
+    for k, v in data.items():
+        if v is None:
+            continue
+        if isinstance(v, dict):
+            tables.append((k, v))
+        else:
+            lines.append(f"{_key(k)} = {_toml_value(v)}")
+    for name, table in tables:
+        lines.append(f"\n[{_key(name)}]")
+        for k, v in table.items():
+            if v is not None:
+                lines.append(f"{_key(k)} = {_toml_value(v)}")
+    return "\n".join(lines) + "\n"

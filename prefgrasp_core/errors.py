@@ -1,0 +1,60 @@
+"""One exception hierarchy for everything prefgrasp raises on purpose.
+
+Every error says what went wrong *and* what to do about it. Catch :class:`PrefGraspError`
+to handle all of them.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "PrefGraspError",
+    "PluginNotFound",
+    "DependencyNotInstalled",
+    "ConfigError",
+    "BackendError",
+    "ModelFittingError",
+    "InvalidPreference",
+    "InvalidData",
+    "InvalidRollout",
+    "RunDirectoryError",
+]
+
+
+class PrefGraspError(Exception):
+    """Base class of every error raised deliberately by prefgrasp."""
+
+
+class PluginNotFound(PrefGraspError, LookupError):
+    """A component name that no installed plugin registers."""
+
+
+class DependencyNotInstalled(PrefGraspError, ImportError):
+    """A registered component whose third-party requirement is missing."""
+
+
+class ConfigError(PrefGraspError, ValueError):
+    """An experiment configuration that does not validate."""
+
+
+class BackendError(PrefGraspError, RuntimeError):
+    """A simulator backend failed, diverged or was asked something it cannot do."""
+
+
+class ModelFittingError(PrefGraspError, RuntimeError):
+    """A reward model or policy could not be fitted to the data it was given."""
+
+
+class InvalidData(PrefGraspError, ValueError):
+    """Empty, non-finite, mis-shaped or degenerate numerical data."""
+
+
+class InvalidPreference(InvalidData):
+    """A preference that cannot be a data point (self-comparison, unknown item, bad label)."""
+
+
+class InvalidRollout(InvalidData):
+    """A rollout whose motion parameters or outcome cannot be used."""
+
+
+class RunDirectoryError(PrefGraspError, OSError):
+    """A run directory that is missing, foreign, or inconsistent with its event log."""

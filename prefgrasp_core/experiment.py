@@ -1,0 +1,232 @@
+"""Experiments: variants x seeded trials, run locally in a process pool, written to a run directory.
+
+Trial ``i`` of every variant is seeded with ``SeedSequence([seed, i])``: trials are independent streams, and variants
+share them (common random numbers make variant comparisons less noisy). Results do not depend on the number of
+workers: every trial is a pure function of its config and seed.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import multiprocessing as mp
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from .config import ExperimentConfig, apply_overrides, dump_toml, load_config, parse_config, resolve_components
+from .errors import ConfigError, RunDirectoryError
+from .runs.directory import summary, trial_dir, write_checkpoint, write_json, write_metrics
+from .runs.events import EventLog
+
+__all__ = ["run_experiment", "resume_experiment", "run_trial", "expand_variants", "LocalExecutor", "aggregate"]
+
+
+def _deep_merge(base: dict, update: Mapping[str, Any]) -> dict:
+    out = copy.deepcopy(base)
+    for key, value in update.items():
+        if "." in key:
+            out = apply_overrides(out, {key: value})
+        elif isinstance(value, Mapping) and isinstance(out.get(key), dict):
+            out[key] = _deep_merge(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def expand_variants(raw: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """{variant name: raw config} — the base config with each variant's tables merged in ("default" if none)."""
+    base = {k: v for k, v in raw.items() if k != "variants"}
+    variants = raw.get("variants") or {}
+    if not variants:
+        return {"default": base}
+    out = {}
+    for name, update in variants.items():
+        merged = _deep_merge(base, update)
+        parse_config(merged, source=f"variant {name!r}")
+        out[name] = merged
+    return out
+
+
+class LocalExecutor:
+    """Runs trials in a local process pool (``spawn`` start method: safe with BLAS threads)."""
+
+    def __init__(self, config=None):
+        self.config = config
+
+    def map(self, fn: Callable, jobs: list[tuple], workers: int, on_done: Callable[[Any], None] | None = None):
+        if workers <= 1 or len(jobs) <= 1:
+            results = []
+            for job in jobs:
+                results.append(fn(*job))
+                if on_done:
+                    on_done(results[-1])
+            return results
+        ctx = mp.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as pool:
+            futures = [pool.submit(fn, *job) for job in jobs]
+            results = []
+            for fut in futures:
+                results.append(fut.result())
+                if on_done:
+                    on_done(results[-1])
+            return results
+
+
+def run_trial(raw: dict[str, Any], trial: int, out: str, resume: bool = False, progress: bool = False) -> dict:
+    """Run (or resume) one trial into directory ``out``; returns its summary."""
+    from .loop import HierarchicalLearner
+    from .plugins import get_registry
+
+    out_dir = Path(out)
+    cfg = parse_config(raw)
+    registry = get_registry()
+    components = resolve_components(cfg, registry)
+    if (out_dir / "summary.json").exists() and resume:
+        import json
+
+        return json.loads((out_dir / "summary.json").read_text())
+    log = EventLog(out_dir / "events.jsonl", resume=resume)
+    seed_seq = np.random.SeedSequence([cfg.seed, trial])
+    learner = HierarchicalLearner(cfg, components, registry, log, seed_seq, run_dir=out_dir)
+    if not resume or not log.logged:
+        log.append("start", trial=trial, seed=cfg.seed, config=raw)
+    else:
+        log.append("start", trial=trial, seed=cfg.seed, config=raw)
+        log.append_resume = True
+    bar = _bar(cfg.rollouts, f"trial {trial}", progress)
+    t0 = time.perf_counter()
+    try:
+        learner.initialise()
+        learner.evaluate()
+        write_metrics(out_dir / "metrics.csv", learner.evaluations)
+        for _ in range(cfg.rollouts):
+            learner.step()
+            t = learner.learning_rollouts
+            if learner.evaluations[-1].rollouts == t:
+                write_metrics(out_dir / "metrics.csv", learner.evaluations)
+            if t % cfg.checkpoint_every == 0 or t == cfg.rollouts:
+                meta, arrays = learner.state()
+                write_checkpoint(out_dir / "checkpoints", t, meta, arrays)
+            if bar is not None:
+                e = learner.evaluations[-1]
+                bar.set_postfix(queries=learner.n_queries, reward=f"{e.mean_reward:.2f}",
+                                correct="-" if e.correct_option_rate is None else f"{e.correct_option_rate:.0%}")
+                bar.update(1)
+        task_name = learner.task.name
+        summ = summary(task_name, learner.evaluations, learner.learning_rollouts,
+                       learner.n_queries - learner.n_skipped,
+                       extra={"seed": cfg.seed, "trial": trial, "init_rollouts": sum(
+                           1 for r in learner.rollouts if r.phase == "init"), "skipped": learner.n_skipped,
+                              "ties": len(learner.ties),
+                              "invalid_rollouts": sum(1 for r in learner.rollouts if not r.valid)})
+        log.append("end", summary=summ)
+        write_json(out_dir / "summary.json", summ)
+        write_json(out_dir / "timing.json", {"wall_s": time.perf_counter() - t0, "per_rollout": learner.timing})
+        return summ
+    finally:
+        log.close()
+        if bar is not None:
+            bar.close()
+        if hasattr(learner.oracle, "close"):
+            learner.oracle.close()
+
+
+def _bar(total: int, desc: str, enabled: bool):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="rollout", dynamic_ncols=True)
+
+
+def aggregate(summaries: list[dict]) -> dict:
+    """Mean and std over trials of every curve metric, on the shared evaluation schedule."""
+    from .runs.directory import METRIC_FIELDS
+
+    n = min(len(s["curve"]) for s in summaries)
+    curve = []
+    for i in range(n):
+        row: dict[str, Any] = {"rollouts": summaries[0]["curve"][i]["rollouts"]}
+        for f in METRIC_FIELDS[1:]:
+            vals = [s["curve"][i][f] for s in summaries if s["curve"][i][f] is not None]
+            vals = [v for v in vals if isinstance(v, (int, float)) and math.isfinite(v)]
+            row[f] = float(np.mean(vals)) if vals else None
+            row[f + "_std"] = float(np.std(vals)) if vals else None
+        curve.append(row)
+    final = {k: v for k, v in curve[-1].items() if k != "rollouts"} if curve else {}
+    return {"task": summaries[0]["task"], "trials": len(summaries), "rollouts": summaries[0]["rollouts"],
+            "queries": float(np.mean([s["queries"] for s in summaries])), "final": final, "curve": curve}
+
+
+def _prepare(raw: dict[str, Any], out: Path, resume: bool):
+    variants = expand_variants(raw)
+    cfg0 = parse_config(next(iter(variants.values())))
+    trials = cfg0.trials
+    flat = len(variants) == 1 and trials == 1 and not raw.get("variants")
+    jobs = []
+    for name, vraw in variants.items():
+        vcfg = parse_config(vraw)
+        for i in range(vcfg.trials):
+            jobs.append((vraw, i, str(trial_dir(out, name, i, flat)), resume, False))
+    return variants, cfg0, flat, jobs
+
+
+def run_experiment(config: str | Path | dict, out: str | Path | None = None, overrides: list[str] | None = None,
+                   workers: int | None = None, progress: bool = True, resume: bool = False) -> dict:
+    """Run every variant and trial of a config; returns {variant: aggregated summary}."""
+    from .plugins import get_registry
+
+    if isinstance(config, dict):
+        raw = apply_overrides(config, overrides or [])
+        cfg = parse_config(raw)
+    else:
+        cfg, raw = load_config(config, overrides)
+    out = Path(out) if out is not None else Path("runs") / f"{cfg.name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    if not resume:
+        if out.exists() and any(out.iterdir()):
+            raise RunDirectoryError(f"run directory {out} is not empty; choose another --out or `prefgrasp resume {out}`")
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "config.toml").write_text(dump_toml(raw))
+    registry = get_registry()
+    variants, cfg0, flat, jobs = _prepare(raw, out, resume)
+    for vraw in variants.values():  # fail before any trial starts
+        resolve_components(parse_config(vraw), registry)
+    executor = registry["executors"].get(cfg0.executor.type).load()(cfg0.executor.params or None)
+    workers = workers or cfg0.workers
+    if len(jobs) == 1:
+        job = list(jobs[0])
+        job[4] = progress
+        results = [run_trial(*job)]
+    else:
+        bar = _bar(len(jobs), "trials", progress)
+        results = executor.map(run_trial, jobs, workers, on_done=(lambda _: bar.update(1)) if bar else None)
+        if bar:
+            bar.close()
+    by_variant: dict[str, list[dict]] = {}
+    for (vraw, i, *_), summ in zip(jobs, results):
+        name = next(n for n, v in variants.items() if v is vraw)
+        by_variant.setdefault(name, []).append(summ)
+    agg = {name: aggregate(s) for name, s in by_variant.items()}
+    if not flat:
+        for name, a in agg.items():
+            write_json(out / "variants" / name / "summary.json", a)
+        write_json(out / "summary.json", {"variants": agg})
+    try:
+        from .plots import plot_run
+
+        plot_run(out)
+    except Exception as exc:  # a figure must never lose a finished run
+        print(f"warning: could not draw figures: {exc}")
+    return agg
+
+
+def resume_experiment(run_dir: str | Path, workers: int | None = None, progress: bool = True) -> dict:
+    run_dir = Path(run_dir)
+    cfg_path = run_dir / "config.toml"
+    if not cfg_path.exists():
+        raise RunDirectoryError(f"{run_dir} has no config.toml; it is not a prefgrasp run directory")
+    return run_experiment(cfg_path, out=run_dir, workers=workers, progress=progress, resume=True)

@@ -1,0 +1,829 @@
+r"""Gaussian-process preference learning with the Laplace approximation (Chu & Ghahramani 2005).
+
+Thesis §2.1.2 (Eq. 2.7-2.12) and §3.1.2 (Eq. 3.3-3.6).
+
+Model
+-----
+``N`` points ``X`` (N, d) carry latent utilities ``f ~ N(0, K)``. Each of the ``M`` preferences is
+a row ``[v_k, u_k]`` of an integer array ``pairs`` (M, 2): point ``v_k`` (winner) was preferred to
+``u_k`` (loser). With ``s = sqrt(2) sigma_n`` the Thurstone likelihood (Eq. 2.7, 2.8) is
+
+.. math:: p(v_k \succ u_k | f) = \Phi(z_k), \qquad z_k = (f_{v_k} - f_{u_k}) / s, \qquad z = A f / s,
+
+with ``A`` the (M, N) signed incidence matrix (+1 at the winner, -1 at the loser). Writing
+``r = phi(z)/Phi(z)`` (computed in log space, never 0/0) and ``h(z) = r^2 + z r``
+(``= -d^2 log Phi / dz^2``, in (0, 1)), the likelihood derivatives are
+
+.. math:: \nabla \log p(D|f) = A^T r / s, \qquad
+          \Gamma = -\nabla^2 \log p(D|f) = A^T \mathrm{diag}(w) A, \quad w = h(z) / s^2 \ge 0.
+
+``Gamma = L^T L`` with the sparse ``L = diag(sqrt w) A`` (two non-zeros a row). Everything is
+computed in M-space with ``B = I_M + L K L^T`` (M, M), whose eigenvalues are >= 1, so ``K`` is
+never inverted and a singular ``Gamma`` (e.g. a point in no comparison) is harmless:
+
+* posterior covariance (Eq. 2.10c) ``Sigma = (K^-1 + Gamma)^-1 = K - K L^T B^-1 L K``;
+* Newton step (Eq. 2.9, 2.10) ``f' = Sigma (Gamma f + grad log p(D|f))``, tracked together with
+  ``a = K^-1 f`` via ``a' = b - L^T B^-1 L K b`` (``b = Gamma f + grad log p``) and ``f' = K a'``,
+  with step halving on ``S(f) = -sum_k log Phi(z_k) + 1/2 a^T K a`` and stopping when the Newton
+  decrement ``lambda^2 = grad S^T H^-1 grad S`` (the affine-invariant gradient norm;
+  ``lambda^2 / 2`` estimates ``S(f) - S(f_MAP)``) satisfies ``lambda^2 / 2 <= tol (1 + |S|)``;
+* predictive (Eq. 3.4, 3.5) ``mu* = kappa^T a``,
+  ``Sigma* = K** - kappa^T L^T B^-1 L kappa`` (``= K** - kappa^T (K + Gamma^-1)^-1 kappa``);
+* predictive preference (Eq. 3.6)
+  ``p(r > s | D) = Phi((mu_r - mu_s) / sqrt(2 sigma_n^2 + Sigma_rr + Sigma_ss - 2 Sigma_rs))``;
+* evidence (Eq. 2.12c) ``log Z = -S(f_MAP) - 1/2 log|B|`` (``|I + K Gamma| = |B|``).
+
+Evidence gradient
+-----------------
+The thesis prints the gradient in terms of ``H`` and ``Gamma`` and leaves the dependence of
+``f_MAP`` on the hyperparameters implicit. We implement the full derivative in M-space. With
+``R = L^T B^-1 L = (K + Gamma^-1)^-1``, ``e_k = 1 - (B^-1)_kk = w_k (A Sigma A^T)_kk``,
+``g_f = d(-1/2 log|B|)/d f_MAP = -1/2 A^T (e h'/(h s))`` and ``v = (I - R K) g_f``:
+
+.. math:: \frac{\partial \log Z}{\partial \theta_j}
+          = \tfrac12 a^T \dot K_j a - \tfrac12 \mathrm{tr}(R \dot K_j) + v^T \dot K_j a,
+
+where ``dK_j`` is already taken with respect to the log-space kernel parameter ``theta_j``; the
+last term is the implicit part ``g_f^T d f_MAP / d theta_j`` with
+``d f_MAP = (I + K Gamma)^-1 dK a``. For ``log sigma_n`` (``z`` scales as ``1/sigma_n``):
+
+.. math:: \frac{\partial \log Z}{\partial \log \sigma_n}
+          = -\sum_k r_k z_k + \tfrac12 \sum_k e_k (z_k h'_k / h_k + 2) + g_f^T \Sigma q,
+          \qquad q = A^T ((h z - r) / s),
+
+``q`` being ``d grad log p(D|f) / d log sigma_n`` at fixed ``f``. Both are checked against
+central finite differences of ``log Z`` in the tests.
+
+Identifiability and noise
+-------------------------
+Only the ratio of the signal scale ``sigma_f`` to ``sigma_n`` enters the likelihood, so the two are
+nearly non-identifiable from preferences alone. :class:`GPPreference` therefore keeps
+``sigma_n`` fixed by default (``fit_noise=False``, ``noise=1.0``, the synthetic oracle's noise)
+and learns the kernel hyperparameters only; ``fit_noise=True`` adds ``log sigma_n`` as the last
+entry of the optimised vector.
+
+Ties and skipped comparisons are not the model's business: the learner drops them before
+calling :meth:`GPPreference.fit`. Repeated and contradicting pairs are allowed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+import scipy.sparse
+from scipy.special import log_ndtr, ndtr
+
+from prefgrasp_core.errors import ConfigError, InvalidData, InvalidPreference, ModelFittingError
+from prefgrasp_core.gp.kernels import Kernel, kernel_from_spec
+from prefgrasp_core.gp.linalg import Standardizer, check_finite_1d, check_finite_2d, cholesky_jitter
+
+__all__ = [
+    "GPPreference",
+    "LaplaceState",
+    "check_pairs",
+    "laplace_posterior",
+    "laplace_predictive",
+    "laplace_evidence_gradient",
+    "pair_cross_gram",
+    "predictive_preference",
+]
+
+_LOG_2 = math.log(2.0)
+_HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
+_ARMIJO = 1e-4
+_MAX_HALVINGS = 40
+
+
+# ---------------------------------------------------------------------------------------------
+# validation
+# ---------------------------------------------------------------------------------------------
+def check_pairs(pairs: Any, n_points: int) -> np.ndarray:
+    """Validate preferences and return them as an int64 array (m, 2) of ``[winner, loser]`` rows.
+
+    ``m == 0`` is allowed (any empty input becomes shape (0, 2)).
+
+    Raises:
+        InvalidPreference: not an integer array of shape (m, 2), an index outside ``[0, n_points)``,
+            or a row comparing a point with itself (the message names the offending row).
+    """
+    arr = np.asarray(pairs)
+    if arr.size == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise InvalidPreference(
+            f"pairs must have shape (m, 2) with rows [winner, loser], got shape {arr.shape}."
+        )
+    if arr.dtype == bool or not np.issubdtype(arr.dtype, np.integer):
+        raise InvalidPreference(
+            f"pairs must hold integer point indices, got dtype {arr.dtype}; convert with "
+            "np.asarray(pairs, dtype=int) after checking the values are whole numbers."
+        )
+    arr = arr.astype(np.int64)
+    bad = np.flatnonzero((arr < 0).any(axis=1) | (arr >= n_points).any(axis=1))
+    if bad.size:
+        k = int(bad[0])
+        raise InvalidPreference(
+            f"pairs row {k} = {arr[k].tolist()} refers to a point outside [0, {n_points}); "
+            f"{bad.size} row(s) are out of range. Indices must address rows of X."
+        )
+    same = np.flatnonzero(arr[:, 0] == arr[:, 1])
+    if same.size:
+        k = int(same[0])
+        raise InvalidPreference(
+            f"pairs row {k} = {arr[k].tolist()} compares point {arr[k, 0]} with itself; "
+            "drop self-comparisons (and ties) before fitting."
+        )
+    return arr
+
+
+def _check_kernel_matrix(K: Any) -> np.ndarray:
+    K = np.asarray(K, dtype=float)
+    if K.ndim != 2 or K.shape[0] != K.shape[1] or K.shape[0] == 0:
+        raise InvalidData(f"K must be a non-empty square covariance matrix (n, n), got shape {K.shape}.")
+    if not np.all(np.isfinite(K)):
+        raise InvalidData("K contains NaN/inf entries; check the kernel hyperparameters and inputs.")
+    return K
+
+
+def _check_noise(noise: Any) -> float:
+    noise = float(noise)
+    if not (np.isfinite(noise) and noise > 0.0):
+        raise ConfigError(f"the preference noise sigma_n must be finite and positive, got {noise}.")
+    return noise
+
+
+# ---------------------------------------------------------------------------------------------
+# probit likelihood terms
+# ---------------------------------------------------------------------------------------------
+def _probit_terms(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``log Phi(z)``, ``r = phi/Phi``, ``h = r^2 + z r`` in [0, 1] and ``h' = r - h (2 r + z)``."""
+    log_cdf = log_ndtr(z)
+    r = np.exp(-0.5 * z * z - _HALF_LOG_2PI - log_cdf)
+    h = np.clip(r * (r + z), 0.0, 1.0)
+    dh = r - h * (2.0 * r + z)
+    return log_cdf, r, h, dh
+
+
+# ---------------------------------------------------------------------------------------------
+# incidence-matrix helpers
+# ---------------------------------------------------------------------------------------------
+def _diff(x: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    """``A x``: winner minus loser entries (rows, if ``x`` is 2-D)."""
+    return x[pairs[:, 0]] - x[pairs[:, 1]]
+
+
+def _scatter(beta: np.ndarray, pairs: np.ndarray, n: int) -> np.ndarray:
+    """``A^T beta`` for ``beta`` (m,), shape (n,)."""
+    return np.bincount(pairs[:, 0], beta, n) - np.bincount(pairs[:, 1], beta, n)
+
+
+def _incidence(pairs: np.ndarray, n: int) -> scipy.sparse.csr_matrix:
+    m = pairs.shape[0]
+    rows = np.repeat(np.arange(m), 2)
+    data = np.tile([1.0, -1.0], m)
+    return scipy.sparse.csr_matrix((data, (rows, pairs.ravel())), shape=(m, n))
+
+
+def pair_cross_gram(K: np.ndarray, pairs_a: np.ndarray, pairs_b: np.ndarray) -> np.ndarray:
+    """``A_a K A_b^T`` (m_a, m_b) by fancy indexing:
+    ``K[v_k, v_l] - K[v_k, u_l] - K[u_k, v_l] + K[u_k, u_l]``."""
+    rows = K[pairs_a[:, 0]] - K[pairs_a[:, 1]]
+    return rows[:, pairs_b[:, 0]] - rows[:, pairs_b[:, 1]]
+
+
+# ---------------------------------------------------------------------------------------------
+# Laplace approximation
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class LaplaceState:
+    """Laplace approximation ``N(f, (K^-1 + Gamma)^-1)`` of the latent posterior (Eq. 2.10c).
+
+    Attributes:
+        f: MAP latent values (n,). a: ``K^-1 f`` (n,), with ``f = K a``.
+        pairs: preferences (m, 2). noise: ``sigma_n``.
+        z, log_cdf, r, h, dh: likelihood terms per preference at ``f`` (m,) (see module docs).
+        w: Hessian weights ``h / (2 sigma_n^2)`` (m,); sqrt_w: their square roots.
+        gram: ``A K A^T`` (m, m). chol_B: lower Cholesky factor of ``B = I + L K L^T`` (m, m).
+        logdet_B: ``log|B| = log|I + K Gamma|``. objective: ``S(f)``.
+        decrement: last Newton decrement ``lambda^2``. n_iter: accepted Newton steps.
+        converged: whether the decrement criterion was met.
+    """
+
+    f: np.ndarray
+    a: np.ndarray
+    pairs: np.ndarray
+    noise: float
+    z: np.ndarray
+    log_cdf: np.ndarray
+    r: np.ndarray
+    h: np.ndarray
+    dh: np.ndarray
+    w: np.ndarray
+    sqrt_w: np.ndarray
+    gram: np.ndarray
+    chol_B: np.ndarray
+    logdet_B: float
+    objective: float
+    decrement: float
+    n_iter: int
+    converged: bool
+
+    @property
+    def n_points(self) -> int:
+        return self.f.shape[0]
+
+    @property
+    def n_pairs(self) -> int:
+        return self.pairs.shape[0]
+
+    @property
+    def log_evidence(self) -> float:
+        """Laplace log marginal likelihood ``log Z = -S(f) - 1/2 log|B|`` (Eq. 2.12c)."""
+        return -self.objective - 0.5 * self.logdet_B
+
+    def B_inverse(self) -> np.ndarray:
+        """``B^-1`` (m, m), from the Cholesky factor."""
+        m = self.n_pairs
+        if m == 0:
+            return np.zeros((0, 0))
+        inv, info = scipy.linalg.lapack.dpotri(self.chol_B, lower=1)
+        if info != 0:
+            raise ModelFittingError(f"inverting B failed (LAPACK info {info}).")
+        inv = np.tril(inv)
+        return inv + np.tril(inv, -1).T
+
+    def project(self, Kx: np.ndarray) -> np.ndarray:
+        """``chol_B^-1 L Kx`` for cross-covariances ``Kx`` (n, q) -> (m, q)."""
+        P = self.sqrt_w[:, None] * _diff(Kx, self.pairs)
+        return scipy.linalg.solve_triangular(self.chol_B, P, lower=True, check_finite=False)
+
+    def covariance(self, K: np.ndarray) -> np.ndarray:
+        """Posterior covariance at the training points ``K - K L^T B^-1 L K`` (n, n)."""
+        V = self.project(K)
+        return K - V.T @ V
+
+
+def _objective(f: np.ndarray, a: np.ndarray, pairs: np.ndarray, s: float) -> float:
+    return float(-np.sum(log_ndtr(_diff(f, pairs) / s)) + 0.5 * a @ f)
+
+
+def _factorise(K, C, pairs, s, f):
+    """Likelihood terms, ``B`` and its Cholesky factor at ``f``, plus the Newton target ``(a', f')``."""
+    n = f.shape[0]
+    Af = _diff(f, pairs)
+    z = Af / s
+    log_cdf, r, h, dh = _probit_terms(z)
+    w = h / (s * s)
+    sw = np.sqrt(w)
+    B = sw[:, None] * C * sw[None, :]
+    B[np.diag_indices_from(B)] += 1.0
+    Lb, _ = cholesky_jitter(B)
+    b = _scatter(w * Af + r / s, pairs, n)
+    Kb = K @ b
+    t = scipy.linalg.cho_solve((Lb, True), sw * _diff(Kb, pairs), check_finite=False)
+    a_new = b - _scatter(sw * t, pairs, n)
+    f_new = K @ a_new
+    return (z, log_cdf, r, h, dh, w, sw, Lb), a_new, f_new
+
+
+def _prior_state(n: int, noise: float) -> LaplaceState:
+    e = np.zeros(0)
+    return LaplaceState(
+        f=np.zeros(n), a=np.zeros(n), pairs=np.zeros((0, 2), dtype=np.int64), noise=noise,
+        z=e, log_cdf=e, r=e, h=e, dh=e, w=e, sqrt_w=e, gram=np.zeros((0, 0)),
+        chol_B=np.zeros((0, 0)), logdet_B=0.0, objective=0.0, decrement=0.0, n_iter=0, converged=True,
+    )
+
+
+def laplace_posterior(
+    K: Any,
+    pairs: Any,
+    noise: float,
+    f_init: Any = None,
+    tol: float = 1e-8,
+    max_iter: int = 100,
+    a_init: Any = None,
+) -> LaplaceState:
+    """Newton's method for the MAP latent values and the Laplace approximation (Eq. 2.9, 2.10).
+
+    Args:
+        K: prior covariance (n, n) at the compared points (not inverted; may be singular).
+        pairs: preferences (m, 2) ``[winner, loser]``; ``m == 0`` returns the prior.
+        noise: ``sigma_n`` (> 0) of Eq. 2.7.
+        f_init: warm start (n,) for ``f``. Since ``a = K^-1 f_init`` is not available, one full
+            Newton step is taken from it (the Newton target needs only ``f``); if that is worse
+            than the cold start ``f = 0`` (``S = m log 2``) the cold start is used.
+        a_init: warm start (n,) for ``a``; the start is ``f = K a_init``, which stays a good
+            start when ``K`` changed a little (hyperparameter search). Takes precedence over
+            ``f_init``.
+        tol: stop when ``lambda^2 / 2 <= tol (1 + |S|)`` (Newton decrement, see module docs).
+        max_iter: maximum number of Newton steps.
+
+    Returns:
+        :class:`LaplaceState`; the factorisation held in it is the one at the returned ``f``.
+
+    Raises:
+        InvalidData / InvalidPreference: bad ``K``, ``pairs`` or warm starts.
+        ModelFittingError: the iteration produced non-finite values.
+    """
+    K = _check_kernel_matrix(K)
+    n = K.shape[0]
+    pairs = check_pairs(pairs, n)
+    noise = _check_noise(noise)
+    m = pairs.shape[0]
+    if m == 0:
+        return _prior_state(n, noise)
+    s = math.sqrt(2.0) * noise
+    C = pair_cross_gram(K, pairs, pairs)
+    S_cold = m * _LOG_2
+
+    f, a, S = np.zeros(n), np.zeros(n), S_cold
+    if a_init is not None:
+        a0 = check_finite_1d(a_init, "a_init", n)
+        f0 = K @ a0
+        S0 = _objective(f0, a0, pairs, s)
+        if S0 < S_cold:
+            f, a, S = f0, a0, S0
+    elif f_init is not None:
+        f0 = check_finite_1d(f_init, "f_init", n)
+        _, a1, f1 = _factorise(K, C, pairs, s, f0)
+        S1 = _objective(f1, a1, pairs, s) if np.all(np.isfinite(f1)) else np.inf
+        if S1 < S_cold:
+            f, a, S = f1, a1, S1
+
+    n_steps, converged = 0, False
+    while True:
+        factors, a_new, f_new = _factorise(K, C, pairs, s, f)
+        df, da = f_new - f, a_new - a
+        Ldf = factors[6] * _diff(df, pairs)
+        dec2 = float(da @ df + Ldf @ Ldf)
+        if not (np.isfinite(dec2) and np.all(np.isfinite(f_new))):
+            raise ModelFittingError(
+                "the Newton iteration for the preference posterior produced non-finite values; "
+                "check the kernel hyperparameters (variance far too large?) and the noise."
+            )
+        if 0.5 * dec2 <= tol * (1.0 + abs(S)):
+            converged = True
+            break
+        if n_steps >= max_iter:
+            break
+        Af, Adf = _diff(f, pairs), _diff(df, pairs)
+        af, cross, dd = a @ f, a @ df + da @ f, da @ df
+        t, accepted = 1.0, False
+        for _ in range(_MAX_HALVINGS):
+            S_t = float(-np.sum(log_ndtr((Af + t * Adf) / s)) + 0.5 * (af + t * cross + t * t * dd))
+            if S_t <= S - _ARMIJO * t * dec2:
+                accepted = True
+                break
+            t *= 0.5
+        if not accepted:
+            # no further decrease representable in floating point: we are at the optimum up
+            # to rounding if the decrement is tiny, otherwise report non-convergence
+            converged = 0.5 * dec2 <= 1e-6 * (1.0 + abs(S))
+            break
+        f, a, S = f + t * df, a + t * da, S_t
+        n_steps += 1
+
+    z, log_cdf, r, h, dh, w, sw, Lb = factors
+    return LaplaceState(
+        f=f, a=a, pairs=pairs, noise=noise, z=z, log_cdf=log_cdf, r=r, h=h, dh=dh, w=w, sqrt_w=sw,
+        gram=C, chol_B=Lb, logdet_B=float(2.0 * np.sum(np.log(np.diag(Lb)))),
+        objective=_objective(f, a, pairs, s), decrement=dec2, n_iter=n_steps, converged=converged,
+    )
+
+
+def laplace_predictive(
+    state: LaplaceState, K_cross: np.ndarray, K_test: np.ndarray, full_cov: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """Predictive latent distribution at test points (Eq. 3.4, 3.5).
+
+    Args:
+        state: Laplace solution on the training points.
+        K_cross: ``kappa`` (n, q), prior covariance between training and test points.
+        K_test: prior covariance of the test points, (q, q) if ``full_cov`` else its diagonal (q,).
+
+    Returns:
+        ``(mu, var)`` with ``mu = kappa^T a`` (q,) and ``var`` (q,) clipped at 0, or
+        ``(mu, cov)`` with ``cov = K** - kappa^T L^T B^-1 L kappa`` (q, q).
+    """
+    mean = K_cross.T @ state.a
+    if state.n_pairs == 0:
+        return mean, np.array(K_test, dtype=float, copy=True)
+    V = state.project(K_cross)
+    if full_cov:
+        cov = K_test - V.T @ V
+        return mean, 0.5 * (cov + cov.T)
+    return mean, np.maximum(K_test - np.sum(V * V, axis=0), 0.0)
+
+
+def laplace_evidence_gradient(
+    K: np.ndarray, dK: np.ndarray, state: LaplaceState, noise_gradient: bool = False
+) -> np.ndarray:
+    """Gradient of ``log Z`` (Eq. 2.12c) w.r.t. log kernel parameters (and ``log sigma_n``).
+
+    Includes the implicit dependence through ``f_MAP`` (formulas in the module docstring).
+
+    Args:
+        K: prior covariance (n, n) the state was computed with.
+        dK: ``dK/dtheta`` (n, n, P), ``theta`` in log space (as returned by the kernels).
+        state: converged :class:`LaplaceState` for ``K``.
+        noise_gradient: append ``d log Z / d log sigma_n``.
+
+    Returns:
+        (P,) or (P + 1,) array.
+    """
+    n = K.shape[0]
+    P = dK.shape[2]
+    m = state.n_pairs
+    if m == 0:
+        return np.zeros(P + (1 if noise_gradient else 0))
+    pairs, sw, a = state.pairs, state.sqrt_w, state.a
+    s = math.sqrt(2.0) * state.noise
+    Binv = state.B_inverse()
+    e = np.clip(1.0 - np.diag(Binv), 0.0, 1.0)  # w_k (A Sigma A^T)_kk
+    dh_over_h = np.divide(state.dh, state.h, out=np.zeros(m), where=state.h > 1e-300)
+
+    def apply_R(x: np.ndarray) -> np.ndarray:  # R x = L^T B^-1 L x
+        return _scatter(sw * (Binv @ (sw * _diff(x, pairs))), pairs, n)
+
+    g_f = -0.5 * _scatter(dh_over_h * e / s, pairs, n)
+    v = g_f - apply_R(K @ g_f)
+
+    Q = sw[:, None] * Binv * sw[None, :]
+    At = _incidence(pairs, n).T.tocsr()
+    R = np.asarray(At @ np.asarray(At @ Q).T)  # A^T Q A, Q symmetric
+    dK_a = np.tensordot(a, dK, axes=([0], [0]))  # (n, P); dK symmetric in its first two axes
+    trace = R.ravel() @ dK.reshape(n * n, P)
+    grad = (0.5 * a + v) @ dK_a - 0.5 * trace
+    if not noise_gradient:
+        return grad
+    z, r, h = state.z, state.r, state.h
+    explicit = -np.sum(r * z) + 0.5 * np.sum(e * (z * dh_over_h + 2.0))
+    q = _scatter((h * z - r) / s, pairs, n)
+    Kq = K @ q
+    sigma_q = Kq - K @ apply_R(Kq)
+    return np.append(grad, explicit + g_f @ sigma_q)
+
+
+# ---------------------------------------------------------------------------------------------
+# model
+# ---------------------------------------------------------------------------------------------
+class GPPreference:
+    """GP preference model over outcomes (§3.1.2), Laplace approximation, evidence-fitted kernel.
+
+    Args:
+        kernel: a :class:`~prefgrasp_core.gp.kernels.Kernel` (its theta is the optimiser's start);
+            ``None`` builds an ARD squared exponential (Eq. 2.2) on the input dimension at fit time.
+        noise: ``sigma_n`` of Eq. 2.7 (fixed unless ``fit_noise``).
+        fit_noise: also optimise ``log sigma_n`` (off by default: only ``sigma_f / sigma_n`` is
+            identifiable from preferences, see module docs).
+        noise_bounds: natural-unit bounds of ``sigma_n`` when fitted.
+        n_restarts: total number of optimiser starts; the first from the kernel's theta, the
+            others log-uniform inside the bounds, drawn from the ``rng`` given to :meth:`fit`.
+        standardize_x: standardise input columns before the kernel (lengthscales then refer
+            to standardised units).
+        optimize: maximise the evidence; otherwise keep the kernel's hyperparameters.
+        newton_tol, max_newton_iter: Newton stopping rule (:func:`laplace_posterior`).
+        jitter: nugget added to the diagonal of ``K``. ``K`` is never inverted; the nugget keeps
+            the prior proper when inputs coincide, so that the posterior density (and the KL of
+            the active-learning criterion) is defined.
+    """
+
+    def __init__(
+        self,
+        kernel: Kernel | None = None,
+        noise: float = 1.0,
+        fit_noise: bool = False,
+        noise_bounds: tuple[float, float] = (1e-2, 1e1),
+        n_restarts: int = 1,
+        standardize_x: bool = True,
+        optimize: bool = True,
+        newton_tol: float = 1e-8,
+        max_newton_iter: int = 100,
+        jitter: float = 1e-8,
+    ) -> None:
+        if kernel is not None and not isinstance(kernel, Kernel):
+            raise ConfigError(f"kernel must be a Kernel instance or None, got {type(kernel).__name__}.")
+        self.kernel = kernel
+        self.noise = _check_noise(noise)
+        self.fit_noise = bool(fit_noise)
+        lo, hi = (float(b) for b in noise_bounds)
+        if not (0.0 < lo <= hi and np.isfinite(hi)):
+            raise ConfigError(f"noise_bounds must be finite, positive and ordered, got {noise_bounds}.")
+        self.noise_bounds = (lo, hi)
+        if int(n_restarts) < 1:
+            raise ConfigError(f"n_restarts is the total number of optimiser starts and must be >= 1, got {n_restarts}.")
+        self.n_restarts = int(n_restarts)
+        self.standardize_x = bool(standardize_x)
+        self.optimize = bool(optimize)
+        if not (newton_tol > 0.0):
+            raise ConfigError(f"newton_tol must be positive, got {newton_tol}.")
+        self.newton_tol = float(newton_tol)
+        if int(max_newton_iter) < 1:
+            raise ConfigError(f"max_newton_iter must be >= 1, got {max_newton_iter}.")
+        self.max_newton_iter = int(max_newton_iter)
+        if not (jitter >= 0.0):
+            raise ConfigError(f"jitter must be non-negative, got {jitter}.")
+        self.jitter = float(jitter)
+        self.kernel_: Kernel | None = None
+        self.noise_: float = self.noise
+        self.X_train_: np.ndarray | None = None
+        self.pairs_: np.ndarray | None = None
+        self.fit_info_: dict = {}
+        self._scaler: Standardizer | None = None
+        self._Z: np.ndarray | None = None
+        self._K: np.ndarray | None = None
+        self._state: LaplaceState | None = None
+
+    # ---- helpers -------------------------------------------------------------------------
+    def _require_fitted(self) -> LaplaceState:
+        if self._state is None:
+            raise ModelFittingError("GPPreference is not fitted; call fit(X, pairs) first.")
+        return self._state
+
+    def _transform(self, X: Any, name: str) -> np.ndarray:
+        X = check_finite_2d(X, name)
+        if X.shape[1] != self._Z.shape[1]:
+            raise InvalidData(f"{name} has {X.shape[1]} columns but the model was fitted on {self._Z.shape[1]}.")
+        return self._scaler.transform(X) if self._scaler is not None else X
+
+    def _gram(self, kernel: Kernel, Z: np.ndarray, eval_gradient: bool):
+        out = kernel(Z, eval_gradient=eval_gradient)
+        K, dK = out if eval_gradient else (out, None)
+        K = K + self.jitter * np.eye(K.shape[0])
+        return K, dK
+
+    def _split(self, x: np.ndarray, kernel: Kernel) -> tuple[np.ndarray, float]:
+        P = kernel.n_params
+        expected = P + (1 if self.fit_noise else 0)
+        x = np.asarray(x, dtype=float).ravel()
+        if x.shape != (expected,):
+            raise InvalidData(
+                f"theta must have {expected} entries (kernel theta"
+                f"{' + log noise' if self.fit_noise else ''}), got {x.shape[0]}."
+            )
+        noise = float(np.exp(x[P])) if self.fit_noise else self.noise
+        return x[:P], noise
+
+    def _evidence(self, kernel, Z, pairs, x, a_init, eval_gradient):
+        theta, noise = self._split(x, kernel)
+        k = kernel.clone_with_theta(theta)
+        K, dK = self._gram(k, Z, eval_gradient)
+        state = laplace_posterior(K, pairs, noise, tol=self.newton_tol, max_iter=self.max_newton_iter, a_init=a_init)
+        if not eval_gradient:
+            return state.log_evidence, None, state, K
+        grad = laplace_evidence_gradient(K, dK, state, noise_gradient=self.fit_noise)
+        return state.log_evidence, grad, state, K
+
+    # ---- fitting -------------------------------------------------------------------------
+    def fit(self, X: Any, pairs: Any, rng: np.random.Generator | None = None, f_init: Any = None) -> "GPPreference":
+        """Fit the latent posterior and (if ``optimize``) the hyperparameters by evidence maximisation.
+
+        Args:
+            X: outcome points (n, d), finite, n >= 1.
+            pairs: preferences (m, 2) of integer ``[winner, loser]`` row indices into ``X``; m = 0 gives
+                the prior and skips hyperparameter optimisation.
+            rng: generator for the random optimiser restarts (needed when ``n_restarts > 1``).
+            f_init: warm start (n,) for the MAP latent values.
+
+        Hyperparameters maximise Eq. 2.12c with L-BFGS-B on the analytic gradient; each evaluation
+        solves the Laplace problem warm-started from the previous evaluation's solution.
+        Results are stored in ``kernel_``, ``noise_``, ``latent_`` and ``fit_info_`` (log_evidence,
+        theta, noise, n_newton (total Newton steps), n_evals, converged, optimizer_message).
+
+        Raises:
+            InvalidData / InvalidPreference: bad inputs. ConfigError: restarts without ``rng``.
+            ModelFittingError: every evaluation of the evidence failed.
+        """
+        X = check_finite_2d(X, "X")
+        n, d = X.shape
+        pairs = check_pairs(pairs, n)
+        if f_init is not None:
+            f_init = check_finite_1d(f_init, "f_init", n)
+        if rng is not None and not isinstance(rng, np.random.Generator):
+            raise ConfigError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}.")
+        scaler = Standardizer().fit(X) if self.standardize_x else None
+        Z = scaler.transform(X) if scaler is not None else X
+        kernel = self.kernel if self.kernel is not None else kernel_from_spec("se", d)
+        kernel = kernel.clone_with_theta(kernel.theta)
+
+        x0 = kernel.theta
+        bounds = np.asarray(kernel.bounds, dtype=float).reshape(-1, 2)
+        if self.fit_noise:
+            lo, hi = np.log(self.noise_bounds)
+            x0 = np.append(x0, np.clip(np.log(self.noise), lo, hi))
+            bounds = np.vstack([bounds, [lo, hi]])
+
+        info = {"n_newton": 0, "n_evals": 0, "optimizer_message": "not optimised"}
+        x_best = x0
+        warm = None
+        if f_init is not None and pairs.shape[0] > 0:
+            K0, _ = self._gram(kernel, Z, False)
+            warm = laplace_posterior(
+                K0, pairs, self._split(x0, kernel)[1], f_init=f_init, tol=self.newton_tol, max_iter=self.max_newton_iter
+            ).a
+        if self.optimize and pairs.shape[0] > 0 and x0.size > 0:
+            x_best, warm = self._optimise(kernel, Z, pairs, x0, bounds, rng, warm, info)
+
+        theta, noise = self._split(x_best, kernel)
+        kernel.theta = theta
+        K, _ = self._gram(kernel, Z, False)
+        state = laplace_posterior(K, pairs, noise, tol=self.newton_tol, max_iter=self.max_newton_iter, a_init=warm)
+        info["n_newton"] += state.n_iter
+        self.kernel_, self.noise_ = kernel, noise
+        self.X_train_, self.pairs_ = X, pairs
+        self._scaler, self._Z, self._K, self._state = scaler, Z, K, state
+        self.fit_info_ = {
+            "log_evidence": float(state.log_evidence),
+            "theta": [float(t) for t in x_best],
+            "noise": float(noise),
+            "n_newton": int(info["n_newton"]),
+            "n_evals": int(info["n_evals"]),
+            "converged": bool(state.converged),
+            "optimizer_message": str(info["optimizer_message"]),
+        }
+        return self
+
+    def _optimise(self, kernel, Z, pairs, x0, bounds, rng, warm, info):
+        starts = [x0]
+        if self.n_restarts > 1:
+            if rng is None:
+                raise ConfigError(
+                    f"n_restarts={self.n_restarts} needs random starts: pass rng=np.random.default_rng(seed) to fit."
+                )
+            if not np.all(np.isfinite(bounds)):
+                raise ConfigError("random restarts need finite hyperparameter bounds.")
+            starts += [rng.uniform(bounds[:, 0], bounds[:, 1]) for _ in range(self.n_restarts - 1)]
+        cache = {"a": warm}
+
+        def negative_evidence(x):
+            info["n_evals"] += 1
+            try:
+                logz, grad, state, _ = self._evidence(kernel, Z, pairs, x, cache["a"], True)
+            except ModelFittingError:
+                return np.inf, np.zeros_like(x)
+            info["n_newton"] += state.n_iter
+            if not (np.isfinite(logz) and np.all(np.isfinite(grad))):
+                return np.inf, np.zeros_like(x)
+            cache["a"] = state.a
+            return -logz, -grad
+
+        best_x, best_val, best_a, messages = None, np.inf, warm, []
+        for start in starts:
+            cache["a"] = best_a
+            res = scipy.optimize.minimize(
+                negative_evidence, np.clip(start, bounds[:, 0], bounds[:, 1]), jac=True,
+                method="L-BFGS-B", bounds=bounds, options={"maxiter": 200},
+            )
+            messages.append(str(res.message))
+            if np.isfinite(res.fun) and res.fun < best_val:
+                best_x, best_val = np.asarray(res.x, dtype=float), float(res.fun)
+                best_a = cache["a"]
+        if best_x is None:
+            raise ModelFittingError(
+                "every evaluation of the preference-model evidence failed; check the data and "
+                "the kernel bounds (or fit with optimize=False)."
+            )
+        info["optimizer_message"] = "; ".join(messages)
+        return best_x, best_a
+
+    # ---- prediction ----------------------------------------------------------------------
+    @property
+    def latent_(self) -> np.ndarray:
+        """MAP latent values at the training points (n,)."""
+        return self._require_fitted().f.copy()
+
+    @property
+    def state_(self) -> LaplaceState:
+        """The Laplace solution at the training points."""
+        return self._require_fitted()
+
+    @property
+    def K_train_(self) -> np.ndarray:
+        """Prior covariance (n, n) at the (standardised) training inputs, including the nugget."""
+        self._require_fitted()
+        return self._K
+
+    def posterior(self) -> tuple[np.ndarray, np.ndarray]:
+        """Laplace posterior at the training points: mean (n,) and covariance (n, n) (Eq. 2.10c)."""
+        state = self._require_fitted()
+        return state.f.copy(), state.covariance(self._K)
+
+    def predict(self, Xs: Any, full_cov: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Predictive latent mean (q,) and variance (q,) or covariance (q, q) (Eq. 3.4, 3.5)."""
+        state = self._require_fitted()
+        Zs = self._transform(Xs, "Xs")
+        kappa = self.kernel_(self._Z, Zs)
+        K_test = self.kernel_(Zs) if full_cov else self.kernel_.diag(Zs)
+        return laplace_predictive(state, kappa, K_test, full_cov)
+
+    def prob_prefer(self, Xa: Any, Xb: Any, chunk: int = 512) -> np.ndarray:
+        """``p(Xa[i] > Xb[i] | D)`` (q,) from the joint predictive of each pair (Eq. 3.6)."""
+        state = self._require_fitted()
+        Za, Zb = self._transform(Xa, "Xa"), self._transform(Xb, "Xb")
+        if Za.shape[0] != Zb.shape[0]:
+            raise InvalidData(f"Xa has {Za.shape[0]} rows but Xb has {Zb.shape[0]}; give one row per pair.")
+        out = np.empty(Za.shape[0])
+        for start in range(0, Za.shape[0], chunk):
+            sl = slice(start, start + chunk)
+            ka, kb = self.kernel_(self._Z, Za[sl]), self.kernel_(self._Z, Zb[sl])
+            mu_a, mu_b = ka.T @ state.a, kb.T @ state.a
+            kab = np.diag(self.kernel_(Za[sl], Zb[sl]))
+            var_diff = self.kernel_.diag(Za[sl]) + self.kernel_.diag(Zb[sl]) - 2.0 * kab
+            if state.n_pairs:
+                Va, Vb = state.project(ka), state.project(kb)
+                var_diff = var_diff - np.sum((Va - Vb) ** 2, axis=0)
+            out[sl] = predictive_preference(mu_a - mu_b, var_diff, self.noise_)
+        return out
+
+    def log_evidence(self, theta: Any = None, eval_gradient: bool = False):
+        """Laplace log evidence (Eq. 2.12c) of the training data at ``theta``.
+
+        ``theta`` = kernel theta (log space), plus ``log sigma_n`` as last entry if ``fit_noise``;
+        ``None`` means the fitted values. Returns ``log Z`` or ``(log Z, gradient)``.
+        The fitted model is not modified.
+        """
+        state = self._require_fitted()
+        if theta is None:
+            theta = self.kernel_.theta
+            if self.fit_noise:
+                theta = np.append(theta, np.log(self.noise_))
+        logz, grad, _, _ = self._evidence(self.kernel_, self._Z, self.pairs_, theta, state.a, eval_gradient)
+        return (logz, grad) if eval_gradient else logz
+
+    # ---- serialisation -------------------------------------------------------------------
+    def _params(self) -> dict:
+        return {
+            "noise": self.noise,
+            "fit_noise": self.fit_noise,
+            "noise_bounds": list(self.noise_bounds),
+            "n_restarts": self.n_restarts,
+            "standardize_x": self.standardize_x,
+            "optimize": self.optimize,
+            "newton_tol": self.newton_tol,
+            "max_newton_iter": self.max_newton_iter,
+            "jitter": self.jitter,
+        }
+
+    def to_dict(self) -> dict:
+        """JSON-safe description: settings, initial kernel and (if fitted) data and solution."""
+        d = {
+            "type": "gp_preference",
+            "params": self._params(),
+            "kernel": None if self.kernel is None else self.kernel.to_dict(),
+            "fitted": None,
+        }
+        if self._state is not None:
+            d["fitted"] = {
+                "kernel": self.kernel_.to_dict(),
+                "noise": self.noise_,
+                "X": self.X_train_.tolist(),
+                "pairs": self.pairs_.tolist(),
+                "a": self._state.a.tolist(),
+                "scaler": None if self._scaler is None else self._scaler.to_dict(),
+                "fit_info": self.fit_info_,
+            }
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "GPPreference":
+        """Rebuild a model written by :meth:`to_dict` (the posterior is re-factorised at the stored solution)."""
+        if not isinstance(d, dict) or d.get("type") != "gp_preference":
+            raise ConfigError("not a GPPreference dict (expected type 'gp_preference').")
+        p = d["params"]
+        model = cls(
+            kernel=None if d.get("kernel") is None else Kernel.from_dict(d["kernel"]),
+            noise=p["noise"], fit_noise=p["fit_noise"], noise_bounds=tuple(p["noise_bounds"]),
+            n_restarts=p["n_restarts"], standardize_x=p["standardize_x"], optimize=p["optimize"],
+            newton_tol=p["newton_tol"], max_newton_iter=p["max_newton_iter"], jitter=p["jitter"],
+        )
+        fitted = d.get("fitted")
+        if fitted:
+            X = check_finite_2d(fitted["X"], "X")
+            pairs = check_pairs(np.asarray(fitted["pairs"], dtype=np.int64).reshape(-1, 2), X.shape[0])
+            kernel = Kernel.from_dict(fitted["kernel"])
+            scaler = None if fitted.get("scaler") is None else Standardizer.from_dict(fitted["scaler"])
+            Z = scaler.transform(X) if scaler is not None else X
+            K, _ = model._gram(kernel, Z, False)
+            noise = float(fitted["noise"])
+            state = laplace_posterior(
+                K, pairs, noise, tol=model.newton_tol, max_iter=model.max_newton_iter,
+                a_init=np.asarray(fitted["a"], dtype=float),
+            )
+            model.kernel_, model.noise_ = kernel, noise
+            model.X_train_, model.pairs_ = X, pairs
+            model._scaler, model._Z, model._K, model._state = scaler, Z, K, state
+            model.fit_info_ = dict(fitted.get("fit_info") or {})
+        return model
+
+
+def predictive_preference(mean_diff: Any, var_diff: Any, noise: float) -> np.ndarray:
+    """Eq. 3.6: ``Phi(mean_diff / sqrt(2 sigma_n^2 + var_diff))``, ``var_diff = S_rr + S_ss - 2 S_rs``."""
+    var_diff = np.maximum(np.asarray(var_diff, dtype=float), 0.0)
+    return ndtr(np.asarray(mean_diff, dtype=float) / np.sqrt(2.0 * noise * noise + var_diff))
+

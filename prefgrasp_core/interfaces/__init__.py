@@ -1,0 +1,23 @@
+"""Abstract interfaces and the plain data types they exchange."""
+
+from .components import (
+    CandidateGenerator,
+    LowerPolicy,
+    PreferenceOracle,
+    PreferenceRewardModel,
+    QueryScheme,
+    RegressionRewardModel,
+    RewardModel,
+    Selection,
+    UpperPolicy,
+    as_matrix,
+    as_pairs,
+)
+from .task import Simulator, Task, Trajectory
+from .types import ANSWERS, Answer, EvaluationResult, GlobalContext, LocalContext, Query, Rollout, finite_vector
+
+__all__ = [
+    "ANSWERS", "Answer", "CandidateGenerator", "EvaluationResult", "GlobalContext", "LocalContext", "LowerPolicy",
+    "PreferenceOracle", "PreferenceRewardModel", "Query", "QueryScheme", "RegressionRewardModel", "RewardModel",
+    "Rollout", "Selection", "Simulator", "Task", "Trajectory", "UpperPolicy", "as_matrix", "as_pairs", "finite_vector",
+]

@@ -1,0 +1,230 @@
+"""Abstract interfaces of the learner's components.
+
+Public methods validate shapes and finiteness and then call the protected method a plugin implements.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from ..errors import InvalidData, InvalidPreference
+from .types import Answer, ANSWERS, GlobalContext, LocalContext, Query, Rollout
+
+__all__ = [
+    "CandidateGenerator",
+    "RewardModel",
+    "PreferenceRewardModel",
+    "RegressionRewardModel",
+    "LowerPolicy",
+    "UpperPolicy",
+    "Selection",
+    "PreferenceOracle",
+    "QueryScheme",
+    "as_matrix",
+    "as_pairs",
+]
+
+
+def as_matrix(X: Any, name: str, dim: int | None = None, min_rows: int = 0) -> np.ndarray:
+    """(n, d) float64 array check: refuses NaN/inf, wrong ndim/width, fewer than ``min_rows`` rows."""
+    arr = np.asarray(X, dtype=float)
+    if arr.ndim != 2:
+        raise InvalidData(f"{name} must be a 2-D array (n, d), got shape {arr.shape}")
+    if dim is not None and arr.shape[1] != dim:
+        raise InvalidData(f"{name} must have {dim} columns, got {arr.shape[1]}")
+    if arr.shape[0] < min_rows:
+        raise InvalidData(f"{name} needs at least {min_rows} rows, got {arr.shape[0]}")
+    if not np.all(np.isfinite(arr)):
+        raise InvalidData(f"{name} contains NaN or inf")
+    return arr
+
+
+def as_pairs(pairs: Any, n: int) -> np.ndarray:
+    """(m, 2) int array of [winner, loser] indices into n items; refuses self-pairs and unknown items."""
+    arr = np.asarray(pairs)
+    if arr.size == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise InvalidPreference(f"preferences must be an (m, 2) array of [winner, loser] indices, got shape {arr.shape}")
+    if arr.dtype.kind not in "iu":
+        if arr.dtype.kind == "f" and np.all(np.isfinite(arr)) and np.all(arr == np.round(arr)):
+            arr = arr.astype(np.int64)
+        else:
+            raise InvalidPreference("preference indices must be integers")
+    arr = arr.astype(np.int64)
+    bad = np.flatnonzero((arr < 0).any(axis=1) | (arr >= n).any(axis=1))
+    if bad.size:
+        raise InvalidPreference(f"preference {bad[0]} {arr[bad[0]].tolist()} names an item outside 0..{n - 1}")
+    same = np.flatnonzero(arr[:, 0] == arr[:, 1])
+    if same.size:
+        raise InvalidPreference(f"preference {same[0]} compares item {arr[same[0], 0]} with itself")
+    return arr
+
+
+class CandidateGenerator(ABC):
+    """Proposes local contexts s^k_i (with matching errors d) for an option given the global context."""
+
+    def generate(self, task, context: GlobalContext, option: int, n: int, rng: np.random.Generator) -> list[LocalContext]:
+        if n < 1:
+            raise InvalidData(f"number of candidates must be >= 1, got {n}")
+        cands = self._generate(task, context, option, n, rng)
+        if not cands:
+            raise InvalidData(f"candidate generator {type(self).__name__} produced no candidates for {context.key!r}")
+        for c in cands:
+            if c.s.shape != (task.context_dim,) or not np.all(np.isfinite(c.s)) or not np.isfinite(c.matching_error):
+                raise InvalidData(f"candidate generator {type(self).__name__} produced an invalid candidate {c.s!r}")
+        return cands
+
+    @abstractmethod
+    def _generate(self, task, context: GlobalContext, option: int, n: int, rng: np.random.Generator) -> list[LocalContext]:
+        ...
+
+
+class RewardModel(ABC):
+    """A probabilistic reward model with a Gaussian predictive distribution."""
+
+    input_dim: int
+
+    def predict(self, X: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Predictive mean (q,) and variance (q,) of the latent reward at X (q, d)."""
+        return self._predict(as_matrix(X, "X", self.input_dim))
+
+    @abstractmethod
+    def _predict(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        ...
+
+    @abstractmethod
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe state for checkpoints."""
+
+
+class PreferenceRewardModel(RewardModel):
+    """Learns a latent reward from pairwise preferences (thesis Eq. 2.7–2.12, 3.3–3.6)."""
+
+    def fit(self, X: Any, pairs: Any, rng: np.random.Generator | None = None, optimize: bool = True):
+        X = as_matrix(X, "X", self.input_dim, min_rows=1)
+        self._fit(X, as_pairs(pairs, X.shape[0]), rng, optimize)
+        return self
+
+    @abstractmethod
+    def _fit(self, X: np.ndarray, pairs: np.ndarray, rng, optimize: bool) -> None:
+        ...
+
+    @abstractmethod
+    def prob_prefer(self, Xa: np.ndarray, Xb: np.ndarray) -> np.ndarray:
+        """p(a > b | D) for rows of Xa (q, d) and Xb (q, d) (Eq. 3.6)."""
+
+    @abstractmethod
+    def information_gain(self, X: np.ndarray, pairs: np.ndarray, candidate: tuple[int, int]) -> float:
+        """Expected information gain (nats) of asking ``candidate`` given data (X, pairs) (Eq. 3.7 or variant)."""
+
+
+class RegressionRewardModel(RewardModel):
+    """Learns R(x) from noisy reward targets (thesis Eq. 3.1–3.2)."""
+
+    def fit(self, X: Any, y: Any, rng: np.random.Generator | None = None):
+        X = as_matrix(X, "X", self.input_dim, min_rows=1)
+        y = np.asarray(y, dtype=float)
+        if y.shape != (X.shape[0],) or not np.all(np.isfinite(y)):
+            raise InvalidData(f"targets y must be finite with shape ({X.shape[0]},), got {y.shape}")
+        self._fit(X, y, rng)
+        return self
+
+    @abstractmethod
+    def _fit(self, X: np.ndarray, y: np.ndarray, rng) -> None:
+        ...
+
+
+class LowerPolicy(ABC):
+    """pi^k(omega | s): a Gaussian over motion parameters given the local context (one per option)."""
+
+    context_dim: int
+    param_dim: int
+
+    def sample(self, S: Any, rng: np.random.Generator) -> np.ndarray:
+        """One omega per context row: S (n, d_s) -> (n, d_omega)."""
+        return self._sample(as_matrix(S, "contexts S", self.context_dim, 1), rng)
+
+    def mean_action(self, S: Any) -> np.ndarray:
+        return self._mean_action(as_matrix(S, "contexts S", self.context_dim, 1))
+
+    def update(self, S: Any, W: Any, R: Any) -> dict[str, Any]:
+        S = as_matrix(S, "contexts S", self.context_dim, 2)
+        W = as_matrix(W, "motion parameters W", self.param_dim, S.shape[0])
+        R = np.asarray(R, dtype=float)
+        if W.shape[0] != S.shape[0] or R.shape != (S.shape[0],) or not np.all(np.isfinite(R)):
+            raise InvalidData(f"policy update needs matching finite S {S.shape}, W {W.shape}, R {R.shape}")
+        return self._update(S, W, R)
+
+    @abstractmethod
+    def _sample(self, S: np.ndarray, rng: np.random.Generator) -> np.ndarray: ...
+
+    @abstractmethod
+    def _mean_action(self, S: np.ndarray) -> np.ndarray: ...
+
+    @abstractmethod
+    def _update(self, S: np.ndarray, W: np.ndarray, R: np.ndarray) -> dict[str, Any]: ...
+
+    @abstractmethod
+    def to_dict(self) -> dict[str, Any]: ...
+
+
+@dataclass(frozen=True)
+class Selection:
+    """The upper-level choice: option, index of the chosen candidate, and every candidate's score."""
+
+    option: int
+    candidate: int
+    scores: Mapping[int, np.ndarray]
+
+
+Predictor = Callable[[int, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+Sampler = Callable[[int, np.ndarray, int, np.random.Generator], np.ndarray]
+
+
+class UpperPolicy(ABC):
+    """pi_u: chooses (s*, k*) from the candidates of every option (thesis §3.2.1)."""
+
+    def select(
+        self,
+        candidates: Mapping[int, Sequence[LocalContext]],
+        predict: Predictor,
+        sample: Sampler,
+        counts: Mapping[int, int],
+        rng: np.random.Generator,
+        explore: bool = True,
+    ) -> Selection:
+        if not candidates or any(len(c) == 0 for c in candidates.values()):
+            raise InvalidData("the upper-level policy needs at least one candidate per option")
+        return self._select(candidates, predict, sample, counts, rng, explore)
+
+    @abstractmethod
+    def _select(self, candidates, predict: Predictor, sample: Sampler, counts, rng, explore: bool) -> Selection: ...
+
+
+class PreferenceOracle(ABC):
+    """Answers preference queries. A person may answer ``equal`` or ``skip``; a synthetic oracle never skips."""
+
+    def ask(self, query: Query) -> Answer:
+        answer = self._ask(query)
+        if answer not in ANSWERS:
+            raise InvalidPreference(f"oracle {type(self).__name__} answered {answer!r}; valid answers: {ANSWERS}")
+        return answer
+
+    @abstractmethod
+    def _ask(self, query: Query) -> Answer: ...
+
+    def close(self) -> None:
+        """Release resources (servers, terminals)."""
+
+
+class QueryScheme(ABC):
+    """Chooses the stored rollout that the newest rollout is compared with (thesis: the previous one)."""
+
+    @abstractmethod
+    def partner(self, new: int, candidates: Sequence[int], learner: Any, rng: np.random.Generator) -> int | None:
+        """Index (into the outcome list) to pair with outcome ``new``, from ``candidates``; None asks nothing."""

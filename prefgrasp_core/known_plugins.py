@@ -1,0 +1,75 @@
+"""Reads ``registry.toml``, the checked index of first-party and known plugins.
+
+The file is looked up at ``$PREFGRASP_REGISTRY``, else at the source tree's root (editable installs and checkouts).
+Entry points remain the runtime truth; this index only tells users what else exists and how to install it.
+"""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from .errors import ConfigError
+
+__all__ = ["KnownPlugin", "load_known_plugins", "known_by_kind", "registry_path"]
+
+
+class KnownPlugin(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    distribution: str
+    path: str | None = None
+    summary: str = ""
+    provides: dict[str, list[str]] = Field(default_factory=dict)
+    entry_point: str
+    conformance: str = "n/a"
+    expected_failures: list[str] = Field(default_factory=list)
+
+    @property
+    def install(self) -> str:
+        return f"pip install {self.path}" if self.path else f"pip install {self.distribution}"
+
+
+def registry_path() -> Path | None:
+    env = os.environ.get("PREFGRASP_REGISTRY")
+    if env:
+        return Path(env)
+    candidate = Path(__file__).resolve().parent.parent / "registry.toml"
+    return candidate if candidate.exists() else None
+
+
+@lru_cache(maxsize=4)
+def _load(path: str | None) -> tuple[KnownPlugin, ...]:
+    if path is None:
+        return ()
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ConfigError(f"cannot read the plugin index {path}: {exc}") from exc
+    plugins = []
+    for i, raw in enumerate(data.get("plugin", [])):
+        try:
+            plugins.append(KnownPlugin(**raw))
+        except Exception as exc:
+            raise ConfigError(f"{path}: [[plugin]] #{i + 1} is invalid: {exc}") from exc
+    return tuple(plugins)
+
+
+def load_known_plugins() -> tuple[KnownPlugin, ...]:
+    path = registry_path()
+    return _load(str(path) if path else None)
+
+
+def known_by_kind() -> dict[str, dict[str, dict[str, Any]]]:
+    """{kind: {component name: {"distribution", "install"}}} from the index."""
+    out: dict[str, dict[str, dict[str, Any]]] = {}
+    for plugin in load_known_plugins():
+        for kind, names in plugin.provides.items():
+            for name in names:
+                out.setdefault(kind, {})[name] = {"distribution": plugin.distribution, "install": plugin.install}
+    return out

@@ -1,0 +1,67 @@
+"""Learning curves like the thesis's figures: mean ± std over trials, one line per variant."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+__all__ = ["plot_run", "load_curves"]
+
+PANELS = (
+    ("mean_reward", "average true reward"),
+    ("regret", "regret (best reachable − achieved)"),
+    ("correct_option_rate", "correct option"),
+    ("success_rate", "success rate"),
+    ("queries", "preference queries"),
+)
+
+
+def load_curves(run_dir: Path) -> dict[str, dict]:
+    """{variant: aggregated summary} of an experiment directory, or {"default": summary} of a flat one."""
+    run_dir = Path(run_dir)
+    top = run_dir / "summary.json"
+    if not top.exists():
+        return {}
+    data = json.loads(top.read_text())
+    if "variants" in data:
+        return data["variants"]
+    return {"default": data}
+
+
+def plot_run(run_dir: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    run_dir = Path(run_dir)
+    curves = load_curves(run_dir)
+    if not curves:
+        return []
+    panels = [(k, t) for k, t in PANELS
+              if any(any(row.get(k) is not None for row in c["curve"]) for c in curves.values())]
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4), squeeze=False)
+    for ax, (key, title) in zip(axes[0], panels):
+        for name, c in curves.items():
+            x = np.array([row["rollouts"] for row in c["curve"]], float)
+            y = np.array([np.nan if row.get(key) is None else row[key] for row in c["curve"]], float)
+            ax.plot(x, y, label=name)
+            std = [row.get(key + "_std") for row in c["curve"]]
+            if all(s is not None for s in std):
+                s = np.array(std, float)
+                ax.fill_between(x, y - s, y + s, alpha=0.2)
+        ax.set_title(title)
+        ax.set_xlabel("rollouts")
+        ax.grid(alpha=0.3)
+        if key in ("correct_option_rate", "success_rate"):
+            ax.set_ylim(0, 1.02)
+    if len(curves) > 1:
+        axes[0][0].legend(fontsize=8)
+    fig.tight_layout()
+    out = run_dir / "figures"
+    out.mkdir(exist_ok=True)
+    path = out / "learning_curves.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [path]

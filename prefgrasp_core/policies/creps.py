@@ -1,0 +1,621 @@
+"""Contextual relative entropy policy search (REPS) with CECER covariance shrinkage.
+
+The lower-level policy of one option is a linear-Gaussian policy over motion parameters
+omega (d_omega,) given a context s (ds,) (Eq. 3.12a),
+
+    pi(omega | s) = N(omega | phi(s)^T w, Sigma),   w (M', d_omega),  Sigma (d_omega, d_omega),
+
+with RBF context features phi (see :mod:`prefgrasp_core.policies.features`). One update from
+N samples (s_i, omega_i, R_i) drawn from the current policy q does:
+
+1. Dual of contextual REPS (Eq. 2.22), sample version with V(s) = phi_V(s)^T v,
+
+       g(eta, v) = eta * eps + v^T phi_hat + eta * log (1/N) sum_i exp((R_i - V(s_i)) / eta),
+
+   phi_hat = (1/N) sum_i phi_V(s_i), minimised over (log eta, v) by L-BFGS-B with the analytic
+   gradient (:func:`reps_dual`). At the optimum the weights below have KL(d || uniform) = eps
+   (or less, if the bound cannot be reached) and match the observed feature mean.
+2. Sample weights d_i proportional to exp((R_i - V(s_i)) / eta) (Eq. 2.23), normalised to sum 1.
+3. Weighted maximum likelihood mean weights (Eq. 3.14), w = (Phi^T D Phi + ridge I)^-1 Phi^T D Omega.
+4. Weighted covariance of the residuals (Eq. 3.12b) with denominator 1 - sum_i d_i^2.
+5. CECER (Eq. 3.15-3.16): Sigma = lambda Sigma_q + (1 - lambda) Sigma_omega with lambda chosen so
+   that the entropy (Eq. 2.14) drops by Delta H = alpha * N_eff, N_eff = 1 / sum_i d_i^2.
+6. Symmetrise Sigma and floor its eigenvalues so that it stays positive definite.
+
+Deviations from the thesis, all deliberate:
+
+* Rewards are standardised before the dual is solved. REPS weights are invariant to a shift of
+  R (the normalisation of d cancels it, and g only moves by the shift) and a scaling R -> c R
+  only rescales the optimum to (c eta, c v); reported eta and dual values are in the original
+  reward units.
+* The ridge term in step 3 (default 1e-6, on the normalised weights) keeps the solve defined
+  when Phi is rank deficient (fewer effective samples than features, duplicate centres).
+* Eq. 3.12b corrects only for the estimated mean of the sample weights, not for the M' fitted
+  regression parameters; it is kept as in the thesis.
+* If all rewards are identical, every eta gives uniform weights; the dual is then skipped and
+  eta is reported as +inf (infinitely soft weighting).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+
+from prefgrasp_core.errors import ConfigError, InvalidData
+from prefgrasp_core.gp.linalg import check_finite_1d, check_finite_2d
+from prefgrasp_core.policies.features import RBFContextFeatures
+
+__all__ = [
+    "REPSUpdateInfo",
+    "DualSolution",
+    "ContextualREPS",
+    "reps_dual",
+    "solve_reps_dual",
+    "weighted_linear_gaussian_fit",
+    "cecer_lambda",
+    "gaussian_entropy",
+]
+
+# Bounds of eta in standardised reward units. Below 1e-8 the weights are a hard argmax anyway.
+_ETA_MIN = 1e-8
+_ETA_MAX = 1e8
+
+
+@dataclass
+class REPSUpdateInfo:
+    """Diagnostics of one :meth:`ContextualREPS.update`.
+
+    ``eta`` and ``dual_value`` are in the units of the rewards passed in; ``kl`` is
+    KL(d || uniform) = sum_i d_i log(N d_i) of the sample weights; ``n_eff`` = 1 / sum_i d_i^2;
+    ``cecer_lambda`` is None when CECER is disabled; entropies are Eq. 2.14 of the covariance
+    before and after the update.
+    """
+
+    eta: float
+    kl: float
+    n_eff: float
+    cecer_lambda: float | None
+    entropy_before: float
+    entropy_after: float
+    n_samples: int
+    dual_value: float
+    converged: bool
+
+    def to_dict(self) -> dict:
+        """JSON-safe dict; non-finite floats (eta = inf for identical rewards) become None."""
+        out = asdict(self)
+        for key, value in out.items():
+            if isinstance(value, float) and not math.isfinite(value):
+                out[key] = None
+        return out
+
+
+@dataclass
+class DualSolution:
+    """Result of :func:`solve_reps_dual`: eta, v and dual value in original reward units."""
+
+    eta: float
+    v: np.ndarray
+    weights: np.ndarray
+    dual_value: float
+    converged: bool
+
+
+def _log_mean_exp(A: np.ndarray) -> tuple[float, np.ndarray]:
+    """``log (1/N) sum_i exp(A_i)`` and the softmax ``p_i = exp(A_i) / sum_j exp(A_j)``, stably."""
+    m = float(np.max(A))
+    e = np.exp(A - m)
+    s = float(np.sum(e))
+    return m + math.log(s / A.shape[0]), e / s
+
+
+def reps_dual(
+    params: np.ndarray, R: np.ndarray, Phi_V: np.ndarray, phi_hat: np.ndarray, epsilon: float
+) -> tuple[float, np.ndarray]:
+    """Sample dual of contextual REPS (Eq. 2.22) and its gradient.
+
+    Args:
+        params: (1 + k,) = [log eta, v].
+        R: (N,) rewards; Phi_V: (N, k) value features phi_V(s_i); phi_hat: (k,) their target mean.
+        epsilon: KL bound eps > 0.
+
+    With A_i = (R_i - phi_V(s_i)^T v) / eta and p = softmax(A),
+
+        g       = eta eps + v^T phi_hat + eta log mean_i exp(A_i)
+        dg/dlog eta = eta (eps + log mean_i exp(A_i) - sum_i p_i A_i) = eta (eps - KL(p || uniform))
+        dg/dv   = phi_hat - Phi_V^T p.
+
+    Returns:
+        ``(g, grad)`` with grad of shape (1 + k,).
+    """
+    log_eta = float(params[0])
+    v = params[1:]
+    eta = math.exp(log_eta)
+    A = (R - Phi_V @ v) / eta
+    lme, p = _log_mean_exp(A)
+    g = eta * epsilon + float(v @ phi_hat) + eta * lme
+    grad = np.empty_like(params, dtype=float)
+    grad[0] = eta * (epsilon + lme - float(p @ A))
+    grad[1:] = phi_hat - Phi_V.T @ p
+    return g, grad
+
+
+def _weights_and_kl(R: np.ndarray, V: np.ndarray, eta: float) -> tuple[np.ndarray, float]:
+    A = (R - V) / eta
+    _, p = _log_mean_exp(A)
+    return p, _kl_to_uniform(p)
+
+
+def _kl_to_uniform(d: np.ndarray) -> float:
+    """KL(d || uniform) = sum_i d_i log(N d_i), with 0 log 0 = 0."""
+    nz = d > 0.0
+    return float(np.sum(d[nz] * np.log(d.shape[0] * d[nz])))
+
+
+def solve_reps_dual(R: Any, Phi_V: Any, epsilon: float) -> DualSolution:
+    """Minimise the REPS dual (Eq. 2.22) and return the normalised weights d (Eq. 2.23).
+
+    Args:
+        R: (N,) rewards, N >= 2, finite.
+        Phi_V: (N, k) value features of the sampled contexts; phi_hat is their column mean.
+        epsilon: KL bound eps > 0.
+
+    The rewards are standardised first (see the module docstring). The optimisation runs over
+    (log eta, v) with log eta bounded to [log 1e-8, log 1e8] (standardised units). Because
+    dg/deta = eps - KL(d || uniform), a converged solution satisfies KL <= eps. As a safeguard
+    against an early stop of the optimiser, if the KL still exceeds eps, eta is increased by a
+    one-dimensional root search on KL(eta) = eps for the found v (KL decreases in eta).
+    """
+    R = check_finite_1d(R, "R")
+    Phi_V = check_finite_2d(Phi_V, "Phi_V")
+    N = R.shape[0]
+    if N < 2:
+        raise InvalidData(f"R needs at least 2 samples for a REPS update, got {N}.")
+    if Phi_V.shape[0] != N:
+        raise InvalidData(f"Phi_V has {Phi_V.shape[0]} rows but R has {N} entries.")
+    epsilon = float(epsilon)
+    if not (math.isfinite(epsilon) and epsilon > 0.0):
+        raise ConfigError(f"epsilon must be a positive finite KL bound, got {epsilon}.")
+    k = Phi_V.shape[1]
+    mean_R = float(np.mean(R))
+    std_R = float(np.std(R))
+    if not std_R > 1e-12 * max(1.0, abs(mean_R)):
+        # All rewards equal: the weights are uniform for every eta.
+        return DualSolution(
+            eta=math.inf,
+            v=np.zeros(k),
+            weights=np.full(N, 1.0 / N),
+            dual_value=mean_R,
+            converged=True,
+        )
+    Z = (R - mean_R) / std_R
+    phi_hat = Phi_V.mean(axis=0)
+    x0 = np.zeros(1 + k)
+    bounds = [(math.log(_ETA_MIN), math.log(_ETA_MAX))] + [(None, None)] * k
+    res = scipy.optimize.minimize(
+        reps_dual,
+        x0,
+        args=(Z, Phi_V, phi_hat, epsilon),
+        jac=True,
+        method="L-BFGS-B",
+        bounds=bounds,
+        options={"maxiter": 5000, "ftol": 1e-14, "gtol": 1e-10},
+    )
+    x = np.asarray(res.x, dtype=float)
+    eta_std = math.exp(float(x[0]))
+    v_std = x[1:]
+    V = Phi_V @ v_std
+    d, kl = _weights_and_kl(Z, V, eta_std)
+    # L-BFGS-B may report a line-search failure once it is at machine precision; a vanishing
+    # gradient is the convergence test that matters.
+    converged = bool(res.success) or float(np.max(np.abs(res.jac))) < 1e-6
+    if kl > epsilon * (1.0 + 1e-6) + 1e-10:
+
+        def excess(t: float) -> float:
+            return _weights_and_kl(Z, V, math.exp(t))[1] - epsilon
+
+        t = scipy.optimize.brentq(excess, float(x[0]), math.log(_ETA_MAX), xtol=1e-12)
+        eta_std = math.exp(t)
+        d, kl = _weights_and_kl(Z, V, eta_std)
+        x[0] = t
+        converged = False
+    g_std, _ = reps_dual(x, Z, Phi_V, phi_hat, epsilon)
+    # Back to original units: eta, v scale with std_R; the shift adds mean_R to g (and to V's
+    # constant part, which is only identifiable through phi_hat and is left in g).
+    return DualSolution(
+        eta=eta_std * std_R,
+        v=v_std * std_R,
+        weights=d,
+        dual_value=g_std * std_R + mean_R,
+        converged=converged,
+    )
+
+
+def weighted_linear_gaussian_fit(
+    Phi: Any, Omega: Any, d: Any, ridge: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted ML fit of the linear-Gaussian policy (Eq. 3.14 and Eq. 3.12b).
+
+    Args:
+        Phi: (N, M') features; Omega: (N, d_omega) parameters; d: (N,) weights, normalised here.
+        ridge: ridge >= 0 added to Phi^T D Phi (deviation from Eq. 3.14 for rank-deficient Phi).
+
+    Returns:
+        ``(w, Sigma_omega)``: w (M', d_omega) = (Phi^T D Phi + ridge I)^-1 Phi^T D Omega and
+        Sigma_omega (d_omega, d_omega) = sum_i d_i r_i r_i^T / (1 - sum_i d_i^2) with residuals
+        r_i = omega_i - w^T phi(s_i). If one sample carries (numerically) all the weight the
+        denominator is floored at 1e-12; the caller's eigenvalue floor keeps Sigma PD.
+        If ``ridge == 0`` and Phi^T D Phi is singular, the minimum-norm weighted least-squares
+        solution is returned.
+    """
+    Phi = check_finite_2d(Phi, "Phi")
+    Omega = check_finite_2d(Omega, "Omega")
+    d = check_finite_1d(d, "d", length=Phi.shape[0])
+    if Omega.shape[0] != Phi.shape[0]:
+        raise InvalidData(f"Omega has {Omega.shape[0]} rows but Phi has {Phi.shape[0]}.")
+    if np.any(d < 0.0) or not np.sum(d) > 0.0:
+        raise InvalidData("sample weights d must be non-negative with a positive sum.")
+    d = d / np.sum(d)
+    # Solve the ridge normal equations as the equivalent augmented least-squares problem
+    # [sqrt(D) Phi; sqrt(ridge) I] w = [sqrt(D) Omega; 0]: an SVD solve that avoids squaring
+    # the (often poor) condition number of the RBF features.
+    k = Phi.shape[1]
+    sqrt_d = np.sqrt(d)[:, None]
+    A = np.vstack([sqrt_d * Phi, math.sqrt(ridge) * np.eye(k)])
+    B = np.vstack([sqrt_d * Omega, np.zeros((k, Omega.shape[1]))])
+    w = np.linalg.lstsq(A, B, rcond=None)[0]
+    resid = Omega - Phi @ w
+    denom = max(1.0 - float(np.sum(d**2)), 1e-12)
+    Sigma = (resid * d[:, None]).T @ resid / denom
+    return w, 0.5 * (Sigma + Sigma.T)
+
+
+def gaussian_entropy(cov: Any) -> float:
+    """Entropy of N(mu, cov), H = d/2 log(2 pi e) + 1/2 log|cov| (Eq. 2.14)."""
+    cov = np.asarray(cov, dtype=float)
+    sign, logdet = np.linalg.slogdet(cov)
+    if sign <= 0:
+        raise InvalidData("gaussian_entropy needs a positive-definite covariance matrix.")
+    dim = cov.shape[0]
+    return 0.5 * dim * math.log(2.0 * math.pi * math.e) + 0.5 * float(logdet)
+
+
+def cecer_lambda(
+    Sigma_q: Any, Sigma_omega: Any, delta_H: float, n_grid: int = 1001
+) -> float:
+    """Shrinkage weight lambda of CECER (Eq. 3.15-3.16).
+
+    Finds lambda in [0, 1] minimising |H(Sigma_q) - H(lambda Sigma_q + (1 - lambda) Sigma_omega) - delta_H|.
+    With Sigma_q = L L^T and mu_j the eigenvalues of L^-1 Sigma_omega L^-T the entropy reduction is
+
+        f(lambda) = -1/2 sum_j log(lambda + (1 - lambda) mu_j),
+
+    so the exhaustive search over ``n_grid`` equally spaced lambda values is cheap; ties go to the
+    largest lambda (closest to the old covariance). If the best grid point has a neighbour on
+    the other side of delta_H, lambda is refined by a root search in between, so the reduction
+    equals delta_H up to round-off whenever it is achievable.
+
+    When delta_H cannot be reached (Sigma_omega is not that much smaller than Sigma_q), the
+    lambda with the reduction closest to delta_H is returned: usually lambda = 0 (pure weighted
+    ML estimate, the largest reduction available). If Sigma_omega is larger than Sigma_q in
+    every direction, f <= 0 and lambda = 1: CECER with delta_H > 0 never increases the entropy.
+
+    Args:
+        Sigma_q: (d, d) positive-definite covariance of the sampling policy.
+        Sigma_omega: (d, d) positive-semidefinite new estimate.
+        delta_H: target entropy reduction >= 0 (nats).
+    """
+    Sigma_q = np.asarray(Sigma_q, dtype=float)
+    Sigma_omega = np.asarray(Sigma_omega, dtype=float)
+    delta_H = float(delta_H)
+    if not (math.isfinite(delta_H) and delta_H >= 0.0):
+        raise InvalidData(f"delta_H must be a finite non-negative entropy reduction, got {delta_H}.")
+    if n_grid < 2:
+        raise ConfigError(f"n_grid must be at least 2, got {n_grid}.")
+    L = np.linalg.cholesky(Sigma_q)
+    Linv_S = scipy.linalg.solve_triangular(L, Sigma_omega, lower=True)
+    M = scipy.linalg.solve_triangular(L, Linv_S.T, lower=True)
+    mu = np.linalg.eigvalsh(0.5 * (M + M.T))
+    mu = np.maximum(mu, np.finfo(float).tiny)
+
+    def reduction(lam: np.ndarray | float) -> np.ndarray:
+        lam = np.atleast_1d(np.asarray(lam, dtype=float))
+        return -0.5 * np.sum(np.log(lam[:, None] + (1.0 - lam[:, None]) * mu[None, :]), axis=1)
+
+    grid = np.linspace(0.0, 1.0, n_grid)
+    gap = reduction(grid) - delta_H
+    # argmin over the reversed grid = largest lambda among ties
+    j = n_grid - 1 - int(np.argmin(np.abs(gap[::-1])))
+    lam = float(grid[j])
+    if gap[j] == 0.0:
+        return lam
+    for nb in (j - 1, j + 1):
+        if 0 <= nb < n_grid and np.sign(gap[nb]) == -np.sign(gap[j]):
+            lo, hi = sorted((grid[j], grid[nb]))
+            return float(
+                scipy.optimize.brentq(
+                    lambda t: float(reduction(t)[0]) - delta_H, lo, hi, xtol=1e-14, rtol=1e-14
+                )
+            )
+    return lam
+
+
+def _floor_eigenvalues(S: np.ndarray, min_eigenvalue: float) -> np.ndarray:
+    S = 0.5 * (S + S.T)
+    vals, vecs = np.linalg.eigh(S)
+    if np.all(vals >= min_eigenvalue):
+        return S
+    vals = np.maximum(vals, min_eigenvalue)
+    S = (vecs * vals) @ vecs.T
+    return 0.5 * (S + S.T)
+
+
+class ContextualREPS:
+    """Linear-Gaussian contextual policy pi(omega | s) = N(phi(s)^T w, Sigma), updated by REPS.
+
+    Args:
+        mean: (d_omega,) initial mean; w starts so that the mean is ``mean`` for every context
+            (bias weights = mean, others 0). Without a bias feature a constant cannot be
+            represented exactly; w is then the ridge least-squares fit of ``mean`` at the centres.
+        cov: (d_omega, d_omega) positive-definite initial covariance.
+        features: context features phi of the policy mean.
+        epsilon: KL bound of the REPS update (Eq. 2.18).
+        cecer_alpha: alpha of CECER, Delta H = alpha * N_eff (Eq. 3.16); None disables CECER.
+        ridge: ridge of the weighted mean fit (Eq. 3.14 deviation).
+        min_eigenvalue: floor of the covariance eigenvalues after an update.
+        bounds: optional (d_omega, 2) [low, high] parameter ranges, kept as ``param_bounds`` for
+            documentation only; samples are never clipped (clipping would bias the update).
+        value_features: features phi_V of the REPS baseline V(s); default ``features``.
+            Keep their number well below the batch size: a V that can interpolate the rewards
+            makes every weight uniform and stalls learning.
+    """
+
+    def __init__(
+        self,
+        mean: Any,
+        cov: Any,
+        features: RBFContextFeatures,
+        epsilon: float = 0.5,
+        cecer_alpha: float | None = 0.05,
+        ridge: float = 1e-6,
+        min_eigenvalue: float = 1e-10,
+        bounds: Any = None,
+        value_features: RBFContextFeatures | None = None,
+    ) -> None:
+        mean = check_finite_1d(mean, "mean")
+        dim = mean.shape[0]
+        if dim == 0:
+            raise InvalidData("mean must have at least one parameter.")
+        cov = np.asarray(cov, dtype=float)
+        if cov.shape != (dim, dim):
+            raise InvalidData(f"cov must have shape ({dim}, {dim}) to match mean, got {cov.shape}.")
+        if not np.all(np.isfinite(cov)):
+            raise InvalidData("cov contains NaN/inf entries.")
+        if not np.allclose(cov, cov.T, rtol=1e-8, atol=1e-12):
+            raise InvalidData("cov must be symmetric.")
+        cov = 0.5 * (cov + cov.T)
+        try:
+            np.linalg.cholesky(cov)
+        except np.linalg.LinAlgError as exc:
+            raise InvalidData("cov must be positive definite; pass e.g. a diagonal of variances.") from exc
+        if not isinstance(features, RBFContextFeatures):
+            raise ConfigError("features must be an RBFContextFeatures instance.")
+        if value_features is not None:
+            if not isinstance(value_features, RBFContextFeatures):
+                raise ConfigError("value_features must be an RBFContextFeatures instance or None.")
+            if value_features.context_dim != features.context_dim:
+                raise ConfigError(
+                    f"value_features expect {value_features.context_dim} context dimensions but "
+                    f"features expect {features.context_dim}."
+                )
+        epsilon = float(epsilon)
+        if not (math.isfinite(epsilon) and epsilon > 0.0):
+            raise ConfigError(f"epsilon must be a positive finite KL bound, got {epsilon}.")
+        if cecer_alpha is not None:
+            cecer_alpha = float(cecer_alpha)
+            if not (math.isfinite(cecer_alpha) and cecer_alpha >= 0.0):
+                raise ConfigError(f"cecer_alpha must be None or a finite number >= 0, got {cecer_alpha}.")
+        ridge = float(ridge)
+        if not (math.isfinite(ridge) and ridge >= 0.0):
+            raise ConfigError(f"ridge must be a finite number >= 0, got {ridge}.")
+        min_eigenvalue = float(min_eigenvalue)
+        if not (math.isfinite(min_eigenvalue) and min_eigenvalue > 0.0):
+            raise ConfigError(f"min_eigenvalue must be positive and finite, got {min_eigenvalue}.")
+        param_bounds = None
+        if bounds is not None:
+            param_bounds = np.asarray(bounds, dtype=float)
+            if param_bounds.shape != (dim, 2) or not np.all(param_bounds[:, 0] <= param_bounds[:, 1]):
+                raise ConfigError(f"bounds must be ({dim}, 2) rows [low, high] with low <= high.")
+
+        self.features = features
+        self.value_features = value_features if value_features is not None else features
+        self.epsilon = epsilon
+        self.cecer_alpha = cecer_alpha
+        self.ridge = ridge
+        self.min_eigenvalue = min_eigenvalue
+        self.param_bounds = param_bounds
+        self.cov = cov
+        self.w = self._constant_mean_weights(mean)
+
+    # ------------------------------------------------------------------ shapes
+    @property
+    def param_dim(self) -> int:
+        return int(self.w.shape[1])
+
+    @property
+    def context_dim(self) -> int:
+        return self.features.context_dim
+
+    def _constant_mean_weights(self, mean: np.ndarray) -> np.ndarray:
+        w = np.zeros((self.features.n_features, mean.shape[0]))
+        if self.features.bias:
+            w[0] = mean
+            return w
+        Phi = self.features(self.features.centres)
+        A = Phi.T @ Phi + max(self.ridge, 1e-10) * np.eye(Phi.shape[1])
+        return np.linalg.solve(A, Phi.T @ np.tile(mean, (Phi.shape[0], 1)))
+
+    def _contexts(self, S: Any, name: str = "S") -> tuple[np.ndarray, bool]:
+        """(n, ds) contexts and whether a single (ds,) context was given."""
+        arr = np.asarray(S, dtype=float)
+        if arr.ndim == 1:
+            if arr.shape[0] != self.context_dim:
+                raise InvalidData(
+                    f"{name} given as a 1-D array must be one context of length {self.context_dim}, "
+                    f"got length {arr.shape[0]}; pass several contexts as ({arr.shape[0]}, "
+                    f"{self.context_dim})."
+                )
+            arr = arr[None, :]
+            single = True
+        else:
+            single = False
+        arr = check_finite_2d(arr, name)
+        if arr.shape[1] != self.context_dim:
+            raise InvalidData(f"{name} has {arr.shape[1]} context dimensions, expected {self.context_dim}.")
+        return arr, single
+
+    # ------------------------------------------------------------------ policy
+    def mean_action(self, S: Any) -> np.ndarray:
+        """Policy mean phi(s)^T w (Eq. 3.12a): (n, d_omega) for S (n, ds), (d_omega,) for S (ds,)."""
+        S2, single = self._contexts(S)
+        M = self.features(S2) @ self.w
+        return M[0] if single else M
+
+    def sample(self, S: Any, rng: np.random.Generator) -> np.ndarray:
+        """One omega ~ pi(omega | s) per context: (n, d_omega) for S (n, ds), (d_omega,) for S (ds,)."""
+        S2, single = self._contexts(S)
+        L = np.linalg.cholesky(self.cov)
+        mean = self.features(S2) @ self.w
+        out = mean + rng.standard_normal(mean.shape) @ L.T
+        return out[0] if single else out
+
+    def log_prob(self, S: Any, W: Any) -> np.ndarray | float:
+        """log N(omega_i | phi(s_i)^T w, Sigma): (n,) for S (n, ds), W (n, d_omega); float for one pair."""
+        S2, single = self._contexts(S)
+        W2 = np.atleast_2d(np.asarray(W, dtype=float))
+        W2 = check_finite_2d(W2, "W")
+        if W2.shape != (S2.shape[0], self.param_dim):
+            raise InvalidData(f"W must have shape ({S2.shape[0]}, {self.param_dim}), got {np.shape(W)}.")
+        L = np.linalg.cholesky(self.cov)
+        resid = W2 - self.features(S2) @ self.w
+        z = scipy.linalg.solve_triangular(L, resid.T, lower=True)
+        logdet = 2.0 * float(np.sum(np.log(np.diag(L))))
+        lp = -0.5 * (np.sum(z**2, axis=0) + logdet + self.param_dim * math.log(2.0 * math.pi))
+        return float(lp[0]) if single else lp
+
+    def entropy(self) -> float:
+        """Entropy of the policy's Gaussian (Eq. 2.14); the same for every context."""
+        return gaussian_entropy(self.cov)
+
+    # ------------------------------------------------------------------ update
+    def update(self, S: Any, W: Any, R: Any) -> REPSUpdateInfo:
+        """One contextual REPS update from N >= 2 samples drawn from the current policy.
+
+        Args:
+            S: (N, ds) contexts; W: (N, d_omega) sampled parameters; R: (N,) rewards.
+
+        Steps 1-6 of the module docstring. The old covariance is the CECER anchor Sigma_q.
+
+        Raises:
+            InvalidData: non-finite or mis-shaped inputs, mismatched N, or N < 2.
+        """
+        S2 = check_finite_2d(S, "S")
+        if S2.shape[1] != self.context_dim:
+            raise InvalidData(f"S has {S2.shape[1]} context dimensions, expected {self.context_dim}.")
+        W2 = check_finite_2d(W, "W")
+        if W2.shape[1] != self.param_dim:
+            raise InvalidData(f"W has {W2.shape[1]} parameters per row, expected {self.param_dim}.")
+        R1 = check_finite_1d(R, "R")
+        N = S2.shape[0]
+        if W2.shape[0] != N or R1.shape[0] != N:
+            raise InvalidData(
+                f"S, W and R must have the same number of samples, got {N}, {W2.shape[0]}, {R1.shape[0]}."
+            )
+        if N < 2:
+            raise InvalidData(f"S needs at least 2 samples for a REPS update, got {N}.")
+
+        dual = solve_reps_dual(R1, self.value_features(S2), self.epsilon)
+        d = dual.weights
+        n_eff = 1.0 / float(np.sum(d**2))
+        w_new, Sigma_omega = weighted_linear_gaussian_fit(self.features(S2), W2, d, self.ridge)
+
+        Sigma_q = self.cov
+        entropy_before = gaussian_entropy(Sigma_q)
+        lam: float | None = None
+        if self.cecer_alpha is not None:
+            lam = cecer_lambda(Sigma_q, Sigma_omega, self.cecer_alpha * n_eff)
+            Sigma_new = lam * Sigma_q + (1.0 - lam) * Sigma_omega
+        else:
+            Sigma_new = Sigma_omega
+        Sigma_new = _floor_eigenvalues(Sigma_new, self.min_eigenvalue)
+
+        self.w = w_new
+        self.cov = Sigma_new
+        return REPSUpdateInfo(
+            eta=float(dual.eta),
+            kl=_kl_to_uniform(d),
+            n_eff=n_eff,
+            cecer_lambda=lam,
+            entropy_before=entropy_before,
+            entropy_after=gaussian_entropy(Sigma_new),
+            n_samples=N,
+            dual_value=float(dual.dual_value),
+            converged=dual.converged,
+        )
+
+    # ------------------------------------------------------------------ persistence
+    def to_dict(self) -> dict:
+        """JSON-safe state; value features are stored only if they differ from ``features``."""
+        return {
+            "type": "ContextualREPS",
+            "w": self.w.tolist(),
+            "cov": self.cov.tolist(),
+            "features": self.features.to_dict(),
+            "value_features": None
+            if self.value_features is self.features
+            else self.value_features.to_dict(),
+            "epsilon": self.epsilon,
+            "cecer_alpha": self.cecer_alpha,
+            "ridge": self.ridge,
+            "min_eigenvalue": self.min_eigenvalue,
+            "param_bounds": None if self.param_bounds is None else self.param_bounds.tolist(),
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ContextualREPS":
+        try:
+            features = RBFContextFeatures.from_dict(d["features"])
+            vf = d.get("value_features")
+            w = check_finite_2d(d["w"], "w")
+            cov = np.asarray(d["cov"], dtype=float)
+            if w.shape[0] != features.n_features:
+                raise InvalidData(
+                    f"w has {w.shape[0]} rows but the features have {features.n_features}."
+                )
+            obj = cls(
+                mean=np.zeros(w.shape[1]),
+                cov=cov,
+                features=features,
+                epsilon=d["epsilon"],
+                cecer_alpha=d.get("cecer_alpha"),
+                ridge=d.get("ridge", 1e-6),
+                min_eigenvalue=d.get("min_eigenvalue", 1e-10),
+                bounds=d.get("param_bounds"),
+                value_features=None if vf is None else RBFContextFeatures.from_dict(vf),
+            )
+        except KeyError as exc:
+            raise InvalidData(f"ContextualREPS dict is missing the key {exc}.") from exc
+        obj.w = w
+        return obj
+
+    def __repr__(self) -> str:
+        return (
+            f"ContextualREPS(param_dim={self.param_dim}, context_dim={self.context_dim}, "
+            f"n_features={self.features.n_features}, epsilon={self.epsilon:g}, "
+            f"cecer_alpha={self.cecer_alpha})"
+        )

@@ -1,0 +1,31 @@
+"""Test kit for prefgrasp and its plugins: conformance base classes and pytest fixtures.
+
+A plugin's conformance test is a few lines::
+
+    from prefgrasp_core.testing import TaskChecks
+
+    class TestMyTask(TaskChecks):
+        def make_task(self):
+            return MyTask(MyTaskConfig())
+
+The fixtures (``prefgrasp_registry``, ``prefgrasp_plugin_registry``) come from the pytest plugin
+:mod:`prefgrasp_core.testing.pytest_plugin`, installed with the core as a ``pytest11`` entry point.
+Expected failures are declared in ``expected_failures = {"test_name": "reason"}`` and become xfail, never skips.
+"""
+
+from .conformance import (
+    ConformanceBase,
+    LowerPolicyChecks,
+    PreferenceModelChecks,
+    QuerySchemeChecks,
+    RegressionModelChecks,
+    SimulatorChecks,
+    TaskChecks,
+    UpperPolicyChecks,
+)
+from .registries import isolated_registry
+
+__all__ = [
+    "ConformanceBase", "LowerPolicyChecks", "PreferenceModelChecks", "QuerySchemeChecks", "RegressionModelChecks",
+    "SimulatorChecks", "TaskChecks", "UpperPolicyChecks", "isolated_registry",
+]

@@ -1,0 +1,215 @@
+"""GP regression (Eq. 2.4, 2.6, 3.1, 3.2): closed forms, evidence gradients, fitting, persistence."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import scipy.optimize
+from scipy.stats import multivariate_normal
+
+from prefgrasp_core.errors import InvalidData, ModelFittingError
+from prefgrasp_core.gp.kernels import OptionKernel, SquaredExponential, additive_se
+from prefgrasp_core.gp.regression import GPRegression
+
+
+def _sine_data(n=40, noise_std=0.1, seed=0):
+    rng = np.random.default_rng(seed)
+    X = rng.uniform(0.0, 10.0, size=(n, 1))
+    y = np.sin(X[:, 0]) + noise_std * rng.normal(size=n)
+    return X, y
+
+
+def _se_matrix(A, B, lengthscale, variance):
+    d2 = ((A[:, None, :] - B[None, :, :]) / lengthscale) ** 2
+    return variance * np.exp(-0.5 * d2.sum(axis=2))
+
+
+def test_prediction_equals_closed_form_raw_units():
+    X = np.array([[0.0, 0.0], [1.0, 0.5], [2.0, -1.0], [0.5, 2.0]])
+    y = np.array([0.3, -0.2, 1.1, 0.7])
+    Xs = np.array([[0.2, 0.1], [3.0, 3.0]])
+    ls, var, noise = np.array([0.8, 1.5]), 1.3, 0.05
+    gp = GPRegression(
+        SquaredExponential(ls, var), noise_variance=noise, optimize=False, normalize_y=False, standardize_x=False
+    ).fit(X, y)
+    Ky = _se_matrix(X, X, ls, var) + noise * np.eye(4)
+    kappa = _se_matrix(X, Xs, ls, var)
+    mean_expected = kappa.T @ np.linalg.solve(Ky, y)  # Eq. 3.2a
+    cov_expected = _se_matrix(Xs, Xs, ls, var) - kappa.T @ np.linalg.solve(Ky, kappa)  # Eq. 3.2b
+    mean, v = gp.predict(Xs)
+    np.testing.assert_allclose(mean, mean_expected, rtol=1e-10)
+    np.testing.assert_allclose(v, np.diag(cov_expected), rtol=1e-10)
+    _, cov = gp.predict(Xs, return_cov=True)
+    np.testing.assert_allclose(cov, cov_expected, rtol=1e-10, atol=1e-14)
+
+
+def test_prediction_equals_closed_form_with_normalisation():
+    rng = np.random.default_rng(1)
+    X = rng.normal(loc=5.0, scale=[2.0, 0.3], size=(6, 2))
+    y = 10.0 + 3.0 * rng.normal(size=6)
+    Xs = rng.normal(loc=5.0, size=(3, 2))
+    ls, var, noise = np.array([0.9, 1.2]), 0.8, 0.1
+    gp = GPRegression(SquaredExponential(ls, var), noise_variance=noise, optimize=False).fit(X, y)
+    mu, sd = X.mean(axis=0), X.std(axis=0)
+    Z, Zs = (X - mu) / sd, (Xs - mu) / sd
+    t = (y - y.mean()) / y.std()
+    Ky = _se_matrix(Z, Z, ls, var) + noise * np.eye(6)
+    kappa = _se_matrix(Z, Zs, ls, var)
+    mean, v = gp.predict(Xs)
+    np.testing.assert_allclose(mean, kappa.T @ np.linalg.solve(Ky, t) * y.std() + y.mean(), rtol=1e-10)
+    np.testing.assert_allclose(v, (var - np.einsum("ij,ij->j", kappa, np.linalg.solve(Ky, kappa))) * y.var(), rtol=1e-9)
+
+
+def test_log_marginal_likelihood_equals_gaussian_log_density():
+    X, y = _sine_data(n=12)
+    gp = GPRegression(SquaredExponential(0.7, 1.1, ard=False), noise_variance=0.2, optimize=False).fit(X, y)
+    Z = (X - X.mean()) / X.std()
+    t = (y - y.mean()) / y.std()
+    cov = _se_matrix(Z, Z, 0.7, 1.1) + 0.2 * np.eye(12)
+    assert gp.log_marginal_likelihood() == pytest.approx(multivariate_normal(np.zeros(12), cov).logpdf(t), rel=1e-10)
+    assert gp.fit_info_["lml"] == pytest.approx(gp.log_marginal_likelihood(), rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    "kernel",
+    [SquaredExponential([0.7, 1.9], 1.2), additive_se(2), OptionKernel(0) * SquaredExponential(0.8, ard=False, active_dims=[1])],
+    ids=["se_ard", "additive", "option_se"],
+)
+def test_lml_gradient_matches_finite_differences(kernel):
+    rng = np.random.default_rng(2)
+    X = rng.normal(size=(15, 2))
+    X[:, 0] = rng.integers(0, 2, size=15)
+    y = np.sin(2 * X[:, 1]) + X[:, 0] + 0.1 * rng.normal(size=15)
+    gp = GPRegression(kernel, noise_variance=0.3, optimize=False, standardize_x=False).fit(X, y)
+    theta = gp.theta_ + 0.1
+    _, grad = gp.log_marginal_likelihood(theta, eval_gradient=True)
+    h = 1e-6
+    numeric = np.array(
+        [
+            (gp.log_marginal_likelihood(theta + h * e) - gp.log_marginal_likelihood(theta - h * e)) / (2 * h)
+            for e in np.eye(theta.size)
+        ]
+    )
+    np.testing.assert_allclose(grad, numeric, rtol=1e-5, atol=1e-7)
+
+
+def test_fit_recovers_noise_and_function_of_noisy_sine():
+    noise_std = 0.1
+    X, y = _sine_data(n=40, noise_std=noise_std)
+    gp = GPRegression().fit(X, y, rng=np.random.default_rng(0))
+    noise_y_units = gp.noise_variance_ * gp.y_std_**2
+    assert noise_std**2 / 3 < noise_y_units < noise_std**2 * 3
+    lengthscale_x_units = gp.kernel_.lengthscale[0] * gp.x_scaler_.scale_[0]
+    assert 0.5 < lengthscale_x_units < 3.0  # sin varies on a scale of ~1-2 input units
+    grid = np.linspace(0.5, 9.5, 50)[:, None]
+    mean, var = gp.predict(grid)
+    assert np.sqrt(np.mean((mean - np.sin(grid[:, 0])) ** 2)) < 0.1
+    assert np.all(var >= 0) and np.all(var < 0.05)
+    assert gp.fit_info_["lml"] > GPRegression(optimize=False).fit(X, y).fit_info_["lml"]
+
+
+def test_seeded_restarts_give_identical_fits():
+    X, y = _sine_data(n=25, seed=3)
+    a = GPRegression(n_restarts=3).fit(X, y, rng=np.random.default_rng(11))
+    b = GPRegression(n_restarts=3).fit(X, y, rng=np.random.default_rng(11))
+    np.testing.assert_array_equal(a.theta_, b.theta_)
+    grid = np.linspace(0, 10, 7)[:, None]
+    np.testing.assert_array_equal(a.predict(grid)[0], b.predict(grid)[0])
+    assert a.fit_info_["restarts"] == 3
+    no_restarts = GPRegression().fit(X, y)
+    assert no_restarts.fit_info_["restarts"] == 0
+    assert a.fit_info_["lml"] >= no_restarts.fit_info_["lml"] - 1e-9
+
+
+def test_refit_warm_starts_from_previous_hyperparameters():
+    X, y = _sine_data(n=25, seed=4)
+    gp = GPRegression().fit(X, y)
+    fitted = gp.theta_
+    assert not np.allclose(fitted, np.append(SquaredExponential(1.0, 1.0, input_dim=1).theta, np.log(0.1)))
+    gp.optimize = False
+    gp.fit(X[:20], y[:20])
+    np.testing.assert_array_equal(gp.theta_, fitted)
+    assert gp.n_train == 20
+
+
+def test_invalid_data_is_refused():
+    gp = GPRegression()
+    X, y = _sine_data(n=5)
+    with pytest.raises(InvalidData, match="X"):
+        gp.fit(np.vstack([X[:4], [[np.nan]]]), y)
+    with pytest.raises(InvalidData, match="y"):
+        gp.fit(X, np.append(y[:4], np.inf))
+    with pytest.raises(InvalidData, match="at least 1 row"):
+        gp.fit(np.zeros((0, 1)), np.zeros(0))
+    with pytest.raises(InvalidData, match="expected"):
+        gp.fit(X, y[:3])
+    with pytest.raises(InvalidData, match="2-D"):
+        gp.fit(X[:, 0], y)
+    gp.fit(X, y)
+    with pytest.raises(InvalidData, match="columns"):
+        gp.predict(np.zeros((2, 2)))
+    with pytest.raises(InvalidData):
+        gp.predict(np.array([[np.nan]]))
+
+
+def test_single_point_is_allowed_without_optimisation():
+    gp = GPRegression().fit(np.array([[1.0, 2.0]]), np.array([0.7]))
+    assert gp.n_train == 1 and gp.fit_info_["n_iter"] == 0
+    mean, var = gp.predict(np.array([[1.0, 2.0], [50.0, 50.0]]))
+    assert np.all(np.isfinite(mean)) and np.all(var >= 0)
+    assert mean[0] == pytest.approx(0.7)
+
+
+def test_failed_optimisation_falls_back_to_start(monkeypatch):
+    def broken(*args, **kwargs):
+        raise ValueError("simulated optimiser failure")
+
+    monkeypatch.setattr(scipy.optimize, "minimize", broken)
+    X, y = _sine_data(n=10)
+    gp = GPRegression(SquaredExponential(1.0, 1.0, input_dim=1), noise_variance=0.2)
+    gp.fit(X, y, rng=np.random.default_rng(0))
+    assert "failed" in gp.fit_info_["warning"] and gp.fit_info_["converged"] is False
+    np.testing.assert_allclose(gp.theta_, [0.0, 0.0, np.log(0.2)])
+    mean, var = gp.predict(X)
+    assert np.all(np.isfinite(mean)) and np.all(np.isfinite(var))
+
+
+def test_json_round_trip_gives_identical_predictions():
+    X, y = _sine_data(n=20, seed=5)
+    gp = GPRegression(additive_se(1)).fit(X, y, rng=np.random.default_rng(1))
+    restored = GPRegression.from_dict(json.loads(json.dumps(gp.to_dict())))
+    grid = np.linspace(-1, 11, 9)[:, None]
+    for a, b in zip(gp.predict(grid, return_cov=True), restored.predict(grid, return_cov=True)):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(gp.theta_, restored.theta_)
+    unfitted = GPRegression.from_dict(json.loads(json.dumps(GPRegression().to_dict())))
+    assert not unfitted.is_fitted
+
+
+def test_predict_before_fit_returns_prior():
+    mean, var = GPRegression(SquaredExponential(1.0, 2.5, input_dim=2)).predict(np.zeros((3, 2)))
+    np.testing.assert_array_equal(mean, 0.0)
+    np.testing.assert_allclose(var, 2.5)
+    mean, cov = GPRegression().predict(np.array([[0.0], [1.0]]), return_cov=True)
+    np.testing.assert_allclose(cov, [[1.0, np.exp(-0.5)], [np.exp(-0.5), 1.0]])
+    with pytest.raises(ModelFittingError, match="fit"):
+        GPRegression().log_marginal_likelihood()
+
+
+def test_variance_is_latent_and_reverts_to_prior_far_away():
+    X, y = _sine_data(n=20)
+    gp = GPRegression(SquaredExponential(1.0, 1.0, input_dim=1), noise_variance=0.5, optimize=False).fit(X, y)
+    _, var = gp.predict(np.array([[1e3]]))
+    assert var[0] == pytest.approx(1.0 * gp.y_std_**2, rel=1e-9)  # prior variance, no noise term
+
+
+def test_option_kernel_keeps_options_independent():
+    X = np.array([[0.0, 0.0], [0.0, 1.0], [0.0, 2.0]])
+    y = np.array([5.0, 6.0, 7.0])
+    kernel = OptionKernel(0) * SquaredExponential(1.0, ard=False, active_dims=[1])
+    gp = GPRegression(kernel, optimize=False, normalize_y=False, standardize_x=False).fit(X, y)
+    mean, var = gp.predict(np.array([[0.0, 1.0], [1.0, 1.0]]))
+    assert mean[0] > 4.0
+    assert mean[1] == 0.0 and var[1] == pytest.approx(1.0)  # untouched option stays at its prior

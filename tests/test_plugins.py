@@ -1,0 +1,110 @@
+import tomllib
+from importlib import metadata
+from pathlib import Path
+
+import pytest
+
+from prefgrasp_core import hookimpl
+from prefgrasp_core.errors import DependencyNotInstalled, PluginNotFound, PrefGraspError
+from prefgrasp_core.known_plugins import load_known_plugins
+from prefgrasp_core.plugins import PluginManager
+from prefgrasp_core.testing import isolated_registry
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+class _Plugin:
+    @hookimpl
+    def prefgrasp_register_oracles(register):
+        register("always-first", "prefgrasp_core.components.oracles:SyntheticOracle", summary="test")
+
+    @hookimpl
+    def prefgrasp_register_tasks(register):
+        register("needs-missing", "no_such_module:Thing", requires=["definitely-not-installed-dist>=1"],
+                 install_hint="pip install definitely-not-installed-dist")
+
+
+def test_builtins_registered_through_hooks(prefgrasp_registry):
+    assert "gp-preference" in prefgrasp_registry["reward_models"]
+    assert "creps" in prefgrasp_registry["lower_policies"]
+    assert prefgrasp_registry["tasks"].names() == []  # the core suite loads no installed plugin
+
+
+def test_unknown_name_lists_installed_and_suggests(prefgrasp_registry):
+    with pytest.raises(PluginNotFound) as exc:
+        prefgrasp_registry["reward_models"].get("gp-preferance")
+    msg = str(exc.value)
+    assert "gp-preference" in msg and "Did you mean 'gp-preference'" in msg and "gp-regression" in msg
+
+
+def test_known_but_uninstalled_plugin_says_how_to_install(prefgrasp_registry):
+    with pytest.raises(PluginNotFound) as exc:
+        prefgrasp_registry["tasks"].get("ballthrow")
+    assert "pip install plugins/prefgrasp-ballthrow" in str(exc.value)
+
+
+def test_missing_dependency_gives_pip_command(prefgrasp_plugin_registry):
+    reg = prefgrasp_plugin_registry(_Plugin)
+    entry = reg["tasks"].get("needs-missing")
+    with pytest.raises(DependencyNotInstalled) as exc:
+        entry.load()
+    assert "pip install definitely-not-installed-dist" in str(exc.value)
+
+
+def test_lazy_registration_imports_nothing(prefgrasp_plugin_registry):
+    reg = prefgrasp_plugin_registry(_Plugin)
+    assert "always-first" in reg["oracles"]  # registered although nothing was imported for it
+    assert reg["oracles"].get("always-first").distribution == "(in-process)"
+
+
+def test_duplicate_names_are_an_error():
+    class Twice:
+        @hookimpl
+        def prefgrasp_register_oracles(register):
+            register("synthetic", "x:y")
+
+    with pytest.raises(PrefGraspError, match="registered twice"):
+        isolated_registry([Twice])
+
+
+def test_misspelled_hook_fails_loudly():
+    class Typo:
+        @hookimpl
+        def prefgrasp_register_oracle(register):  # missing "s"
+            pass
+
+    with pytest.raises(Exception, match="prefgrasp_register_oracle"):
+        PluginManager(load_entrypoints=False, extra_plugins=[Typo])
+
+
+def test_allow_list_empty_loads_no_entry_point(monkeypatch):
+    monkeypatch.setenv("PREFGRASP_LOAD_PLUGINS", "")
+    reg = PluginManager().build_registry()
+    assert reg["tasks"].names() == []
+
+
+def test_deny_list(monkeypatch):
+    monkeypatch.setenv("PREFGRASP_DISABLE_PLUGINS", "ballthrow")
+    reg = PluginManager().build_registry()
+    assert "ballthrow" not in reg["tasks"]
+
+
+def test_registry_toml_matches_installed_entry_points():
+    """Every first-party plugin in registry.toml that is installed exposes the entry point and components it lists."""
+    data = tomllib.loads((ROOT / "registry.toml").read_text())
+    known = load_known_plugins()
+    assert len(known) == len(data["plugin"]) and known
+    eps = {ep.name: ep for ep in metadata.entry_points(group="prefgrasp")}
+    installed = [p for p in known if p.entry_point in eps]
+    assert installed, "no first-party plugin is installed; install them as the README says"
+    for p in known:
+        if p.path:
+            assert (ROOT / p.path / "pyproject.toml").exists(), p.path
+    for p in installed:
+        ep = eps[p.entry_point]
+        assert ep.dist.name == p.distribution
+        reg = PluginManager(load_entrypoints=False, extra_plugins=[ep.load()]).build_registry()
+        for kind, names in p.provides.items():
+            assert sorted(names) == sorted(e.name for e in reg[kind].entries() if e.distribution == "(in-process)"), kind
+    # and every installed prefgrasp entry point is indexed
+    assert set(eps) <= {p.entry_point for p in known}
