@@ -49,11 +49,18 @@ def test_lower_policy_bad_param(prefgrasp_plugin_registry):
         assert "lower_policy" in str(exc.value) and list(bad)[0] in str(exc.value)
 
 
-def test_unknown_component_name(prefgrasp_registry):
+def test_unknown_component_name(prefgrasp_plugin_registry):
+    from prefgrasp_core import hookimpl
+
+    class T:
+        @hookimpl
+        def prefgrasp_register_tasks(register):
+            register("ballthrow", "x:y")
+
     cfg = parse_config({**BASE, "oracle": {"type": "synthtic"}})
     with pytest.raises(PluginNotFound) as exc:
-        resolve_components(cfg, prefgrasp_registry)
-    assert "Did you mean 'synthetic'" in str(exc.value)
+        resolve_components(cfg, prefgrasp_plugin_registry(T))
+    assert "oracle.type" in str(exc.value) and "Did you mean 'synthetic'" in str(exc.value)
 
 
 def test_overrides_and_variants():

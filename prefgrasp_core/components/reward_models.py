@@ -14,7 +14,7 @@ from pydantic import Field
 from ..active import bald_information_gain, expected_information_gain
 from ..config import StrictModel
 from ..gp.kernels import Kernel, OptionKernel, kernel_from_spec
-from ..gp.preference import GPPreference
+from ..gp.preference import GPPreference, laplace_posterior
 from ..gp.regression import GPRegression
 from ..interfaces import PreferenceRewardModel, RegressionRewardModel, as_pairs
 
@@ -80,10 +80,17 @@ class GPPreferenceModel(PreferenceRewardModel):
         self.model.fit(X, pairs, rng=rng, f_init=f_init, optimize=optimize and pairs.shape[0] > 0)
         self._X, self._pairs = X.copy(), pairs.copy()
 
+    def _kernel_now(self) -> Kernel:
+        return self.model.kernel_ if self.model.kernel_ is not None else self.model.kernel
+
+    def _gram(self, X: np.ndarray) -> np.ndarray:
+        K = self._kernel_now()(self.model.transform(X))
+        K[np.diag_indices_from(K)] += self.model.jitter
+        return K
+
     def _predict(self, X: np.ndarray):
         if self.n_train == 0:
-            k = self.model.kernel
-            return np.zeros(X.shape[0]), k.diag(self.model.transform(X))
+            return np.zeros(X.shape[0]), self._kernel_now().diag(self.model.transform(X))
         return self.model.predict(X)
 
     def prob_prefer(self, Xa, Xb) -> np.ndarray:
@@ -97,12 +104,18 @@ class GPPreferenceModel(PreferenceRewardModel):
             a, b = candidate
             Z = X[[a, b]]
             if self.n_train == 0:
-                mean, cov = np.zeros(2), self.model.kernel(self.model.transform(Z))
+                mean, cov = np.zeros(2), self._gram(Z)
             else:
                 mean, cov = self.model.predict(Z, full_cov=True)
-            return float(bald_information_gain(mean, cov, self.model.noise))
-        K = self.model.kernel(self.model.transform(X))
-        return float(expected_information_gain(K, pairs, self.model.noise, tuple(candidate)).value)
+            return float(bald_information_gain(mean, cov, self.model.noise_))
+        K = self._gram(X)
+        state = None
+        n = self.n_train
+        if n and X.shape[0] >= n and np.array_equal(X[:n], self._X) and np.array_equal(pairs, self._pairs):
+            # the fitted MAP extended to new, not yet compared points (their a = K^-1 f is exactly 0)
+            a0 = np.concatenate([self.model.state_.a, np.zeros(X.shape[0] - n)])
+            state = laplace_posterior(K, pairs, self.model.noise_, a_init=a0)
+        return float(expected_information_gain(K, pairs, self.model.noise_, tuple(candidate), state=state).value)
 
     def to_dict(self) -> dict[str, Any]:
         return {"type": "gp-preference", "config": self.config.model_dump(), "model": self.model.to_dict()}

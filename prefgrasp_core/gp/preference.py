@@ -25,8 +25,11 @@ never inverted and a singular ``Gamma`` (e.g. a point in no comparison) is harml
 * Newton step (Eq. 2.9, 2.10) ``f' = Sigma (Gamma f + grad log p(D|f))``, tracked together with
   ``a = K^-1 f`` via ``a' = b - L^T B^-1 L K b`` (``b = Gamma f + grad log p``) and ``f' = K a'``,
   with step halving on ``S(f) = -sum_k log Phi(z_k) + 1/2 a^T K a`` and stopping when the Newton
-  decrement ``lambda^2 = grad S^T H^-1 grad S`` (the affine-invariant gradient norm;
-  ``lambda^2 / 2`` estimates ``S(f) - S(f_MAP)``) satisfies ``lambda^2 / 2 <= tol (1 + |S|)``;
+  decrement ``lambda^2 = grad S^T H^-1 grad S = ||f' - f||_H^2`` (the affine-invariant gradient
+  norm; ``lambda^2 / 2`` estimates ``S(f) - S(f_MAP)``) satisfies ``lambda^2 <= tol^2 (1 + |S|)``.
+  The stopping rule is strict because ``log|B|`` depends on ``f`` to first order: an error
+  ``lambda`` in ``f`` moves ``log Z`` by ``O(lambda)``, which would make the evidence noisy
+  for the hyperparameter optimiser;
 * predictive (Eq. 3.4, 3.5) ``mu* = kappa^T a``,
   ``Sigma* = K** - kappa^T L^T B^-1 L kappa`` (``= K** - kappa^T (K + Gamma^-1)^-1 kappa``);
 * predictive preference (Eq. 3.6)
@@ -97,6 +100,7 @@ _LOG_2 = math.log(2.0)
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 _ARMIJO = 1e-4
 _MAX_HALVINGS = 40
+_FLOOR = 1e-8  # relative decrement below which stagnation is attributed to rounding
 
 
 # ---------------------------------------------------------------------------------------------
@@ -318,10 +322,12 @@ def laplace_posterior(
         f_init: warm start (n,) for ``f``. Since ``a = K^-1 f_init`` is not available, one full
             Newton step is taken from it (the Newton target needs only ``f``); if that is worse
             than the cold start ``f = 0`` (``S = m log 2``) the cold start is used.
-        a_init: warm start (n,) for ``a``; the start is ``f = K a_init``, which stays a good
-            start when ``K`` changed a little (hyperparameter search). Takes precedence over
-            ``f_init``.
-        tol: stop when ``lambda^2 / 2 <= tol (1 + |S|)`` (Newton decrement, see module docs).
+        a_init: warm start (n,) for ``a``; the start is ``f = K a_init`` and needs no extra
+            factorisation. Best when ``K`` is unchanged (e.g. one preference added, as in the
+            active-learning criterion); after a change of ``K`` the ``f_init`` start is usually
+            closer. Takes precedence over ``f_init``.
+        tol: stop when the Newton decrement satisfies ``lambda^2 <= tol^2 (1 + |S|)`` (see module
+            docs), or when ``lambda^2 <= 1e-8 (1 + |S|)`` stops shrinking (rounding floor).
         max_iter: maximum number of Newton steps.
 
     Returns:
@@ -356,7 +362,7 @@ def laplace_posterior(
         if S1 < S_cold:
             f, a, S = f1, a1, S1
 
-    n_steps, converged = 0, False
+    n_steps, converged, dec2_prev = 0, False, np.inf
     while True:
         factors, a_new, f_new = _factorise(K, C, pairs, s, f)
         df, da = f_new - f, a_new - a
@@ -367,7 +373,13 @@ def laplace_posterior(
                 "the Newton iteration for the preference posterior produced non-finite values; "
                 "check the kernel hyperparameters (variance far too large?) and the noise."
             )
-        if 0.5 * dec2 <= tol * (1.0 + abs(S)):
+        scale = 1.0 + abs(S)
+        if dec2 <= tol * tol * scale:
+            converged = True
+            break
+        if dec2 <= _FLOOR * scale and dec2 > 0.25 * dec2_prev:
+            # Newton converges quadratically; a decrement that stops shrinking this close to
+            # the optimum is the rounding floor of its computation, not a real residual
             converged = True
             break
         if n_steps >= max_iter:
@@ -384,10 +396,11 @@ def laplace_posterior(
         if not accepted:
             # no further decrease representable in floating point: we are at the optimum up
             # to rounding if the decrement is tiny, otherwise report non-convergence
-            converged = 0.5 * dec2 <= 1e-6 * (1.0 + abs(S))
+            converged = dec2 <= _FLOOR * scale
             break
         f, a, S = f + t * df, a + t * da, S_t
         n_steps += 1
+        dec2_prev = dec2
 
     z, log_cdf, r, h, dh, w, sw, Lb = factors
     return LaplaceState(
@@ -483,8 +496,9 @@ class GPPreference:
         fit_noise: also optimise ``log sigma_n`` (off by default: only ``sigma_f / sigma_n`` is
             identifiable from preferences, see module docs).
         noise_bounds: natural-unit bounds of ``sigma_n`` when fitted.
-        n_restarts: total number of optimiser starts; the first from the kernel's theta, the
-            others log-uniform inside the bounds, drawn from the ``rng`` given to :meth:`fit`.
+        n_restarts: additional optimiser starts, log-uniform inside the bounds and drawn from
+            the ``rng`` given to :meth:`fit`; the first start is always the kernel's theta. Without
+            an ``rng`` only that deterministic start is run (``fit_info_["n_starts"]`` records it).
         standardize_x: standardise input columns before the kernel (lengthscales then refer
             to standardised units).
         optimize: maximise the evidence; otherwise keep the kernel's hyperparameters.
@@ -516,8 +530,8 @@ class GPPreference:
         if not (0.0 < lo <= hi and np.isfinite(hi)):
             raise ConfigError(f"noise_bounds must be finite, positive and ordered, got {noise_bounds}.")
         self.noise_bounds = (lo, hi)
-        if int(n_restarts) < 1:
-            raise ConfigError(f"n_restarts is the total number of optimiser starts and must be >= 1, got {n_restarts}.")
+        if int(n_restarts) < 0:
+            raise ConfigError(f"n_restarts counts additional optimiser starts and must be >= 0, got {n_restarts}.")
         self.n_restarts = int(n_restarts)
         self.standardize_x = bool(standardize_x)
         self.optimize = bool(optimize)
@@ -546,6 +560,15 @@ class GPPreference:
             raise ModelFittingError("GPPreference is not fitted; call fit(X, pairs) first.")
         return self._state
 
+    def transform(self, X: Any) -> np.ndarray:
+        """The inputs (q, d) as the kernel sees them: standardised with the training statistics.
+
+        Before the first fit there are no statistics and ``X`` is returned validated but unscaled.
+        """
+        if self._Z is None:
+            return check_finite_2d(X, "X")
+        return self._transform(X, "X")
+
     def _transform(self, X: Any, name: str) -> np.ndarray:
         X = check_finite_2d(X, name)
         if X.shape[1] != self._Z.shape[1]:
@@ -555,7 +578,8 @@ class GPPreference:
     def _gram(self, kernel: Kernel, Z: np.ndarray, eval_gradient: bool):
         out = kernel(Z, eval_gradient=eval_gradient)
         K, dK = out if eval_gradient else (out, None)
-        K = K + self.jitter * np.eye(K.shape[0])
+        K = np.array(K, dtype=float)  # own copy: the nugget is added in place
+        K[np.diag_indices_from(K)] += self.jitter
         return K, dK
 
     def _split(self, x: np.ndarray, kernel: Kernel) -> tuple[np.ndarray, float]:
@@ -570,31 +594,45 @@ class GPPreference:
         noise = float(np.exp(x[P])) if self.fit_noise else self.noise
         return x[:P], noise
 
-    def _evidence(self, kernel, Z, pairs, x, a_init, eval_gradient):
+    def _evidence(self, kernel, Z, pairs, x, f_warm, eval_gradient):
+        """``(log Z, gradient or None, state, K)`` at the optimiser vector ``x``."""
         theta, noise = self._split(x, kernel)
         k = kernel.clone_with_theta(theta)
         K, dK = self._gram(k, Z, eval_gradient)
-        state = laplace_posterior(K, pairs, noise, tol=self.newton_tol, max_iter=self.max_newton_iter, a_init=a_init)
+        state = laplace_posterior(K, pairs, noise, f_init=f_warm, tol=self.newton_tol, max_iter=self.max_newton_iter)
         if not eval_gradient:
             return state.log_evidence, None, state, K
         grad = laplace_evidence_gradient(K, dK, state, noise_gradient=self.fit_noise)
         return state.log_evidence, grad, state, K
 
     # ---- fitting -------------------------------------------------------------------------
-    def fit(self, X: Any, pairs: Any, rng: np.random.Generator | None = None, f_init: Any = None) -> "GPPreference":
+    def fit(
+        self,
+        X: Any,
+        pairs: Any,
+        rng: np.random.Generator | None = None,
+        f_init: Any = None,
+        optimize: bool | None = None,
+    ) -> "GPPreference":
         """Fit the latent posterior and (if ``optimize``) the hyperparameters by evidence maximisation.
 
         Args:
             X: outcome points (n, d), finite, n >= 1.
             pairs: preferences (m, 2) of integer ``[winner, loser]`` row indices into ``X``; m = 0 gives
                 the prior and skips hyperparameter optimisation.
-            rng: generator for the random optimiser restarts (needed when ``n_restarts > 1``).
-            f_init: warm start (n,) for the MAP latent values.
+            rng: generator for the ``n_restarts`` random optimiser starts (skipped without it).
+            f_init: warm start (n,) for the MAP latent values (e.g. the previous fit's ``latent_``
+                extended by predictions for new points).
+            optimize: overrides the constructor's ``optimize`` for this call (e.g. ``False`` to
+                refit the posterior with the current hyperparameters kept).
 
-        Hyperparameters maximise Eq. 2.12c with L-BFGS-B on the analytic gradient; each evaluation
-        solves the Laplace problem warm-started from the previous evaluation's solution.
-        Results are stored in ``kernel_``, ``noise_``, ``latent_`` and ``fit_info_`` (log_evidence,
-        theta, noise, n_newton (total Newton steps), n_evals, converged, optimizer_message).
+        Hyperparameters maximise Eq. 2.12c with L-BFGS-B on the analytic gradient, starting from
+        the current hyperparameters: those of the previous fit (same input dimension), else the
+        constructor's ``kernel`` (and ``noise``). Refits in a learning loop therefore start near
+        the optimum; build a new model for a fit that ignores history. Each evaluation solves
+        the Laplace problem warm-started from the previous evaluation's MAP. Results are stored in
+        ``kernel_``, ``noise_``, ``latent_`` and ``fit_info_`` (log_evidence, theta, noise,
+        n_newton (total Newton steps), n_evals, n_starts, converged, optimizer_message).
 
         Raises:
             InvalidData / InvalidPreference: bad inputs. ConfigError: restarts without ``rng``.
@@ -609,32 +647,36 @@ class GPPreference:
             raise ConfigError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}.")
         scaler = Standardizer().fit(X) if self.standardize_x else None
         Z = scaler.transform(X) if scaler is not None else X
-        kernel = self.kernel if self.kernel is not None else kernel_from_spec("se", d)
+        if self.kernel_ is not None and self._Z is not None and self._Z.shape[1] == d:
+            kernel, noise0 = self.kernel_, self.noise_  # current hyperparameters
+        else:
+            kernel = self.kernel if self.kernel is not None else kernel_from_spec("se", d)
+            noise0 = self.noise
         kernel = kernel.clone_with_theta(kernel.theta)
 
         x0 = kernel.theta
         bounds = np.asarray(kernel.bounds, dtype=float).reshape(-1, 2)
         if self.fit_noise:
             lo, hi = np.log(self.noise_bounds)
-            x0 = np.append(x0, np.clip(np.log(self.noise), lo, hi))
+            x0 = np.append(x0, np.clip(np.log(noise0), lo, hi))
             bounds = np.vstack([bounds, [lo, hi]])
 
-        info = {"n_newton": 0, "n_evals": 0, "optimizer_message": "not optimised"}
-        x_best = x0
-        warm = None
-        if f_init is not None and pairs.shape[0] > 0:
-            K0, _ = self._gram(kernel, Z, False)
-            warm = laplace_posterior(
-                K0, pairs, self._split(x0, kernel)[1], f_init=f_init, tol=self.newton_tol, max_iter=self.max_newton_iter
-            ).a
-        if self.optimize and pairs.shape[0] > 0 and x0.size > 0:
-            x_best, warm = self._optimise(kernel, Z, pairs, x0, bounds, rng, warm, info)
+        info = {"n_newton": 0, "n_evals": 0, "n_starts": 0, "optimizer_message": "not optimised"}
+        x_best, solved = x0, None
+        optimize = self.optimize if optimize is None else bool(optimize)
+        if optimize and pairs.shape[0] > 0 and x0.size > 0:
+            x_best, solved = self._optimise(kernel, Z, pairs, x0, bounds, rng, f_init, info)
 
         theta, noise = self._split(x_best, kernel)
         kernel.theta = theta
-        K, _ = self._gram(kernel, Z, False)
-        state = laplace_posterior(K, pairs, noise, tol=self.newton_tol, max_iter=self.max_newton_iter, a_init=warm)
-        info["n_newton"] += state.n_iter
+        if solved is not None:
+            state, K = solved
+        else:
+            K, _ = self._gram(kernel, Z, False)
+            state = laplace_posterior(
+                K, pairs, noise, f_init=f_init, tol=self.newton_tol, max_iter=self.max_newton_iter
+            )
+            info["n_newton"] += state.n_iter
         self.kernel_, self.noise_ = kernel, noise
         self.X_train_, self.pairs_ = X, pairs
         self._scaler, self._Z, self._K, self._state = scaler, Z, K, state
@@ -644,38 +686,38 @@ class GPPreference:
             "noise": float(noise),
             "n_newton": int(info["n_newton"]),
             "n_evals": int(info["n_evals"]),
+            "n_starts": int(info["n_starts"]),
             "converged": bool(state.converged),
             "optimizer_message": str(info["optimizer_message"]),
         }
         return self
 
-    def _optimise(self, kernel, Z, pairs, x0, bounds, rng, warm, info):
+    def _optimise(self, kernel, Z, pairs, x0, bounds, rng, f_init, info):
+        """L-BFGS-B on ``-log Z`` from each start; returns the best ``x`` and, when available,
+        the ``(state, K)`` already computed there."""
         starts = [x0]
-        if self.n_restarts > 1:
-            if rng is None:
-                raise ConfigError(
-                    f"n_restarts={self.n_restarts} needs random starts: pass rng=np.random.default_rng(seed) to fit."
-                )
+        if self.n_restarts > 0 and rng is not None:
             if not np.all(np.isfinite(bounds)):
                 raise ConfigError("random restarts need finite hyperparameter bounds.")
-            starts += [rng.uniform(bounds[:, 0], bounds[:, 1]) for _ in range(self.n_restarts - 1)]
-        cache = {"a": warm}
+            starts += [rng.uniform(bounds[:, 0], bounds[:, 1]) for _ in range(self.n_restarts)]
+        info["n_starts"] = len(starts)
+        last = {"x": None, "state": None, "K": None}
 
         def negative_evidence(x):
             info["n_evals"] += 1
+            warm = f_init if last["state"] is None else last["state"].f
             try:
-                logz, grad, state, _ = self._evidence(kernel, Z, pairs, x, cache["a"], True)
+                logz, grad, state, K = self._evidence(kernel, Z, pairs, x, warm, True)
             except ModelFittingError:
                 return np.inf, np.zeros_like(x)
             info["n_newton"] += state.n_iter
             if not (np.isfinite(logz) and np.all(np.isfinite(grad))):
                 return np.inf, np.zeros_like(x)
-            cache["a"] = state.a
+            last.update(x=np.array(x, dtype=float), state=state, K=K)
             return -logz, -grad
 
-        best_x, best_val, best_a, messages = None, np.inf, warm, []
+        best_x, best_val, best_solved, messages = None, np.inf, None, []
         for start in starts:
-            cache["a"] = best_a
             res = scipy.optimize.minimize(
                 negative_evidence, np.clip(start, bounds[:, 0], bounds[:, 1]), jac=True,
                 method="L-BFGS-B", bounds=bounds, options={"maxiter": 200},
@@ -683,14 +725,15 @@ class GPPreference:
             messages.append(str(res.message))
             if np.isfinite(res.fun) and res.fun < best_val:
                 best_x, best_val = np.asarray(res.x, dtype=float), float(res.fun)
-                best_a = cache["a"]
+                same = last["x"] is not None and np.array_equal(last["x"], best_x)
+                best_solved = (last["state"], last["K"]) if same else None
         if best_x is None:
             raise ModelFittingError(
                 "every evaluation of the preference-model evidence failed; check the data and "
                 "the kernel bounds (or fit with optimize=False)."
             )
         info["optimizer_message"] = "; ".join(messages)
-        return best_x, best_a
+        return best_x, best_solved
 
     # ---- prediction ----------------------------------------------------------------------
     @property
@@ -753,7 +796,7 @@ class GPPreference:
             theta = self.kernel_.theta
             if self.fit_noise:
                 theta = np.append(theta, np.log(self.noise_))
-        logz, grad, _, _ = self._evidence(self.kernel_, self._Z, self.pairs_, theta, state.a, eval_gradient)
+        logz, grad, _, _ = self._evidence(self.kernel_, self._Z, self.pairs_, theta, state.f, eval_gradient)
         return (logz, grad) if eval_gradient else logz
 
     # ---- serialisation -------------------------------------------------------------------

@@ -226,7 +226,7 @@ class LowerPolicyChecks(ConformanceBase):
 
     def _policy(self):
         rng = np.random.default_rng(0)
-        S = rng.uniform(0, 1, size=(20, 1))
+        S = rng.uniform(0, 1, size=(60, 1))
         return self.make_policy(np.zeros(2), np.eye(2), S, rng), S
 
     def test_sample_shapes_and_seeding(self):
@@ -238,15 +238,15 @@ class LowerPolicyChecks(ConformanceBase):
     def test_update_moves_towards_reward(self):
         pol, S = self._policy()
         rng = np.random.default_rng(1)
-        for _ in range(10):
+        for _ in range(15):
             W = pol.sample(S, rng)
             pol.update(S, W, -((W - 1.0) ** 2).sum(axis=1))
         assert np.linalg.norm(pol.mean_action(S).mean(axis=0) - 1.0) < 0.7
 
     def test_nan_refused(self):
         pol, S = self._policy()
-        W = np.zeros((20, 2))
-        R = np.zeros(20)
+        W = np.zeros((60, 2))
+        R = np.zeros(60)
         R[3] = np.nan
         with pytest.raises(InvalidData):
             pol.update(S, W, R)

@@ -5,25 +5,33 @@ Fig. 4.3b).  The learner never sees these numbers.
 
 Method (deterministic, no random numbers)
 -----------------------------------------
-The reward (Eq. 4.5) depends on ``ω`` only through the release position ``p0(q)`` and
-velocity ``v0 = J(q) q̇``.  For a release point ``p0`` and an elevation ``e`` towards the goal,
-the speed whose parabola (Eq. 4.2) passes exactly through the goal is
+Every throw lands somewhere, so a throw can be described by where it lands instead of by its
+joint velocities: ``z = (q1, q2, q3, e, u)`` is the pose, an elevation ``e`` and an aim point
+``a = [s − σ u, h(s − σ u)]`` on the ground ``u`` metres short of the goal (``σ = +1`` for the
+left arm, ``−1`` for the right).  The release speed whose parabola (Eq. 4.2) passes through ``a``
+is
 
-    v² = g Δx² / (2 cos² e (Δx tan e − Δy)),   Δx = |s − x0|, Δy = h(s) − y0,
+    v² = g Δx² / (2 cos² e (Δx tan e − Δy)),   Δx = |a_x − x0|, Δy = a_y − y0,
 
-and the joint velocities are the least-norm solution ``q̇ = J⁺ v0`` (clipped to the bounds).
-This parameterises "exact hits" by ``z = (q1, q2, q3, e)``.
+and if the parabola stays above the ground before ``a``, the ball lands at ``a`` and
 
-1. Candidates: a fixed grid of poses × elevations; the exact-hit speed is computed in closed
-   form and the parabola is checked against the hills at 48 points before the goal.  The
-   cheapest unblocked candidates (lowest ``v²``, i.e. lowest energy cost) are kept.
-2. Polish: Nelder–Mead over ``z`` from each kept candidate, objective = the true reward of the
-   resulting ``ω`` simulated with ``physics.throw`` (so hills that block a throw are honoured).
-3. Short throws: a Nelder–Mead over ``(z, log speed factor)`` from the best point, again on the
-   simulated true reward, so a throw that lands short of the goal is found if it is better.
+    R(z) = −‖p_goal − a‖ − κ m v² / 2 + c        (Eq. 4.5, in closed form).
 
-Every reported reward is the simulated reward of the returned ``ω`` (a lower bound on the true
-optimum within ``PARAM_BOUNDS``; in checks against denser grids it is within ≈ 1e-3).
+The joint velocities are any ``q̇`` with ``J q̇ = v0`` inside the bounds (least-norm solution
+plus a multiple of the null-space direction of the 2×3 Jacobian) or, if none exists, the one
+violating the bounds least, clipped.  Aiming short matters: when a hill shields the goal,
+landing in front of it can beat the steep, expensive throw over it.
+
+1. Candidates: a grid of poses × elevations × aim offsets, scored with ``R(z)``; the best ones
+   whose velocity is reachable and whose parabola clears the hills are kept, one per region.
+2. Polish: Nelder–Mead on ``R(z)`` from each candidate.  Blocked parabolas (checked at 199
+   points, with a 2 mm safety margin so that the simulation cannot clip a hilltop the check
+   missed) and velocity lost to clipping ``q̇`` are penalised.
+3. Each polished ``ω`` is simulated with ``physics.throw``; the best simulated one wins.
+
+The reported reward is ``true_reward`` of ``physics.throw`` with the returned ``ω``: always
+reachable, a lower bound on the optimum within ``PARAM_BOUNDS`` (against a search with 8
+starts and 12× the evaluations it is on average 0.003 lower, at worst ≈ 0.015).
 """
 
 from __future__ import annotations
@@ -34,6 +42,7 @@ import math
 import os
 import tempfile
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from scipy.optimize import minimize
@@ -45,17 +54,29 @@ from . import physics as ph
 __all__ = ["best_throw", "best_rewards", "correct_option", "physics_fingerprint"]
 
 # Bump when the search changes in a way that changes its results (invalidates caches).
-_SOLVER_VERSION = 1
+_SOLVER_VERSION = 3
 _CONTEXT_DECIMALS = 6
 _CACHE_ENV = "PREFGRASP_CACHE_DIR"
 
 _ELEVATION_RANGE = (math.radians(3.0), math.radians(87.0))
-_N_KEPT = 2
-_BLOCK_SAMPLES = np.linspace(0.0, 0.97, 48)
+_SHORT_RANGE = (-1.0, 6.0)  # aim offsets u [m]; negative = beyond the goal
+_ELEVATIONS = np.linspace(*_ELEVATION_RANGE, 22)
+_SHORTS = np.linspace(*_SHORT_RANGE, 29)
+_GRID_BLOCK_SAMPLES = np.linspace(0.0, 0.97, 32)  # coarse clearance check of the candidates
+_BLOCK_SAMPLES = np.arange(1, 200) / 200.0  # fine clearance check while polishing
+_CLEARANCE = 2e-3  # [m], ramps to 0 over the last _CLEARANCE_RAMP metres before the aim point
+_CLEARANCE_RAMP = 0.2
+_CHUNK = 512
+_SORTED_HEAD = 4096
+_N_KEPT = 3
+_MAXFEV = 300
+_RESIDUAL_PENALTY = 10.0  # per m/s of release velocity lost to the joint-velocity bounds
+_BLOCKED_PENALTY = (1.0, 100.0)  # jump, and slope per metre of penetration
+_ENERGY_PER_V2 = ph.ENERGY_SCALE * 0.5 * ph.MASS
 
 
 def _pose_grid() -> np.ndarray:
-    q1 = np.linspace(*ph.PARAM_BOUNDS[0], 13)
+    q1 = np.linspace(*ph.PARAM_BOUNDS[0], 9)
     q2 = np.linspace(*ph.PARAM_BOUNDS[1], 5)
     q3 = np.linspace(*ph.PARAM_BOUNDS[2], 5)
     return np.stack(np.meshgrid(q1, q2, q3, indexing="ij"), axis=-1).reshape(-1, 3)
@@ -63,50 +84,104 @@ def _pose_grid() -> np.ndarray:
 
 _POSES = _pose_grid()
 _POSE_JACOBIANS = ph.jacobian(_POSES)
-_ELEVATIONS = np.linspace(*_ELEVATION_RANGE, 29)
-_RESIDUAL_PENALTY = 10.0
-_MAXFEV_EXACT = 350
-_MAXFEV_SHORT = 250
-_Z_LOWER = np.concatenate([ph.PARAM_BOUNDS[:3, 0], [_ELEVATION_RANGE[0]]])
-_Z_UPPER = np.concatenate([ph.PARAM_BOUNDS[:3, 1], [_ELEVATION_RANGE[1]]])
+_Z_LOWER = np.concatenate([ph.PARAM_BOUNDS[:3, 0], [_ELEVATION_RANGE[0], _SHORT_RANGE[0]]])
+_Z_UPPER = np.concatenate([ph.PARAM_BOUNDS[:3, 1], [_ELEVATION_RANGE[1], _SHORT_RANGE[1]]])
+_Z_SCALE = _Z_UPPER - _Z_LOWER
 _Z_LO, _Z_HI = tuple(map(float, _Z_LOWER)), tuple(map(float, _Z_UPPER))
-_QDOT_LO = tuple(map(float, ph.PARAM_BOUNDS[3:, 0]))
-_QDOT_HI = tuple(map(float, ph.PARAM_BOUNDS[3:, 1]))
+_QDOT_BOUND = float(ph.PARAM_BOUNDS[3, 1])
+if not np.allclose(ph.PARAM_BOUNDS[3:], [[-_QDOT_BOUND, _QDOT_BOUND]] * 3):
+    raise AssertionError("optimum assumes symmetric, equal joint-velocity bounds")
 
 
-def _exact_hit_speed_sq(p0: np.ndarray, goal: np.ndarray, elevation) -> np.ndarray:
-    """``v²`` of the parabola from ``p0`` through ``goal`` at ``elevation`` (inf if impossible)."""
-    dx = np.abs(goal[0] - p0[..., 0])
-    dy = goal[1] - p0[..., 1]
-    denom = 2.0 * np.cos(elevation) ** 2 * (dx * np.tan(elevation) - dy)
+def _aim_speed_sq(x0, y0, ax, ay, elevation):
+    """``v²`` of the parabola from ``(x0, y0)`` through ``(ax, ay)`` at ``elevation`` (inf if none)."""
+    dx = np.abs(ax - x0)
+    denom = 2.0 * np.cos(elevation) ** 2 * (dx * np.tan(elevation) - (ay - y0))
     with np.errstate(divide="ignore", invalid="ignore"):
-        v2 = np.where(denom > 1e-12, ph.G * dx * dx / denom, np.inf)
-    return v2
+        return np.where(denom > 1e-12, ph.G * dx * dx / denom, np.inf)
 
 
 def _least_norm_qdot(jac: np.ndarray, vel: np.ndarray) -> np.ndarray:
     """``q̇ = Jᵀ (J Jᵀ)⁻¹ v`` for ``jac`` (..., 2, 3) and ``vel`` (..., 2); NaN where J is singular."""
     jjt = jac @ np.swapaxes(jac, -1, -2)
     det = jjt[..., 0, 0] * jjt[..., 1, 1] - jjt[..., 0, 1] * jjt[..., 1, 0]
+    adj = np.stack(
+        [
+            np.stack([jjt[..., 1, 1], -jjt[..., 0, 1]], axis=-1),
+            np.stack([-jjt[..., 1, 0], jjt[..., 0, 0]], axis=-1),
+        ],
+        axis=-2,
+    )
     with np.errstate(divide="ignore", invalid="ignore"):
-        inv = np.stack(
-            [
-                np.stack([jjt[..., 1, 1], -jjt[..., 0, 1]], axis=-1),
-                np.stack([-jjt[..., 1, 0], jjt[..., 0, 0]], axis=-1),
-            ],
-            axis=-2,
-        ) / np.where(det > 1e-12, det, np.nan)[..., None, None]
+        inv = adj / np.where(det > 1e-12, det, np.nan)[..., None, None]
     return np.einsum("...ji,...jk,...k->...i", jac, inv, vel)
 
 
-def _omega_from(option: int, goal: np.ndarray, z, log_speed_factor: float = 0.0):
-    """``(ω, velocity residual)`` of the (scaled) exact-hit throw described by ``z``, or None.
+def _reachable(jac: np.ndarray, vel: np.ndarray) -> np.ndarray:
+    """Whether some ``q̇`` within the bounds gives ``J q̇ = v``, for (N, 2, 3) and (N, 2) input."""
+    base = _least_norm_qdot(jac, vel)  # (N, 3)
+    null = np.cross(jac[:, 0, :], jac[:, 1, :])  # (N, 3), spans the null space of each J
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r1, r2 = (-_QDOT_BOUND - base) / null, (_QDOT_BOUND - base) / null
+    degenerate = np.abs(null) < 1e-12
+    inside = np.abs(base) <= _QDOT_BOUND
+    lo = np.where(degenerate, np.where(inside, -np.inf, np.inf), np.minimum(r1, r2))
+    hi = np.where(degenerate, np.where(inside, np.inf, -np.inf), np.maximum(r1, r2))
+    ok = np.max(lo, axis=1) <= np.min(hi, axis=1)
+    return ok & np.all(np.isfinite(base), axis=1)
 
-    ``ω`` always lies in ``PARAM_BOUNDS`` (joint velocities clipped); the residual
-    ``‖J q̇ − v_wanted‖`` says how far clipping moved the release velocity.  Scalar code: this
-    runs inside the optimiser's objective.
+
+def _within_bounds(base, null) -> list[float]:
+    """A joint velocity ``base + t·null`` inside the bounds if one exists, else the one with the
+    smallest largest-violation, clipped to the bounds.
+
+    With ``|q̇_i| ≤ b`` the feasible ``t`` form an interval; ``t = 0`` (the least-norm solution)
+    is kept if it is feasible, else the interval's midpoint is used.
     """
-    q1, q2, q3, elevation = (min(max(float(z[i]), _Z_LO[i]), _Z_HI[i]) for i in range(4))
+    bound = _QDOT_BOUND
+    t_lo, t_hi = -math.inf, math.inf
+    for a_i, n_i in zip(base, null):
+        if abs(n_i) < 1e-12:
+            if abs(a_i) > bound:
+                t_lo, t_hi = math.inf, -math.inf
+            continue
+        r1, r2 = (-bound - a_i) / n_i, (bound - a_i) / n_i
+        t_lo, t_hi = max(t_lo, min(r1, r2)), min(t_hi, max(r1, r2))
+    if t_lo <= t_hi:
+        t = 0.0 if t_lo <= 0.0 <= t_hi else 0.5 * (t_lo + t_hi)
+    else:
+        # minimise max_i |a_i + t n_i|: the optimum is where two of the |·| lines cross
+        options = [0.0]
+        for i in range(3):
+            for j in range(i + 1, 3):
+                for sign in (1.0, -1.0):
+                    den = null[i] - sign * null[j]
+                    if abs(den) > 1e-12:
+                        options.append((sign * base[j] - base[i]) / den)
+        t = min(options, key=lambda c: max(abs(a + c * n) for a, n in zip(base, null)))
+    return [min(max(a + t * n, -bound), bound) for a, n in zip(base, null)]
+
+
+def _side(option: int) -> float:
+    """``σ``: +1 if the arm throws towards +x (left base), −1 otherwise."""
+    return 1.0 if ph.BASES[option][0] < ph.CONTEXT_RANGE[0] else -1.0
+
+
+class _Aimed(NamedTuple):
+    omega: np.ndarray  # (6,), within PARAM_BOUNDS
+    residual: float  # ‖J q̇ − v_wanted‖ [m/s] lost to clipping q̇
+    release: tuple[float, float]
+    speed: float
+    elevation: float
+    aim: tuple[float, float]
+
+
+def _aim(option: int, s: float, z) -> _Aimed | None:
+    """The throw described by ``z`` (5,), or None if no parabola reaches its aim point.
+
+    Scalar code: this runs inside the optimiser's objective.
+    """
+    q1, q2, q3, elevation, short = (min(max(float(z[i]), _Z_LO[i]), _Z_HI[i]) for i in range(5))
     l1, l2, l3 = ph.LINK_LENGTHS
     t1, t2, t3 = q1, q1 + q2, q1 + q2 + q3
     c1, c2, c3 = math.cos(t1), math.cos(t2), math.cos(t3)
@@ -114,14 +189,16 @@ def _omega_from(option: int, goal: np.ndarray, z, log_speed_factor: float = 0.0)
     bx, by = ph.BASES[option]
     x0 = bx + l1 * c1 + l2 * c2 + l3 * c3
     y0 = by + l1 * s1 + l2 * s2 + l3 * s3
-    dx, dy = abs(goal[0] - x0), goal[1] - y0
-    denom = 2.0 * math.cos(elevation) ** 2 * (dx * math.tan(elevation) - dy)
-    if denom <= 1e-12:
+    ax = s - _side(option) * short
+    ay = ph.landscape(ax)
+    dx = abs(ax - x0)
+    denom = 2.0 * math.cos(elevation) ** 2 * (dx * math.tan(elevation) - (ay - y0))
+    if denom <= 1e-12 or dx < 1e-9:
         return None
-    speed = math.sqrt(ph.G * dx * dx / denom) * math.exp(log_speed_factor)
-    direction = 1.0 if goal[0] >= x0 else -1.0
+    speed = math.sqrt(ph.G * dx * dx / denom)
+    direction = 1.0 if ax >= x0 else -1.0
     vx, vy = direction * speed * math.cos(elevation), speed * math.sin(elevation)
-    # Jacobian columns (Σ_{i≥j} l_i [−sin θ_i, cos θ_i]) and least-norm q̇ = Jᵀ (J Jᵀ)⁻¹ v
+    # Jacobian columns Σ_{i≥j} l_i [−sin θ_i, cos θ_i]; least-norm q̇ = Jᵀ (J Jᵀ)⁻¹ v
     jx3, jy3 = -l3 * s3, l3 * c3
     jx2, jy2 = jx3 - l2 * s2, jy3 + l2 * c2
     jx1, jy1 = jx2 - l1 * s1, jy2 + l1 * c1
@@ -132,105 +209,137 @@ def _omega_from(option: int, goal: np.ndarray, z, log_speed_factor: float = 0.0)
     if det <= 1e-12:
         return None
     ux, uy = (d * vx - b * vy) / det, (a * vy - b * vx) / det
-    qdot = [
-        min(max(jx * ux + jy * uy, _QDOT_LO[i]), _QDOT_HI[i])
-        for i, (jx, jy) in enumerate(((jx1, jy1), (jx2, jy2), (jx3, jy3)))
-    ]
+    least_norm = (jx1 * ux + jy1 * uy, jx2 * ux + jy2 * uy, jx3 * ux + jy3 * uy)
+    # every q̇ = least_norm + t·n gives the same tip velocity (n spans the null space of J)
+    null = (jx2 * jy3 - jx3 * jy2, jx3 * jy1 - jx1 * jy3, jx1 * jy2 - jx2 * jy1)
+    qdot = _within_bounds(least_norm, null)
     rx = jx1 * qdot[0] + jx2 * qdot[1] + jx3 * qdot[2] - vx
     ry = jy1 * qdot[0] + jy2 * qdot[1] + jy3 * qdot[2] - vy
-    return np.array([q1, q2, q3, *qdot]), math.hypot(rx, ry)
-
-
-def _reward_of(option: int, omega: np.ndarray, s: float) -> float:
-    """Simulated true reward of ``omega`` at context ``s`` (same numbers as ``physics.throw``)."""
-    p0, v0 = ph.release_state(option, omega)
-    t = ph.first_contact_time(p0, v0)
-    hx, hy = p0[0] + v0[0] * t, p0[1] + v0[1] * t - 0.5 * ph.G * t * t
-    distance = math.hypot(s - hx, ph.landscape(s) - hy)
-    return -distance - ph.ENERGY_SCALE * 0.5 * ph.MASS * float(v0 @ v0) + ph.C
-
-
-def _candidates(option: int, goal: np.ndarray) -> np.ndarray:
-    """Up to ``_N_KEPT`` starting points ``z``: the cheapest exact hits that clear the hills and
-    whose least-norm joint velocities lie within the bounds."""
-    p0 = ph.forward_kinematics(option, _POSES)  # (P, 2)
-    v2 = _exact_hit_speed_sq(p0[:, None, :], goal, _ELEVATIONS[None, :])  # (P, E)
-    pi, ei = np.nonzero(np.isfinite(v2))
-    elev = _ELEVATIONS[ei]
-    x0, y0 = p0[pi, 0], p0[pi, 1]
-    speed = np.sqrt(v2[pi, ei])
-    direction = np.sign(goal[0] - x0)
-    vel = np.stack([direction * speed * np.cos(elev), speed * np.sin(elev)], axis=-1)
-    qdot = _least_norm_qdot(_POSE_JACOBIANS[pi], vel)
-    with np.errstate(invalid="ignore"):
-        reachable = np.all(np.abs(qdot) <= ph.PARAM_BOUNDS[3:, 1], axis=1)
-    # parabola (Eq. 4.2) at fractions of the way to the goal; must stay above the ground
-    xs = x0[:, None] + (goal[0] - x0)[:, None] * _BLOCK_SAMPLES
-    dxs = np.abs(xs - x0[:, None])
-    ys = (
-        y0[:, None]
-        + dxs * np.tan(elev)[:, None]
-        - ph.G * dxs**2 / (2.0 * v2[pi, ei][:, None] * np.cos(elev)[:, None] ** 2)
+    return _Aimed(
+        omega=np.array([q1, q2, q3, *qdot]),
+        residual=math.hypot(rx, ry),
+        release=(x0, y0),
+        speed=speed,
+        elevation=elevation,
+        aim=(ax, ay),
     )
-    clear = np.all(ys > ph.landscape(xs), axis=1)
-    cost = np.where(clear & reachable, v2[pi, ei], np.inf)
-    order = np.argsort(cost, kind="stable")
+
+
+def _penetration(aimed: _Aimed) -> float:
+    """Largest depth [m] by which the parabola (Eq. 4.2) dips below ground + safety margin
+    before the aim point (0 if it clears)."""
+    (x0, y0), (ax, _) = aimed.release, aimed.aim
+    e, v = aimed.elevation, aimed.speed
+    dxs = abs(ax - x0) * _BLOCK_SAMPLES
+    xs = x0 + (ax - x0) * _BLOCK_SAMPLES
+    ys = y0 + dxs * math.tan(e) - ph.G * dxs * dxs / (2.0 * v * v * math.cos(e) ** 2)
+    margin = np.minimum(_CLEARANCE, _CLEARANCE / _CLEARANCE_RAMP * (abs(ax - x0) - dxs))
+    return max(0.0, float(np.max(ph.landscape(xs) + margin - ys)))
+
+
+def _closed_form_reward(s: float, aimed: _Aimed) -> float:
+    """Eq. 4.5 for a ball that lands at the aim point."""
+    ax, ay = aimed.aim
+    miss = math.hypot(s - ax, ph.landscape(s) - ay)
+    return -miss - _ENERGY_PER_V2 * aimed.speed**2 + ph.C
+
+
+def _simulated_reward(option: int, omega: np.ndarray, s: float) -> float:
+    th = ph.throw(option, omega, goal_x=s)
+    return ph.true_reward(th.distance, th.speed)
+
+
+def _best_first(values: np.ndarray):
+    """Chunks of indices of the finite entries of ``values`` (1-D), highest values first.
+
+    Only the leading part is sorted up front; the (rarely needed) rest lazily.
+    """
+    remaining = np.flatnonzero(np.isfinite(values))
+    while remaining.size:
+        head = min(_SORTED_HEAD, remaining.size)
+        if head < remaining.size:
+            part = np.argpartition(-values[remaining], head - 1)
+            lead, remaining = remaining[part[:head]], remaining[part[head:]]
+        else:
+            lead, remaining = remaining, remaining[:0]
+        lead = lead[np.argsort(-values[lead], kind="stable")]
+        for start in range(0, lead.size, _CHUNK):
+            yield lead[start : start + _CHUNK]
+
+
+def _candidates(option: int, s: float) -> np.ndarray:
+    """Up to ``_N_KEPT`` distinct starting points ``z`` (k, 5), best closed-form reward first."""
+    p0 = ph.forward_kinematics(option, _POSES)  # (P, 2)
+    ax = s - _side(option) * _SHORTS  # (U,)
+    ay = ph.landscape(ax)
+    miss = np.hypot(s - ax, ph.landscape(s) - ay)  # (U,)
+    v2 = _aim_speed_sq(
+        p0[:, 0, None, None], p0[:, 1, None, None], ax[None, None, :], ay[None, None, :],
+        _ELEVATIONS[None, :, None],
+    )  # (P, E, U)
+    score = (-miss[None, None, :] - _ENERGY_PER_V2 * v2 + ph.C).ravel()
     chosen: list[np.ndarray] = []
-    for k in order:
-        if not math.isfinite(cost[k]):
-            break
-        z = np.concatenate([_POSES[pi[k]], [elev[k]]])
-        # keep starts that differ in pose or elevation, so the polish explores distinct basins
-        if all(np.max(np.abs(z - other)) > 0.3 for other in chosen):
-            chosen.append(z)
-        if len(chosen) == _N_KEPT:
-            break
-    if not chosen:  # nothing feasible on the grid: start from a steep lob of an upright arm
-        chosen.append(np.array([0.5 * math.pi, 0.3, 0.3, _ELEVATION_RANGE[1]]))
+    for flat in _best_first(score):
+        pose, elev_i, aim_i = np.unravel_index(flat, v2.shape)
+        elev = _ELEVATIONS[elev_i]
+        px, py, tx, vv = p0[pose, 0], p0[pose, 1], ax[aim_i], v2[pose, elev_i, aim_i]
+        speed = np.sqrt(vv)
+        vel = np.stack([np.sign(tx - px) * speed * np.cos(elev), speed * np.sin(elev)], axis=-1)
+        reachable = _reachable(_POSE_JACOBIANS[pose], vel)
+        xs = px[:, None] + (tx - px)[:, None] * _GRID_BLOCK_SAMPLES
+        dxs = np.abs(xs - px[:, None])
+        ys = py[:, None] + dxs * np.tan(elev)[:, None] - ph.G * dxs**2 / (
+            2.0 * vv[:, None] * np.cos(elev)[:, None] ** 2
+        )
+        clear = np.all(ys > ph.landscape(xs), axis=1)
+        for k in np.flatnonzero(reachable & clear):
+            z = np.concatenate([_POSES[pose[k]], [elev[k], _SHORTS[aim_i[k]]]])
+            # keep starts that differ clearly, so the polish explores distinct basins
+            if all(np.max(np.abs(z - other) / _Z_SCALE) > 0.15 for other in chosen):
+                chosen.append(z)
+                if len(chosen) == _N_KEPT:
+                    return np.array(chosen)
+    if not chosen:  # nothing feasible on the grid: a steep lob from an upright arm
+        chosen.append(np.array([0.5 * math.pi, 0.3, 0.3, _ELEVATION_RANGE[1], 0.0]))
     return np.array(chosen)
 
 
 def best_throw(option: int, s: float) -> tuple[float, np.ndarray]:
     """Best true reward (Eq. 4.5) option ``option`` can reach at context ``s``, and its ``ω`` (6,).
 
-    Deterministic: grid candidates, then Nelder–Mead polishing on the simulated reward (see
-    the module docstring).  The returned reward equals ``true_reward`` of ``throw(option, ω, s)``.
+    Deterministic: grid candidates, Nelder–Mead on the closed-form reward of aimed throws, then
+    simulation of the polished throws (see the module docstring).  The returned reward is
+    ``true_reward`` of ``throw(option, ω, goal_x=s)``.
     """
     option = ph._check_option(option)
     s = float(s)
     if not math.isfinite(s):
         raise InvalidData(f"context s must be finite, got {s!r}")
-    goal = np.array([s, float(ph.landscape(s))])
-    bounds_z = list(zip(_Z_LOWER, _Z_UPPER))
-    found: list[tuple[float, np.ndarray]] = []  # (simulated reward, ω)
 
-    def objective(w: np.ndarray) -> float:
-        made = _omega_from(option, goal, w[:4], float(w[4]) if w.size == 5 else 0.0)
-        if made is None:
+    def objective(z: np.ndarray) -> float:
+        aimed = _aim(option, s, z)
+        if aimed is None:
             return 1e3
-        omega, residual = made
-        reward = _reward_of(option, omega, s)
-        found.append((reward, omega))
-        # the residual penalty steers away from unreachable velocities; rankings use the reward
-        return -reward + _RESIDUAL_PENALTY * residual
+        value = -_closed_form_reward(s, aimed) + _RESIDUAL_PENALTY * aimed.residual
+        depth = _penetration(aimed)
+        if depth > 0.0:
+            value += _BLOCKED_PENALTY[0] + _BLOCKED_PENALTY[1] * depth
+        return value
 
-    nm_options = {"xatol": 1e-6, "fatol": 1e-8, "adaptive": True}
-    starts = _candidates(option, goal)
-    polished = [
-        minimize(objective, z0, method="Nelder-Mead", bounds=bounds_z,
-                 options={**nm_options, "maxfev": _MAXFEV_EXACT})
-        for z0 in starts
-    ]
-    best_z = min(polished, key=lambda res: res.fun).x
-    minimize(objective, np.concatenate([best_z, [0.0]]), method="Nelder-Mead",
-             bounds=bounds_z + [(-1.5, 0.3)], options={**nm_options, "maxfev": _MAXFEV_SHORT})
-    omega = max(found, key=lambda item: item[0])[1]
+    options = {"xatol": 1e-7, "fatol": 1e-9, "adaptive": True, "maxfev": _MAXFEV}
+    polished = []
+    for z0 in _candidates(option, s):
+        res = minimize(objective, z0, method="Nelder-Mead", bounds=list(zip(_Z_LOWER, _Z_UPPER)),
+                       options=options)
+        for z in (res.x, z0):  # the start too, in case the polish ended somewhere blocked
+            aimed = _aim(option, s, z)
+            if aimed is not None:
+                polished.append(aimed.omega)
     # dropping the ball (no joint velocity) is always possible; it wins only if energy dominates
-    drop = np.concatenate([omega[:3], np.zeros(3)])
-    if _reward_of(option, drop, s) > _reward_of(option, omega, s):
-        omega = drop
-    th = ph.throw(option, omega, goal_x=s)
-    return ph.true_reward(th.distance, th.speed), omega
+    polished.append(np.array([0.5 * math.pi, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    rewards = [_simulated_reward(option, omega, s) for omega in polished]
+    best = int(np.argmax(rewards))
+    return rewards[best], polished[best]
 
 
 def physics_fingerprint() -> str:

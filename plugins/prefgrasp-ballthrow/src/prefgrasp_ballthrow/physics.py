@@ -139,12 +139,13 @@ _BASES = np.asarray(BASES)
 _HILL_A = np.array([hill[0] for hill in HILLS])
 _HILL_MU = np.array([hill[1] for hill in HILLS])
 _HILL_INV2S2 = np.array([0.5 / hill[2] ** 2 for hill in HILLS])
+_HILL_TERMS = tuple((float(a), float(mu), 0.5 / s**2) for a, mu, s in HILLS)
 
 # Horizontal spacing of the coarse search grid for the first ground contact: much finer than
-# the narrowest hill (σ = 0.5 m), so a crossing can only be missed if the ball clips a hilltop
-# by less than a millimetre.
-_GRID_DX = 0.02
-_GRID_MIN_POINTS = 128
+# the narrowest hill (σ = 0.5 m, curvature ≤ 4.4 /m), so a crossing can only be missed if the
+# ball clips a hilltop by less than a millimetre (depth ≤ curvature · dx² / 8).
+_GRID_DX = 0.04
+_GRID_MIN_POINTS = 64
 _GRID_MAX_POINTS = 4096
 _MAX_HORIZON = 1.0e4
 
@@ -157,9 +158,11 @@ def landscape(x):
     """
     if isinstance(x, float) or np.ndim(x) == 0:
         xf = float(x)
-        return LANDSCAPE_FLOOR + sum(
-            a * math.exp(-0.5 * ((xf - mu) / s) ** 2) for a, mu, s in HILLS
-        )
+        height = LANDSCAPE_FLOOR
+        for a, mu, k in _HILL_TERMS:
+            d = xf - mu
+            height += a * math.exp(-k * d * d)
+        return height
     arr = np.asarray(x, dtype=float)
     d = arr[..., None] - _HILL_MU
     return LANDSCAPE_FLOOR + np.exp(-(d * d) * _HILL_INV2S2) @ _HILL_A
@@ -287,7 +290,7 @@ def first_contact_time(p0, v0, ground: Callable | None = None) -> float:
     """Smallest ``t ≥ 0`` with ``y(t) = h(x(t))`` on the parabola of Eq. 4.1 from ``p0``, ``v0`` (2,).
 
     ``0`` if the release is below the ground (or on it and moving into it).  Otherwise a grid in
-    time, one point per ≈ 2 cm of horizontal travel, brackets the first sign change of
+    time, one point per ≈ 4 cm of horizontal travel, brackets the first sign change of
     ``y(t) − h(x(t))`` and Brent's method refines it to ≈ 1e-13 s.  ``ground`` defaults to
     ``landscape``; a replacement must accept floats and arrays and be bounded below.
     """
@@ -314,7 +317,7 @@ def first_contact_time(p0, v0, ground: Callable | None = None) -> float:
         horizon = _fall_time(y0, vy, 1.0 + max(y0 - float(ground(x0)), 0.0))
     t_start = 0.0
     while t_start < _MAX_HORIZON:
-        n = int(np.clip(abs(vx) * (horizon - t_start) / _GRID_DX, _GRID_MIN_POINTS, _GRID_MAX_POINTS))
+        n = min(max(int(abs(vx) * (horizon - t_start) / _GRID_DX), _GRID_MIN_POINTS), _GRID_MAX_POINTS)
         t = np.linspace(t_start, horizon, n)
         gaps = y0 + (vy - 0.5 * G * t) * t - np.asarray(ground(x0 + vx * t), dtype=float)
         below = np.flatnonzero(gaps[1:] <= 0.0)
@@ -355,7 +358,7 @@ def throw(
     """Simulate a throw with motion parameters ``omega = [q (3), q̇ (3)]`` (Eqs. 4.1, 4.3, 4.4).
 
     The release state is the tip's position and velocity; the hit point is the first
-    intersection of the parabola with the ground for ``t > 0`` (a grid in time every ≈ 2 cm of
+    intersection of the parabola with the ground for ``t > 0`` (a grid in time every ≈ 4 cm of
     horizontal travel, then Brent's method on ``y(t) − h(x(t))``).  A release below the ground
     hits immediately at the release point.  ``ground`` replaces ``landscape`` (for tests); it
     must accept floats and arrays and be bounded below.  ``goal_x`` (the context ``s``) adds

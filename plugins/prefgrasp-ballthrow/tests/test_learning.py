@@ -1,0 +1,93 @@
+"""End to end: the hierarchical learner on the ball-throwing task, and resume after a kill."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+import prefgrasp_ballthrow.plugin as ballthrow_plugin
+from prefgrasp_core.experiment import run_experiment, resume_experiment
+from prefgrasp_core.runs.events import read_events
+
+SHORT = {
+    "name": "bt-test", "seed": 3, "rollouts": 60,
+    "task": {"type": "ballthrow"},
+    "init": {"type": "random", "rollouts": 12},
+    "schedule": {"policy_update_every": 5, "model_update_every": 20},
+    "active": {"criterion": "always"},
+    "evaluation": {"every": 20, "contexts": 20},
+    "outcome_model": {"type": "gp-preference", "n_restarts": 0},
+    "parameter_model": {"type": "gp-regression", "n_restarts": 0},
+    "upper_policy": {"type": "gp-ucb", "samples": 10},
+}
+
+
+@pytest.fixture
+def registry(prefgrasp_use_registry):
+    return prefgrasp_use_registry(ballthrow_plugin)
+
+
+def test_short_run_picks_the_correct_option_more_often_than_chance(tmp_path, registry):
+    agg = run_experiment(SHORT, out=tmp_path / "run", progress=False)["default"]
+    final = agg["final"]
+    assert final["correct_option_rate"] >= 0.75  # chance is 0.5
+    assert agg["queries"] > 0
+    files = {p.name for p in (tmp_path / "run").iterdir()}
+    assert {"config.toml", "events.jsonl", "metrics.csv", "summary.json", "checkpoints", "figures"} <= files
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["task"] == "ballthrow" and summary["rollouts"] == 60
+    assert [c["rollouts"] for c in summary["curve"]] == [0, 20, 40, 60]
+
+
+def test_seed_reproduces_and_resume_after_kill_matches(tmp_path, registry):
+    cfg = dict(SHORT, rollouts=30, evaluation={"every": 10, "contexts": 8})
+    full = tmp_path / "full"
+    run_experiment(cfg, out=full, progress=False)
+    events = read_events(full / "events.jsonl")
+    assert any(e["type"] == "answer" for e in events)
+
+    # a run killed mid-way: keep the events up to the middle of the log, with a torn last line
+    killed = tmp_path / "killed"
+    killed.mkdir()
+    shutil.copy(full / "config.toml", killed / "config.toml")
+    lines = (full / "events.jsonl").read_text().splitlines(keepends=True)
+    answers = [i for i, line in enumerate(lines) if '"type": "answer"' in line]
+    cut = answers[len(answers) // 2] + 1
+    (killed / "events.jsonl").write_text("".join(lines[:cut]) + lines[cut][: len(lines[cut]) // 2])
+    resume_experiment(killed, progress=False)
+
+    a = json.loads((full / "summary.json").read_text())
+    b = json.loads((killed / "summary.json").read_text())
+    assert a == b
+    ev_full = [(e["type"], e.get("index"), e.get("query"), e.get("answer")) for e in read_events(full / "events.jsonl")]
+    ev_res = [(e["type"], e.get("index"), e.get("query"), e.get("answer")) for e in read_events(killed / "events.jsonl")]
+    assert ev_full == ev_res  # nothing lost, nothing written twice
+
+    again = tmp_path / "again"
+    run_experiment(cfg, out=again, progress=False)
+    assert json.loads((again / "summary.json").read_text()) == a
+
+
+def test_invalid_rollouts_are_logged_and_kept_out(tmp_path, registry, monkeypatch):
+    from prefgrasp_ballthrow import task as task_module
+
+    original = task_module.BallThrowTask._execute
+
+    def sometimes_nan(self, index, *args, **kwargs):
+        r = original(self, index, *args, **kwargs)
+        if index % 7 == 3:
+            r.outcome = np.array([np.nan, 1.0])
+        return r
+
+    monkeypatch.setattr(task_module.BallThrowTask, "_execute", sometimes_nan)
+    cfg = dict(SHORT, rollouts=14, evaluation={"every": 14, "contexts": 4})
+    run_experiment(cfg, out=tmp_path / "r", progress=False)
+    events = read_events(tmp_path / "r" / "events.jsonl")
+    invalid = [e for e in events if e["type"] == "rollout" and not e["valid"]]
+    assert invalid and all(e["outcome"][0] == "nan" for e in invalid)
+    bad = {e["index"] for e in invalid}
+    for q in (e for e in events if e["type"] == "query"):
+        assert q["first"] not in bad and q["second"] not in bad
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert summary["invalid_rollouts"] == len(invalid)

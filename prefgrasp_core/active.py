@@ -1,0 +1,214 @@
+r"""Stream-based active learning for preference queries (thesis §3.1.2, Eq. 3.7).
+
+A new pair of outcomes ``(a, b)`` is shown to the human only if the expected information gain
+
+.. math:: \mathrm{EIG}(a, b) = p(a \succ b | D)\, \mathrm{KL}(q_{a \succ b} \,\|\, q)
+          + p(b \succ a | D)\, \mathrm{KL}(q_{b \succ a} \,\|\, q) > \lambda     \tag{3.7}
+
+where ``q`` is the Laplace posterior over the latent rewards of all ``n`` outcomes given the
+current preferences, ``q_{a > b}`` the Laplace posterior after adding ``a > b`` (each a
+warm-started Newton solve), and ``p(a > b | D)`` the predictive preference of Eq. 3.6.
+
+Units and scale
+---------------
+All values are in **nats**. For an exact posterior the expected KL is the mutual information
+between the answer and the latent reward, which is at most the entropy of a binary answer,
+``ln 2 ~ 0.693`` nats (1 bit). The Laplace posteriors are only Gaussian approximations (the
+"after" posterior is re-centred at its own MAP with its own Hessian), so the Laplace KL is not
+bounded by ``ln 2`` and can exceed it, for example when an answer contradicts a confident model.
+The thesis's thresholds ``lambda = 0.3 / 0.5 / 0.9`` are read as nats of exactly this
+Laplace-KL criterion, i.e. as the thesis's own numbers; ``0.9 > ln 2`` only makes sense because
+of that. :func:`bald_information_gain` gives the bounded alternative (Houlsby et al. 2011):
+the mutual information between the answer and the latent utility difference under the
+Gaussian predictive, always in ``[0, ln 2]``.
+
+KL in M-space
+-------------
+With ``q0 = N(f0, S0)``, ``q1 = N(f1, S1)``, ``S_i = (K^-1 + L_i^T L_i)^-1``,
+``B_i = I + L_i K L_i^T`` (M_i, M_i) and ``d = f0 - f1``:
+
+.. math:: 2\,\mathrm{KL}(q_1 \| q_0) = \mathrm{tr}(B_1^{-1}) - M_1
+          + \mathrm{tr}(L_0 S_1 L_0^T) + (a_0 - a_1)^T d + \|L_0 d\|^2
+          + \log|B_1| - \log|B_0|,
+
+using ``tr(K^-1 S1) = n - M1 + tr(B1^-1)``, ``d^T K^-1 d = (a0 - a1)^T d`` (``f = K a``),
+``log|S0| - log|S1| = log|B1| - log|B0|`` and
+``L0 S1 L0^T = L0 K L0^T - (chol(B1)^-1 L1 K L0^T)^T (chol(B1)^-1 L1 K L0^T)``. No ``n x n``
+inverse is formed; the dimension ``n`` cancels.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+from scipy.special import log_ndtr
+
+from prefgrasp_core.errors import ConfigError, InvalidData, InvalidPreference
+from prefgrasp_core.gp.preference import (
+    LaplaceState,
+    check_pairs,
+    laplace_posterior,
+    laplace_predictive,
+    pair_cross_gram,
+    predictive_preference,
+)
+
+__all__ = [
+    "InfoGain",
+    "expected_information_gain",
+    "laplace_kl",
+    "bald_information_gain",
+    "ask",
+]
+
+_LN2 = math.log(2.0)
+
+
+@dataclass(frozen=True)
+class InfoGain:
+    """Expected information gain of a query (Eq. 3.7), in nats.
+
+    Attributes:
+        value: ``p_first * kl_first + (1 - p_first) * kl_second``.
+        p_first: predictive probability ``p(a > b | D)`` (Eq. 3.6) of the candidate's first item winning.
+        kl_first: ``KL(q_{a > b} || q)``. kl_second: ``KL(q_{b > a} || q)``.
+    """
+
+    value: float
+    p_first: float
+    kl_first: float
+    kl_second: float
+
+
+def laplace_kl(K: np.ndarray, after: LaplaceState, before: LaplaceState) -> float:
+    """``KL(after || before)`` between two Laplace posteriors that share the prior ``K`` (n, n).
+
+    Computed in M-space (module docstring); clipped at 0 against round-off.
+    """
+    if after.n_points != before.n_points or K.shape != (after.n_points, after.n_points):
+        raise InvalidData(
+            f"laplace_kl needs two posteriors over the same {K.shape[0]} points, got "
+            f"{after.n_points} and {before.n_points}."
+        )
+    d = before.f - after.f
+    total = float((before.a - after.a) @ d)
+    m1 = after.n_pairs
+    if m1:
+        inv_chol1 = scipy.linalg.solve_triangular(after.chol_B, np.eye(m1), lower=True, check_finite=False)
+        total += float(np.sum(inv_chol1 * inv_chol1)) - m1 + after.logdet_B
+    if before.n_pairs:
+        sw0 = before.sqrt_w
+        total += float(np.sum(before.w * np.diag(before.gram)))  # tr(L0 K L0^T)
+        Ld = sw0 * (d[before.pairs[:, 0]] - d[before.pairs[:, 1]])
+        total += float(Ld @ Ld) - before.logdet_B
+        if m1:
+            cross = after.sqrt_w[:, None] * pair_cross_gram(K, after.pairs, before.pairs) * sw0[None, :]
+            V = scipy.linalg.solve_triangular(after.chol_B, cross, lower=True, check_finite=False)
+            total -= float(np.sum(V * V))
+    return max(0.5 * total, 0.0)
+
+
+def _check_candidate(candidate: Any, n: int) -> tuple[int, int]:
+    try:
+        a, b = (int(i) for i in candidate)
+    except (TypeError, ValueError) as exc:
+        raise InvalidPreference(f"candidate must be a pair of point indices (a, b), got {candidate!r}.") from exc
+    if not (0 <= a < n and 0 <= b < n):
+        raise InvalidPreference(f"candidate {(a, b)} refers to a point outside [0, {n}).")
+    if a == b:
+        raise InvalidPreference(f"candidate {(a, b)} compares a point with itself.")
+    return a, b
+
+
+def expected_information_gain(
+    K: Any,
+    pairs: Any,
+    noise: float,
+    candidate: tuple[int, int],
+    state: LaplaceState | None = None,
+    tol: float = 1e-8,
+    max_iter: int = 100,
+) -> InfoGain:
+    """Eq. 3.7 for the query ``candidate = (a, b)`` given preferences ``pairs`` (m, 2).
+
+    Args:
+        K: prior covariance (n, n) of the latent rewards at all outcomes (including ``a``, ``b``).
+        pairs: current preferences ``[winner, loser]`` (m, 2); may be empty.
+        noise: ``sigma_n`` of Eq. 2.7.
+        candidate: point indices ``(a, b)`` of the query.
+        state: Laplace solution for ``(K, pairs, noise)`` if already known (it is reused, not checked
+            beyond its shape); otherwise it is computed.
+        tol, max_iter: Newton settings for the two "after" posteriors (warm-started from ``state``).
+
+    Returns:
+        :class:`InfoGain` in nats.
+    """
+    K = np.asarray(K, dtype=float)
+    if K.ndim != 2 or K.shape[0] != K.shape[1]:
+        raise InvalidData(f"K must be square (n, n), got shape {K.shape}.")
+    n = K.shape[0]
+    pairs = check_pairs(pairs, n)
+    a, b = _check_candidate(candidate, n)
+    if state is None:
+        state = laplace_posterior(K, pairs, noise, tol=tol, max_iter=max_iter)
+    elif state.n_points != n or state.n_pairs != pairs.shape[0]:
+        raise InvalidData(
+            f"state is for {state.n_points} points and {state.n_pairs} pairs, but K and pairs "
+            f"describe {n} points and {pairs.shape[0]} pairs."
+        )
+    idx = np.array([a, b])
+    mean2, cov2 = laplace_predictive(state, K[:, idx], K[np.ix_(idx, idx)], full_cov=True)
+    p_first = float(predictive_preference(mean2[0] - mean2[1], cov2[0, 0] + cov2[1, 1] - 2.0 * cov2[0, 1], state.noise))
+
+    kls = []
+    for new in ([a, b], [b, a]):
+        pairs_after = np.vstack([pairs, np.array([new], dtype=np.int64)])
+        after = laplace_posterior(K, pairs_after, state.noise, tol=tol, max_iter=max_iter, a_init=state.a)
+        kls.append(laplace_kl(K, after, state))
+    value = p_first * kls[0] + (1.0 - p_first) * kls[1]
+    return InfoGain(value=float(value), p_first=p_first, kl_first=kls[0], kl_second=kls[1])
+
+
+def bald_information_gain(mean2: Any, cov2: Any, noise: float) -> float:
+    r"""Mutual information (nats) between the answer to ``a > b`` and the latent utilities.
+
+    With ``Delta = f_a - f_b ~ N(mu, v)`` (from the joint predictive ``mean2`` (2,), ``cov2`` (2, 2))
+    and ``p(a > b | Delta) = Phi(Delta / s)``, ``s = sqrt(2) sigma_n``,
+    ``I = H[Phi(mu / sqrt(s^2 + v))] - E_Delta H[Phi(Delta / s)]``. The second term uses Houlsby
+    et al.'s (2011) approximation ``H[Phi(x)] ~ ln2 exp(-x^2 / (pi ln 2))``, which integrates in
+    closed form: with ``C^2 = (pi ln 2 / 2) s^2``, ``E H ~ ln2 C / sqrt(v + C^2)
+    exp(-mu^2 / (2 (v + C^2)))`` (Houlsby's bits formula with ``C = sqrt(pi ln 2 / 2) sqrt(2)
+    sigma_n`` for our likelihood scale, times ln 2 for nats). Clipped to ``[0, ln 2]``.
+    """
+    mean2 = np.asarray(mean2, dtype=float).ravel()
+    cov2 = np.asarray(cov2, dtype=float)
+    if mean2.shape != (2,) or cov2.shape != (2, 2):
+        raise InvalidData(
+            f"bald_information_gain needs mean (2,) and covariance (2, 2), got {mean2.shape} and {cov2.shape}."
+        )
+    if not (np.all(np.isfinite(mean2)) and np.all(np.isfinite(cov2))):
+        raise InvalidData("bald_information_gain got NaN/inf in the predictive mean or covariance.")
+    noise = float(noise)
+    if not (np.isfinite(noise) and noise > 0.0):
+        raise ConfigError(f"noise must be finite and positive, got {noise}.")
+    mu = mean2[0] - mean2[1]
+    v = max(cov2[0, 0] + cov2[1, 1] - 2.0 * cov2[0, 1], 0.0)
+    s2 = 2.0 * noise * noise
+    x = mu / math.sqrt(s2 + v)
+    log_p, log_q = float(log_ndtr(x)), float(log_ndtr(-x))
+    entropy = -(math.exp(log_p) * log_p + math.exp(log_q) * log_q)
+    c2 = 0.5 * math.pi * _LN2 * s2
+    expected_entropy = _LN2 * math.sqrt(c2 / (v + c2)) * math.exp(-mu * mu / (2.0 * (v + c2)))
+    return float(min(max(entropy - expected_entropy, 0.0), _LN2))
+
+
+def ask(info: InfoGain, threshold: float) -> bool:
+    """Query the human iff ``info.value > threshold`` (Eq. 3.7; ``threshold`` = lambda in nats)."""
+    threshold = float(threshold)
+    if not (np.isfinite(threshold) and threshold >= 0.0):
+        raise ConfigError(f"the active-learning threshold lambda must be finite and >= 0, got {threshold}.")
+    return bool(info.value > threshold)

@@ -1,0 +1,316 @@
+"""GP preference learning (Chu & Ghahramani, Laplace): Newton MAP, dense equivalence,
+evidence gradients, ranking recovery, validation and serialisation."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy.special import log_ndtr, ndtr
+from scipy.stats import norm
+
+from prefgrasp_core.errors import ConfigError, InvalidData, InvalidPreference
+from prefgrasp_core.gp.kernels import SquaredExponential, kernel_from_spec
+from prefgrasp_core.gp.preference import (
+    GPPreference,
+    _probit_terms,
+    check_pairs,
+    laplace_posterior,
+)
+
+
+def _random_pairs(rng, n, m):
+    pairs = rng.integers(0, n, size=(m, 2))
+    return pairs[pairs[:, 0] != pairs[:, 1]]
+
+
+def _small_problem(seed=0, n=12, m=25, nugget=1e-3):
+    rng = np.random.default_rng(seed)
+    X = rng.uniform(0.0, 3.0, size=(n, 2))
+    K = SquaredExponential([1.0, 1.5], 2.0)(X) + nugget * np.eye(n)
+    return X, K, _random_pairs(rng, n, m)
+
+
+def _incidence(pairs, n):
+    A = np.zeros((len(pairs), n))
+    A[np.arange(len(pairs)), pairs[:, 0]] = 1.0
+    A[np.arange(len(pairs)), pairs[:, 1]] = -1.0
+    return A
+
+
+def _dense_laplace(K, pairs, noise, f):
+    """Gamma, Sigma and log Z by the textbook dense formulas (Eq. 2.9-2.12) at f."""
+    s = math.sqrt(2.0) * noise
+    A = _incidence(pairs, K.shape[0])
+    z = A @ f / s
+    ratio = norm.pdf(z) / norm.cdf(z)
+    Gamma = A.T @ np.diag((ratio**2 + z * ratio) / s**2) @ A
+    Kinv = np.linalg.inv(K)
+    Sigma = np.linalg.inv(Kinv + Gamma)
+    S = -np.sum(norm.logcdf(z)) + 0.5 * f @ Kinv @ f
+    logz = -S - 0.5 * np.linalg.slogdet(np.eye(K.shape[0]) + K @ Gamma)[1]
+    grad = -A.T @ (ratio / s) + Kinv @ f
+    return Gamma, Sigma, logz, grad, Kinv
+
+
+def _utility(o):
+    return -o[:, 0] - o[:, 1] ** 2 / 8.0 + 5.0
+
+
+def _oracle_data(rng, n=100, m=100):
+    X = np.column_stack([rng.uniform(0, 10, n), rng.uniform(0, 8, n)])
+    pairs = _random_pairs(rng, n, m + 20)[:m]
+    y = _utility(X)
+    first_wins = y[pairs[:, 0]] + rng.standard_normal(m) > y[pairs[:, 1]] + rng.standard_normal(m)
+    return X, np.where(first_wins[:, None], pairs, pairs[:, ::-1])
+
+
+# ---- Newton / Laplace ---------------------------------------------------------------------------
+@pytest.mark.parametrize("noise", [0.5, 1.0, 2.0])
+def test_newton_map_is_stationary_and_matches_dense_laplace(noise):
+    _, K, pairs = _small_problem()
+    st = laplace_posterior(K, pairs, noise, tol=1e-12)
+    assert st.converged
+    Gamma, Sigma, logz, grad, Kinv = _dense_laplace(K, pairs, noise, st.f)
+    assert np.max(np.abs(grad)) < 1e-7
+    np.testing.assert_allclose(st.a, Kinv @ st.f, atol=1e-6)
+    np.testing.assert_allclose(st.covariance(K), Sigma, atol=1e-10)
+    assert st.log_evidence == pytest.approx(logz, abs=1e-9)
+    A = _incidence(pairs, K.shape[0])
+    np.testing.assert_allclose(A.T @ np.diag(st.w) @ A, Gamma, atol=1e-12)
+
+
+def test_warm_starts_reach_the_same_map():
+    _, K, pairs = _small_problem(seed=3)
+    cold = laplace_posterior(K, pairs, 1.0, tol=1e-12)
+    rng = np.random.default_rng(1)
+    from_f = laplace_posterior(K, pairs, 1.0, tol=1e-12, f_init=cold.f + 0.3 * rng.standard_normal(K.shape[0]))
+    from_bad_f = laplace_posterior(K, pairs, 1.0, tol=1e-12, f_init=1e3 * rng.standard_normal(K.shape[0]))
+    from_a = laplace_posterior(K, pairs, 1.0, tol=1e-12, a_init=cold.a)
+    for st in (from_f, from_bad_f, from_a):
+        assert st.converged
+        np.testing.assert_allclose(st.f, cold.f, atol=1e-7)
+    assert from_a.n_iter == 0  # already at the optimum
+
+
+def test_extreme_margins_stay_finite():
+    # starting far away puts the contradicted pair at z ~ -1400, where phi/Phi must not be 0/0
+    K = 100.0 * np.eye(3)
+    pairs = np.array([[0, 1]] * 50 + [[1, 0]] + [[1, 2]] * 50)
+    cold = laplace_posterior(K, pairs, 0.05, tol=1e-12)
+    far = laplace_posterior(K, pairs, 0.05, tol=1e-12, f_init=np.array([100.0, 0.0, -100.0]))
+    for st in (cold, far):
+        assert st.converged and np.all(np.isfinite(st.f)) and np.isfinite(st.log_evidence)
+        assert np.all((st.h >= 0) & (st.h <= 1))
+        assert st.f[0] > st.f[1] > st.f[2]
+    np.testing.assert_allclose(far.f, cold.f, atol=1e-8)
+
+
+def test_probit_ratio_is_stable_in_the_tails():
+    z = np.array([-60.0, -20.0, 0.0, 20.0])
+    log_cdf, r, h, dh = _probit_terms(z)
+    zt = z[:2]
+    np.testing.assert_allclose(r[:2], -zt - 1 / zt + 2 / zt**3, rtol=1e-6)  # Mills-ratio asymptotics
+    assert r[2] == pytest.approx(math.sqrt(2 / math.pi))
+    assert np.all(np.isfinite(log_cdf)) and np.all((h >= 0) & (h <= 1)) and np.all(np.isfinite(dh))
+    eps = 1e-6
+    zz = np.array([-3.0, -0.5, 0.7, 2.5])
+    fd = (_probit_terms(zz + eps)[2] - _probit_terms(zz - eps)[2]) / (2 * eps)
+    np.testing.assert_allclose(_probit_terms(zz)[3], fd, rtol=1e-6)
+    second = (log_ndtr(zz + 1e-4) - 2 * log_ndtr(zz) + log_ndtr(zz - 1e-4)) / 1e-8
+    np.testing.assert_allclose(_probit_terms(zz)[2], -second, rtol=1e-5)  # h = -d2 log Phi / dz2
+
+
+def test_no_pairs_gives_the_prior():
+    _, K, _ = _small_problem()
+    st = laplace_posterior(K, np.zeros((0, 2), dtype=int), 1.0)
+    np.testing.assert_array_equal(st.f, 0.0)
+    assert st.log_evidence == 0.0
+    np.testing.assert_allclose(st.covariance(K), K)
+
+
+def test_predictive_matches_dense_formulas():
+    rng = np.random.default_rng(5)
+    X, pairs = rng.uniform(0, 3, (15, 2)), _random_pairs(rng, 15, 30)
+    model = GPPreference(
+        kernel=SquaredExponential([1.0, 1.2], 1.5), optimize=False, standardize_x=False, jitter=1e-3
+    ).fit(X, pairs)
+    Xs = rng.uniform(0, 3, (6, 2))
+    k = model.kernel_
+    K = k(X) + 1e-3 * np.eye(15)
+    f = model.latent_
+    _, Sigma, _, _, Kinv = _dense_laplace(K, pairs, 1.0, f)
+    kappa = k(X, Xs)
+    mu_dense = kappa.T @ Kinv @ f
+    # K** - kappa^T (K + Gamma^-1)^-1 kappa, written without inverting the singular Gamma
+    cov_dense = k(Xs) - kappa.T @ Kinv @ kappa + kappa.T @ Kinv @ Sigma @ Kinv @ kappa
+    mu, cov = model.predict(Xs, full_cov=True)
+    np.testing.assert_allclose(mu, mu_dense, atol=1e-8)
+    np.testing.assert_allclose(cov, cov_dense, atol=1e-8)
+    mu_d, var = model.predict(Xs)
+    np.testing.assert_allclose(var, np.diag(cov_dense), atol=1e-8)
+    # Eq. 3.6 on pairs (Xs[0], Xs[1]), (Xs[2], Xs[3]), ...
+    p = model.prob_prefer(Xs[0::2], Xs[1::2])
+    i, j = np.arange(0, 6, 2), np.arange(1, 6, 2)
+    var_diff = cov_dense[i, i] + cov_dense[j, j] - 2 * cov_dense[i, j]
+    np.testing.assert_allclose(p, ndtr((mu_dense[i] - mu_dense[j]) / np.sqrt(2.0 + var_diff)), atol=1e-10)
+    post_mean, post_cov = model.posterior()
+    np.testing.assert_allclose(post_mean, f)
+    np.testing.assert_allclose(post_cov, Sigma, atol=1e-8)
+
+
+# ---- evidence gradient -------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    "kernel, fit_noise",
+    [
+        (SquaredExponential([0.8, 1.3], 2.0), False),
+        (SquaredExponential([0.8, 1.3], 2.0), True),
+        (kernel_from_spec("additive-se", 2), True),
+    ],
+)
+def test_evidence_gradient_matches_finite_differences(kernel, fit_noise):
+    rng = np.random.default_rng(7)
+    X, pairs = rng.uniform(0, 3, (14, 2)), _random_pairs(rng, 14, 30)
+    model = GPPreference(
+        kernel=kernel, noise=0.7, fit_noise=fit_noise, optimize=False, newton_tol=1e-13, jitter=1e-4
+    ).fit(X, pairs)
+    theta = model.kernel_.theta
+    if fit_noise:
+        theta = np.append(theta, math.log(0.7))
+    logz, grad = model.log_evidence(theta, eval_gradient=True)
+    assert logz == pytest.approx(model.fit_info_["log_evidence"], abs=1e-10)
+    h = 1e-5
+    fd = np.array(
+        [(model.log_evidence(theta + h * e) - model.log_evidence(theta - h * e)) / (2 * h) for e in np.eye(theta.size)]
+    )
+    np.testing.assert_allclose(grad, fd, rtol=1e-6, atol=1e-7)
+    assert np.max(np.abs(grad)) > 1e-2  # not trivially zero
+
+
+def test_evidence_optimisation_improves_evidence():
+    rng = np.random.default_rng(2)
+    X, pairs = _oracle_data(rng, n=40, m=60)
+    fixed = GPPreference(optimize=False).fit(X, pairs)
+    fitted = GPPreference().fit(X, pairs)
+    assert fitted.fit_info_["log_evidence"] > fixed.fit_info_["log_evidence"] + 1.0
+    _, grad = fitted.log_evidence(eval_gradient=True)
+    lo, hi = fitted.kernel_.bounds.T
+    interior = (fitted.kernel_.theta > lo + 1e-3) & (fitted.kernel_.theta < hi - 1e-3)
+    assert np.all(np.abs(grad[interior]) < 1e-2)  # stationary in the free coordinates
+
+
+# ---- end to end --------------------------------------------------------------------------------
+def test_recovers_ranking_of_known_utility():
+    rng = np.random.default_rng(0)
+    X, pairs = _oracle_data(rng, n=100, m=100)
+    model = GPPreference().fit(X, pairs, rng=rng)
+    test = np.column_stack([rng.uniform(0, 10, 300), rng.uniform(0, 8, 300)])
+    ia, ib = rng.integers(0, 300, 2000), rng.integers(0, 300, 2000)
+    keep = ia != ib
+    ia, ib = ia[keep], ib[keep]
+    mu, _ = model.predict(test)
+    truth = _utility(test)
+    accuracy = np.mean(np.sign(mu[ia] - mu[ib]) == np.sign(truth[ia] - truth[ib]))
+    assert accuracy > 0.9
+    p = model.prob_prefer(test[ia], test[ib])
+    assert np.mean((p > 0.5) == (truth[ia] > truth[ib])) > 0.9
+
+
+def test_seeded_restarts_are_deterministic():
+    X, pairs = _oracle_data(np.random.default_rng(4), n=30, m=40)
+    runs = [GPPreference(n_restarts=2).fit(X, pairs, rng=np.random.default_rng(11)) for _ in range(2)]
+    np.testing.assert_array_equal(runs[0].latent_, runs[1].latent_)
+    assert runs[0].fit_info_ == runs[1].fit_info_
+    assert runs[0].fit_info_["n_starts"] == 3
+    single = GPPreference(n_restarts=0).fit(X, pairs, rng=np.random.default_rng(11))
+    assert single.fit_info_["n_starts"] == 1
+    assert runs[0].fit_info_["log_evidence"] >= single.fit_info_["log_evidence"] - 1e-9
+    no_rng = GPPreference(n_restarts=2).fit(X, pairs)  # random starts need an rng: only the first runs
+    assert no_rng.fit_info_["n_starts"] == 1
+    np.testing.assert_array_equal(no_rng.latent_, single.latent_)
+    with pytest.raises(ConfigError):
+        GPPreference(n_restarts=-1)
+
+
+def test_refit_starts_from_current_hyperparameters():
+    X, pairs = _oracle_data(np.random.default_rng(8), n=30, m=40)
+    model = GPPreference().fit(X, pairs)
+    theta, evals = model.kernel_.theta, model.fit_info_["n_evals"]
+    model.fit(X, pairs, f_init=model.latent_)  # same data: already at the optimum
+    np.testing.assert_allclose(model.kernel_.theta, theta, atol=1e-4)
+    assert model.fit_info_["n_evals"] < evals
+    kept = GPPreference().fit(X, pairs)
+    kept.fit(X[:20], pairs[np.all(pairs < 20, axis=1)], optimize=False)
+    np.testing.assert_array_equal(kept.kernel_.theta, theta)
+    np.testing.assert_allclose(kept.transform(X[:3]), (X[:3] - X[:20].mean(0)) / X[:20].std(0))
+
+
+def test_without_pairs_the_posterior_is_the_prior():
+    X = np.random.default_rng(0).uniform(size=(5, 2))
+    model = GPPreference().fit(X, np.zeros((0, 2), dtype=int))
+    assert model.fit_info_["n_evals"] == 0
+    mean, var = model.predict(X)
+    np.testing.assert_array_equal(mean, 0.0)
+    np.testing.assert_allclose(var, model.kernel_.diag(X))
+    np.testing.assert_allclose(model.prob_prefer(X[:2], X[2:4]), 0.5)
+
+
+def test_to_dict_round_trip():
+    X, pairs = _oracle_data(np.random.default_rng(6), n=25, m=30)
+    model = GPPreference(fit_noise=True).fit(X, pairs)
+    clone = GPPreference.from_dict(json.loads(json.dumps(model.to_dict())))
+    Xs = np.random.default_rng(1).uniform(0, 8, (7, 2))
+    for full_cov in (False, True):
+        for got, want in zip(clone.predict(Xs, full_cov), model.predict(Xs, full_cov)):
+            np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(clone.latent_, model.latent_, rtol=1e-10, atol=1e-12)
+    assert clone.fit_info_ == model.fit_info_
+    unfitted = GPPreference.from_dict(json.loads(json.dumps(GPPreference(noise=0.5).to_dict())))
+    assert unfitted.noise == 0.5
+
+
+# ---- validation --------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    "pairs, fragment",
+    [
+        ([[0, 1], [2, 2]], "row 1"),
+        ([[0, 1], [0, 5]], "row 1"),
+        ([[-1, 0]], "row 0"),
+        (np.array([[0.0, 1.0]]), "integer"),
+        ([[0, 1, 2]], "shape"),
+    ],
+)
+def test_invalid_pairs_are_refused(pairs, fragment):
+    X = np.zeros((5, 2)) + np.arange(5)[:, None]
+    with pytest.raises(InvalidPreference, match=fragment):
+        GPPreference().fit(X, pairs)
+
+
+def test_invalid_inputs_are_refused():
+    X = np.arange(10.0).reshape(5, 2)
+    bad = X.copy()
+    bad[2, 1] = np.nan
+    with pytest.raises(InvalidData):
+        GPPreference().fit(bad, [[0, 1]])
+    with pytest.raises(InvalidData):
+        GPPreference().fit(np.zeros((0, 2)), [])
+    model = GPPreference().fit(X, [[0, 1]])
+    with pytest.raises(InvalidData):
+        model.predict(np.full((1, 2), np.inf))
+    with pytest.raises(InvalidData):
+        model.predict(np.zeros((1, 3)))
+    with pytest.raises(InvalidData):
+        laplace_posterior(np.eye(3) * np.nan, [[0, 1]], 1.0)
+    assert check_pairs([], 3).shape == (0, 2)
+
+
+def test_predictive_variance_shrinks_where_compared():
+    X = np.linspace(0, 10, 11)[:, None]
+    pairs = np.array([[i, i + 1] for i in range(4)] * 5)  # only the left part is compared
+    model = GPPreference(kernel=SquaredExponential(0.5, 1.0, input_dim=1), optimize=False).fit(X, pairs)
+    _, var = model.predict(X)
+    assert var[:5].max() < var[8:].min()
+    mean, _ = model.predict(X)
+    assert np.all(np.diff(mean[:5]) < 0)
