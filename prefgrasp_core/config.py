@@ -24,6 +24,7 @@ __all__ = [
     "ScheduleConfig",
     "ActiveConfig",
     "EvaluationConfig",
+    "ReportConfig",
     "ExperimentConfig",
     "COMPONENT_KINDS",
     "load_config",
@@ -85,6 +86,19 @@ class EvaluationConfig(StrictModel):
     seed: int = Field(2017, ge=0, description="seed of the fixed test contexts (shared by all trials)")
 
 
+class ReportConfig(StrictModel):
+    """What ``prefgrasp plot`` puts in ``figures/table.md``: metrics at given rollout counts, next to reference figures.
+
+    ``reference`` maps a variant name to {column: value}, columns named like ``mean_reward@175``,
+    ``correct_option_rate@150`` or ``queries@200`` (values may be numbers or short strings such as "≈ 0.8").
+    """
+
+    marks: list[int] = Field(default_factory=list)
+    metrics: list[str] = Field(default_factory=lambda: ["mean_reward", "regret", "correct_option_rate", "queries"])
+    reference: dict[str, dict[str, float | str]] = Field(default_factory=dict)
+    reference_name: str = "thesis"
+
+
 COMPONENT_KINDS = {
     "task": "tasks",
     "candidates": "candidate_generators",
@@ -125,6 +139,7 @@ class ExperimentConfig(StrictModel):
     schedule: ScheduleConfig = ScheduleConfig()
     active: ActiveConfig = ActiveConfig()
     evaluation: EvaluationConfig = EvaluationConfig()
+    report: ReportConfig = ReportConfig()
     variants: dict[str, dict[str, Any]] = Field(default_factory=dict)
 
     @field_validator("options")

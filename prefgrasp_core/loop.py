@@ -173,10 +173,12 @@ class HierarchicalLearner:
         t = self.learning_rollouts
         if t % self.cfg.schedule.model_update_every == 0:
             self._update_models(optimize=True)
+        t_update = time.perf_counter() - t1 - rollout.info.get("query_wait_s", 0.0)
+        t2 = time.perf_counter()
         if t % self.cfg.evaluation.every == 0 or t == self.cfg.rollouts:
             self.evaluate()
-        self.timing.append({"rollout": t, "plan_s": t_plan, "update_s": time.perf_counter() - t1 - rollout.info.get(
-            "query_wait_s", 0.0)})
+        self.timing.append({"rollout": t, "plan_s": t_plan, "update_s": t_update,
+                            "eval_s": time.perf_counter() - t2})
         return rollout
 
     # ------------------------------------------------------------------------------------------- rewards --

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-__all__ = ["plot_run", "load_curves"]
+__all__ = ["plot_run", "load_curves", "write_table"]
 
 PANELS = (
     ("mean_reward", "average true reward"),
@@ -64,4 +64,55 @@ def plot_run(run_dir: Path) -> list[Path]:
     path = out / "learning_curves.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
-    return [path]
+    table = write_table(run_dir)
+    return [path] + ([table] if table else [])
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, str):
+        return v
+    return f"{v:.2f}" if abs(v) < 100 else f"{v:.0f}"
+
+
+def _at(curve: list[dict], mark: int, key: str):
+    """Value of ``key`` at the last evaluation with rollouts <= mark (None if there is none)."""
+    rows = [r for r in curve if r["rollouts"] <= mark]
+    return (rows[-1].get(key), rows[-1].get(key + "_std")) if rows else (None, None)
+
+
+def write_table(run_dir: Path) -> Path | None:
+    """``figures/table.md``: each variant's metrics at the report marks (mean ± std over trials), with reference."""
+    import tomllib
+
+    from .config import ReportConfig
+
+    run_dir = Path(run_dir)
+    curves = load_curves(run_dir)
+    if not curves:
+        return None
+    report = ReportConfig()
+    cfg_path = run_dir / "config.toml"
+    if cfg_path.exists():
+        raw = tomllib.loads(cfg_path.read_text()).get("report")
+        if raw:
+            report = ReportConfig.model_validate(raw)
+    marks = report.marks or sorted({c["curve"][-1]["rollouts"] for c in curves.values()})
+    cols = [(m, k) for k in report.metrics for m in marks]
+    head = "| variant | trials | " + " | ".join(f"{k} @ {m}" for m, k in cols) + " |"
+    lines = [head, "|" + "---|" * (len(cols) + 2)]
+    for name, c in curves.items():
+        cells = []
+        ref = report.reference.get(name, {})
+        for m, k in cols:
+            v, sd = _at(c["curve"], m, k)
+            cell = _fmt(v) + (f" ± {_fmt(sd)}" if sd else "")
+            if f"{k}@{m}" in ref:
+                cell += f" ({report.reference_name}: {_fmt(ref[f'{k}@{m}'])})"
+            cells.append(cell)
+        lines.append(f"| {name} | {c.get('trials', 1)} | " + " | ".join(cells) + " |")
+    out = run_dir / "figures" / "table.md"
+    out.parent.mkdir(exist_ok=True)
+    out.write_text("\n".join(lines) + "\n")
+    return out

@@ -16,10 +16,10 @@ __all__ = ["CREPSConfig", "CREPSPolicy"]
 
 
 class CREPSConfig(StrictModel):
-    epsilon: float = Field(0.5, gt=0, description="KL bound of the REPS update (Eq. 2.18)")
-    cecer_alpha: float | None = Field(0.05, ge=0, description="CECER entropy reduction per effective sample; None: off")
-    n_centres: int = Field(10, ge=1, description="M random context centres of the RBF features (Eq. 3.12)")
-    bandwidth: float = Field(0.5, gt=0, description="RBF bandwidth in units of the context's standard deviation")
+    epsilon: float = Field(1.0, gt=0, description="KL bound of the REPS update (Eq. 2.18)")
+    cecer_alpha: float | None = Field(0.02, ge=0, description="CECER entropy reduction per effective sample; None: off")
+    n_centres: int = Field(4, ge=1, description="M random context centres of the RBF features (Eq. 3.12)")
+    bandwidth: float = Field(1.0, gt=0, description="RBF bandwidth in units of the context's standard deviation")
     variance: float = Field(1.0, gt=0)
     ridge: float = Field(1e-6, ge=0)
     init_cov_scale: float = Field(1.0, gt=0, description="multiplies the task's initial policy covariance")

@@ -137,6 +137,16 @@ class Kernel(ABC):
     @abstractmethod
     def _diag(self, X: np.ndarray) -> np.ndarray: ...
 
+    def _gradient_dot(self, X: np.ndarray, G: np.ndarray) -> np.ndarray:
+        """``out[p] = sum_ik dK[i, k, p] G[i, k]`` (P,) for the training covariance of ``X`` (n, d).
+
+        Evidence gradients only need these contractions of ``dK`` with one weight matrix
+        ``G`` (n, n). The built-in kernels compute them without forming the (n, n, P) tensor;
+        this default contracts the tensor of :meth:`_evaluate`.
+        """
+        _, dK = self._evaluate(X, None, True)
+        return np.tensordot(G, dK, axes=([0, 1], [0, 1]))
+
     # ---- composition and copies ------------------------------------------------------------
     def clone_with_theta(self, theta: Any) -> "Kernel":
         """Deep copy of this kernel with ``theta`` (log space) replaced."""
@@ -173,6 +183,13 @@ class Kernel(ABC):
             k1, k2 = Kernel.from_dict(d["k1"]), Kernel.from_dict(d["k2"])
             return Sum(k1, k2) if kind == "sum" else Product(k1, k2)
         raise ConfigError(f"unknown kernel type {kind!r} in kernel dict; valid: 'se', 'option', 'sum', 'product'.")
+
+
+def _squared_differences(x: np.ndarray) -> np.ndarray:
+    """``(x_i - x_k)^2`` (n, n) for one input column ``x`` (n,)."""
+    D = np.subtract.outer(x, x)
+    D *= D
+    return D
 
 
 class SquaredExponential(Kernel):
@@ -309,13 +326,28 @@ class SquaredExponential(Kernel):
         K = self._variance * np.exp(-0.5 * r2)
         if not eval_gradient:
             return K
+        n = K.shape[0]
+        dK = np.empty((n, n, 1 + self._lengthscale.size))
+        dK[:, :, 0] = K
         if self.ard:
             # d/dlog l_j of -1/2 (x_j - x'_j)^2 / l_j^2 is (x_j - x'_j)^2 / l_j^2
-            scaled_sq = (Xs[:, None, :] - Xs[None, :, :]) ** 2
-            dls = K[:, :, None] * scaled_sq
+            for j in range(Xs.shape[1]):
+                dK[:, :, 1 + j] = K * _squared_differences(Xs[:, j])
         else:
-            dls = (K * r2)[:, :, None]
-        return K, np.concatenate([K[:, :, None], dls], axis=2)
+            dK[:, :, 1] = K * r2
+        return K, dK
+
+    def _gradient_dot(self, X, G):
+        Xs = self._select(X, "X") / self._lengthscale
+        r2 = cdist(Xs, Xs, "sqeuclidean")
+        KG = self._variance * np.exp(-0.5 * r2)
+        KG *= G
+        out = [np.sum(KG)]  # dK / dlog sigma_f^2 = K
+        if self.ard:
+            out += [np.vdot(KG, _squared_differences(Xs[:, j])) for j in range(Xs.shape[1])]
+        else:
+            out.append(np.vdot(KG, r2))
+        return np.array(out, dtype=float)
 
     def _diag(self, X):
         return np.full(self._select(X, "X").shape[0], self._variance)
@@ -400,6 +432,9 @@ class Sum(_Binary):
         K2, dK2 = self.k2._evaluate(X, None, True)
         return K1 + K2, np.concatenate([dK1, dK2], axis=2)
 
+    def _gradient_dot(self, X, G):
+        return np.concatenate([self.k1._gradient_dot(X, G), self.k2._gradient_dot(X, G)])
+
     def _diag(self, X):
         return self.k1._diag(X) + self.k2._diag(X)
 
@@ -415,6 +450,16 @@ class Product(_Binary):
         K1, dK1 = self.k1._evaluate(X, None, True)
         K2, dK2 = self.k2._evaluate(X, None, True)
         return K1 * K2, np.concatenate([dK1 * K2[:, :, None], K1[:, :, None] * dK2], axis=2)
+
+    def _gradient_dot(self, X, G):
+        # product rule: dK1 o K2 against G is dK1 against G o K2 (and symmetrically)
+        parts = []
+        for k, other in ((self.k1, self.k2), (self.k2, self.k1)):
+            if k.n_params == 0:
+                parts.append(np.zeros(0))
+            else:
+                parts.append(k._gradient_dot(X, G * other._evaluate(X, None, False)))
+        return np.concatenate(parts)
 
     def _diag(self, X):
         return self.k1._diag(X) * self.k2._diag(X)
@@ -459,6 +504,9 @@ class OptionKernel(Kernel):
         if eval_gradient:
             return K, np.zeros(K.shape + (0,))
         return K
+
+    def _gradient_dot(self, X, G):
+        return np.zeros(0)
 
     def _diag(self, X):
         return np.ones(self._labels(X, "X").shape[0])

@@ -92,6 +92,7 @@ __all__ = [
     "laplace_posterior",
     "laplace_predictive",
     "laplace_evidence_gradient",
+    "laplace_add_pairs",
     "pair_cross_gram",
     "predictive_preference",
 ]
@@ -101,6 +102,8 @@ _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 _ARMIJO = 1e-4
 _MAX_HALVINGS = 40
 _FLOOR = 1e-8  # relative decrement below which stagnation is attributed to rounding
+_SUBSET_PAIRS = 256  # size of the pair subset that screens optimiser starts for large m
+_QN_DECREASE_TOL = 1e-4  # nats: stop the full-data quasi-Newton when less is predicted
 
 
 # ---------------------------------------------------------------------------------------------
@@ -212,7 +215,8 @@ class LaplaceState:
         pairs: preferences (m, 2). noise: ``sigma_n``.
         z, log_cdf, r, h, dh: likelihood terms per preference at ``f`` (m,) (see module docs).
         w: Hessian weights ``h / (2 sigma_n^2)`` (m,); sqrt_w: their square roots.
-        gram: ``A K A^T`` (m, m). chol_B: lower Cholesky factor of ``B = I + L K L^T`` (m, m).
+        gram: ``A K A^T`` (m, m). chol_B: lower Cholesky factor of ``B = I + L K L^T`` (m, m),
+            zero above the diagonal, stored in Fortran order (LAPACK solves use it without a copy).
         logdet_B: ``log|B| = log|I + K Gamma|``. objective: ``S(f)``.
         decrement: last Newton decrement ``lambda^2``. n_iter: accepted Newton steps.
         converged: whether the decrement criterion was met.
@@ -261,6 +265,20 @@ class LaplaceState:
         inv = np.tril(inv)
         return inv + np.tril(inv, -1).T
 
+    def B_solve(self, x: np.ndarray) -> np.ndarray:
+        """``B^-1 x`` for ``x`` (m,) or (m, q)."""
+        out, info = scipy.linalg.lapack.dpotrs(self.chol_B, x, lower=1)
+        if info != 0:
+            raise ModelFittingError(f"solving with B failed (LAPACK info {info}).")
+        return out
+
+    def apply_R(self, x: np.ndarray) -> np.ndarray:
+        """``R x = L^T B^-1 L x = (K + Gamma^-1)^-1 x`` for ``x`` (n,), by two triangular solves."""
+        if self.n_pairs == 0:
+            return np.zeros_like(x)
+        t = self.B_solve(self.sqrt_w * _diff(x, self.pairs))
+        return _scatter(self.sqrt_w * t, self.pairs, self.n_points)
+
     def project(self, Kx: np.ndarray) -> np.ndarray:
         """``chol_B^-1 L Kx`` for cross-covariances ``Kx`` (n, q) -> (m, q)."""
         P = self.sqrt_w[:, None] * _diff(Kx, self.pairs)
@@ -276,20 +294,58 @@ def _objective(f: np.ndarray, a: np.ndarray, pairs: np.ndarray, s: float) -> flo
     return float(-np.sum(log_ndtr(_diff(f, pairs) / s)) + 0.5 * a @ f)
 
 
-def _factorise(K, C, pairs, s, f):
-    """Likelihood terms, ``B`` and its Cholesky factor at ``f``, plus the Newton target ``(a', f')``."""
+def _cholesky_B(C: np.ndarray, sw: np.ndarray) -> np.ndarray:
+    """Lower Cholesky factor (Fortran order, zero upper part) of ``B = I + diag(sw) C diag(sw)``.
+
+    ``B`` is built once and factorised in place by LAPACK. Its eigenvalues are >= 1, so the
+    factorisation fails only through rounding with extreme weights; the jittered
+    factorisation of :func:`cholesky_jitter` is the fallback.
+    """
+    B = C * sw[:, None]
+    B *= sw[None, :]
+    B[np.diag_indices_from(B)] += 1.0
+    # B is symmetric, so its transpose (a Fortran-ordered view) is B itself: no copy is made
+    Lb, info = scipy.linalg.lapack.dpotrf(B.T, lower=1, clean=1, overwrite_a=1)
+    if info == 0:
+        return Lb
+    B = C * sw[:, None] * sw[None, :]
+    B[np.diag_indices_from(B)] += 1.0
+    L, _ = cholesky_jitter(0.5 * (B + B.T))
+    return np.asfortranarray(L)
+
+
+def _extend_cholesky(L11: np.ndarray, B12: np.ndarray, B22: np.ndarray) -> np.ndarray:
+    """Block Cholesky: the lower factor of ``[[L11 L11^T, B12], [B12^T, B22]]`` from ``L11``.
+
+    ``L21 = (L11^-1 B12)^T`` and ``L22 = chol(B22 - L21 L21^T)``; ``O(m^2 k)`` for ``k`` new rows.
+    """
+    m, k = B12.shape
+    out = np.zeros((m + k, m + k), order="F")
+    out[:m, :m] = L11
+    if m:
+        L21t = scipy.linalg.solve_triangular(L11, B12, lower=True, check_finite=False)
+        out[m:, :m] = L21t.T
+        B22 = B22 - L21t.T @ L21t
+    L22, _ = cholesky_jitter(0.5 * (B22 + B22.T))
+    out[m:, m:] = L22
+    return out
+
+
+def _factorise(K, C, pairs, s, f, chol=None):
+    """Likelihood terms, the Cholesky factor of ``B`` at ``f`` (``chol`` if given) and the Newton
+    target ``(a', f')``."""
     n = f.shape[0]
     Af = _diff(f, pairs)
     z = Af / s
     log_cdf, r, h, dh = _probit_terms(z)
     w = h / (s * s)
     sw = np.sqrt(w)
-    B = sw[:, None] * C * sw[None, :]
-    B[np.diag_indices_from(B)] += 1.0
-    Lb, _ = cholesky_jitter(B)
+    Lb = _cholesky_B(C, sw) if chol is None else chol
     b = _scatter(w * Af + r / s, pairs, n)
     Kb = K @ b
-    t = scipy.linalg.cho_solve((Lb, True), sw * _diff(Kb, pairs), check_finite=False)
+    t, info = scipy.linalg.lapack.dpotrs(Lb, sw * _diff(Kb, pairs), lower=1)
+    if info != 0:
+        raise ModelFittingError(f"solving with B failed (LAPACK info {info}).")
     a_new = b - _scatter(sw * t, pairs, n)
     f_new = K @ a_new
     return (z, log_cdf, r, h, dh, w, sw, Lb), a_new, f_new
@@ -300,7 +356,8 @@ def _prior_state(n: int, noise: float) -> LaplaceState:
     return LaplaceState(
         f=np.zeros(n), a=np.zeros(n), pairs=np.zeros((0, 2), dtype=np.int64), noise=noise,
         z=e, log_cdf=e, r=e, h=e, dh=e, w=e, sqrt_w=e, gram=np.zeros((0, 0)),
-        chol_B=np.zeros((0, 0)), logdet_B=0.0, objective=0.0, decrement=0.0, n_iter=0, converged=True,
+        chol_B=np.zeros((0, 0), order="F"), logdet_B=0.0, objective=0.0, decrement=0.0, n_iter=0,
+        converged=True,
     )
 
 
@@ -324,8 +381,8 @@ def laplace_posterior(
             than the cold start ``f = 0`` (``S = m log 2``) the cold start is used.
         a_init: warm start (n,) for ``a``; the start is ``f = K a_init`` and needs no extra
             factorisation. Best when ``K`` is unchanged (e.g. one preference added, as in the
-            active-learning criterion); after a change of ``K`` the ``f_init`` start is usually
-            closer. Takes precedence over ``f_init``.
+            active-learning criterion; :func:`laplace_add_pairs` is faster still there); after a
+            change of ``K`` the ``f_init`` start is usually closer. Takes precedence over ``f_init``.
         tol: stop when the Newton decrement satisfies ``lambda^2 <= tol^2 (1 + |S|)`` (see module
             docs), or when ``lambda^2 <= 1e-8 (1 + |S|)`` stops shrinking (rounding floor).
         max_iter: maximum number of Newton steps.
@@ -341,30 +398,46 @@ def laplace_posterior(
     n = K.shape[0]
     pairs = check_pairs(pairs, n)
     noise = _check_noise(noise)
-    m = pairs.shape[0]
-    if m == 0:
+    if pairs.shape[0] == 0:
         return _prior_state(n, noise)
-    s = math.sqrt(2.0) * noise
-    C = pair_cross_gram(K, pairs, pairs)
-    S_cold = m * _LOG_2
-
-    f, a, S = np.zeros(n), np.zeros(n), S_cold
     if a_init is not None:
-        a0 = check_finite_1d(a_init, "a_init", n)
-        f0 = K @ a0
-        S0 = _objective(f0, a0, pairs, s)
-        if S0 < S_cold:
-            f, a, S = f0, a0, S0
+        a_init = check_finite_1d(a_init, "a_init", n)
     elif f_init is not None:
-        f0 = check_finite_1d(f_init, "f_init", n)
-        _, a1, f1 = _factorise(K, C, pairs, s, f0)
-        S1 = _objective(f1, a1, pairs, s) if np.all(np.isfinite(f1)) else np.inf
-        if S1 < S_cold:
-            f, a, S = f1, a1, S1
+        f_init = check_finite_1d(f_init, "f_init", n)
+    C = pair_cross_gram(K, pairs, pairs)
+    f, a, S = _warm_start(K, C, pairs, math.sqrt(2.0) * noise, f_init, [] if a_init is None else [a_init])
+    return _newton(K, C, pairs, noise, f, a, S, tol, max_iter)
 
+
+def _warm_start(K, C, pairs, s, f_init, a_candidates):
+    """The best start ``(f, a, S)``: the lowest ``S`` among ``f = K a`` for the candidate ``a``'s
+    (one matrix-vector product each) or, without candidates, one Newton step from ``f_init``;
+    the cold start ``f = 0`` when neither beats ``S = m log 2``."""
+    n = K.shape[0]
+    best = (np.zeros(n), np.zeros(n), pairs.shape[0] * _LOG_2)
+    if a_candidates:
+        for a0 in a_candidates:
+            f0 = K @ a0
+            S0 = _objective(f0, a0, pairs, s)
+            if S0 < best[2]:
+                best = (f0, a0, S0)
+    elif f_init is not None:
+        _, a1, f1 = _factorise(K, C, pairs, s, f_init)
+        S1 = _objective(f1, a1, pairs, s) if np.all(np.isfinite(f1)) else np.inf
+        if S1 < best[2]:
+            best = (f1, a1, S1)
+    return best
+
+
+def _newton(K, C, pairs, noise, f, a, S, tol, max_iter, first_chol=None):
+    """Damped Newton iterations from ``(f, a)`` with ``S = S(f)``; ``first_chol`` is the factor of
+    ``B`` at the start if the caller already has it."""
+    s = math.sqrt(2.0) * noise
     n_steps, converged, dec2_prev = 0, False, np.inf
+    chol = first_chol
     while True:
-        factors, a_new, f_new = _factorise(K, C, pairs, s, f)
+        factors, a_new, f_new = _factorise(K, C, pairs, s, f, chol)
+        chol = None
         df, da = f_new - f, a_new - a
         Ldf = factors[6] * _diff(df, pairs)
         dec2 = float(da @ df + Ldf @ Ldf)
@@ -410,6 +483,50 @@ def laplace_posterior(
     )
 
 
+def laplace_add_pairs(
+    K: Any, state: LaplaceState, new_pairs: Any, tol: float = 1e-8, max_iter: int = 100
+) -> LaplaceState:
+    """The Laplace posterior after appending ``new_pairs`` (k, 2) to ``state.pairs``, same ``K`` and noise.
+
+    Equal to ``laplace_posterior(K, vstack([state.pairs, new_pairs]), state.noise, a_init=state.a)``
+    but cheaper: Newton starts at ``state``'s MAP, where the weights of the old pairs are
+    unchanged, so the first ``B`` is ``state``'s with ``k`` rows and columns appended and its
+    Cholesky factor is extended by one block (:func:`_extend_cholesky`, ``O(m^2 k)``) instead of
+    recomputed (``O(m^3)``); the gram ``A K A^T`` is extended the same way. Later Newton steps,
+    where every weight has moved, refactorise.
+
+    Args:
+        K: the prior covariance (n, n) ``state`` was computed with (not checked beyond its shape).
+        state: a Laplace solution for ``K``; new_pairs: preferences to append (k, 2).
+        tol, max_iter: Newton settings (:func:`laplace_posterior`).
+    """
+    K = np.asarray(K, dtype=float)
+    n = state.n_points
+    if K.shape != (n, n):
+        raise InvalidData(f"K has shape {K.shape} but the state is for {n} points.")
+    new_pairs = check_pairs(new_pairs, n)
+    k = new_pairs.shape[0]
+    if k == 0:
+        return state
+    m0 = state.n_pairs
+    pairs = np.vstack([state.pairs, new_pairs])
+    C = np.empty((m0 + k, m0 + k))
+    C[:m0, :m0] = state.gram
+    C_new = pair_cross_gram(K, new_pairs, pairs)  # (k, m0 + k)
+    C[m0:, :] = C_new
+    C[:m0, m0:] = C_new[:, :m0].T
+    s = math.sqrt(2.0) * state.noise
+    f, a = state.f, state.a
+    z_new = _diff(f, new_pairs) / s
+    _, _, h_new, _ = _probit_terms(z_new)
+    sw_new = np.sqrt(h_new) / s
+    B12 = state.sqrt_w[:, None] * C[:m0, m0:] * sw_new[None, :]
+    B22 = sw_new[:, None] * C[m0:, m0:] * sw_new[None, :] + np.eye(k)
+    chol = _extend_cholesky(state.chol_B, B12, B22)
+    S = state.objective - float(np.sum(log_ndtr(z_new)))
+    return _newton(K, C, pairs, state.noise, f, a, S, tol, max_iter, first_chol=chol)
+
+
 def laplace_predictive(
     state: LaplaceState, K_cross: np.ndarray, K_test: np.ndarray, full_cov: bool = False
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -434,12 +551,44 @@ def laplace_predictive(
     return mean, np.maximum(K_test - np.sum(V * V, axis=0), 0.0)
 
 
+def _gradient_weights(K: np.ndarray, state: LaplaceState, noise_gradient: bool):
+    """``G`` (n, n) with ``d log Z / d theta_p = sum_ik dK_p[i, k] G[i, k]``, and the noise derivative.
+
+    ``G = (a/2 + v) a^T - R/2`` collects the three terms of the module docstring's formula;
+    ``R = A^T Q A`` with ``Q = diag(sqrt w) B^-1 diag(sqrt w)`` is formed once from the
+    explicit ``B^-1`` that the trace term needs anyway.
+    """
+    n, m = state.n_points, state.n_pairs
+    pairs, sw, a = state.pairs, state.sqrt_w, state.a
+    s = math.sqrt(2.0) * state.noise
+    Binv = state.B_inverse()
+    e = np.clip(1.0 - np.diag(Binv), 0.0, 1.0)  # w_k (A Sigma A^T)_kk
+    dh_over_h = np.divide(state.dh, state.h, out=np.zeros(m), where=state.h > 1e-300)
+    Binv *= sw[:, None]
+    Binv *= sw[None, :]  # now Q
+    At = _incidence(pairs, n).T.tocsr()
+    R = At @ np.ascontiguousarray((At @ Binv).T)  # A^T Q A (Q symmetric)
+    g_f = -0.5 * _scatter(dh_over_h * e / s, pairs, n)
+    v = g_f - R @ (K @ g_f)
+    G = np.multiply.outer(0.5 * a + v, a)
+    G -= 0.5 * R
+    if not noise_gradient:
+        return G, None
+    z, r, h = state.z, state.r, state.h
+    explicit = -np.sum(r * z) + 0.5 * np.sum(e * (z * dh_over_h + 2.0))
+    q = _scatter((h * z - r) / s, pairs, n)
+    Kq = K @ q
+    sigma_q = Kq - K @ (R @ Kq)
+    return G, float(explicit + g_f @ sigma_q)
+
+
 def laplace_evidence_gradient(
     K: np.ndarray, dK: np.ndarray, state: LaplaceState, noise_gradient: bool = False
 ) -> np.ndarray:
     """Gradient of ``log Z`` (Eq. 2.12c) w.r.t. log kernel parameters (and ``log sigma_n``).
 
     Includes the implicit dependence through ``f_MAP`` (formulas in the module docstring).
+    :class:`GPPreference` computes the same contraction without the (n, n, P) tensor.
 
     Args:
         K: prior covariance (n, n) the state was computed with.
@@ -450,37 +599,12 @@ def laplace_evidence_gradient(
     Returns:
         (P,) or (P + 1,) array.
     """
-    n = K.shape[0]
     P = dK.shape[2]
-    m = state.n_pairs
-    if m == 0:
+    if state.n_pairs == 0:
         return np.zeros(P + (1 if noise_gradient else 0))
-    pairs, sw, a = state.pairs, state.sqrt_w, state.a
-    s = math.sqrt(2.0) * state.noise
-    Binv = state.B_inverse()
-    e = np.clip(1.0 - np.diag(Binv), 0.0, 1.0)  # w_k (A Sigma A^T)_kk
-    dh_over_h = np.divide(state.dh, state.h, out=np.zeros(m), where=state.h > 1e-300)
-
-    def apply_R(x: np.ndarray) -> np.ndarray:  # R x = L^T B^-1 L x
-        return _scatter(sw * (Binv @ (sw * _diff(x, pairs))), pairs, n)
-
-    g_f = -0.5 * _scatter(dh_over_h * e / s, pairs, n)
-    v = g_f - apply_R(K @ g_f)
-
-    Q = sw[:, None] * Binv * sw[None, :]
-    At = _incidence(pairs, n).T.tocsr()
-    R = np.asarray(At @ np.asarray(At @ Q).T)  # A^T Q A, Q symmetric
-    dK_a = np.tensordot(a, dK, axes=([0], [0]))  # (n, P); dK symmetric in its first two axes
-    trace = R.ravel() @ dK.reshape(n * n, P)
-    grad = (0.5 * a + v) @ dK_a - 0.5 * trace
-    if not noise_gradient:
-        return grad
-    z, r, h = state.z, state.r, state.h
-    explicit = -np.sum(r * z) + 0.5 * np.sum(e * (z * dh_over_h + 2.0))
-    q = _scatter((h * z - r) / s, pairs, n)
-    Kq = K @ q
-    sigma_q = Kq - K @ apply_R(Kq)
-    return np.append(grad, explicit + g_f @ sigma_q)
+    G, noise_part = _gradient_weights(K, state, noise_gradient)
+    grad = np.tensordot(G, dK, axes=([0, 1], [0, 1]))
+    return grad if noise_part is None else np.append(grad, noise_part)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -596,14 +720,8 @@ class GPPreference:
 
     def _evidence(self, kernel, Z, pairs, x, f_warm, eval_gradient):
         """``(log Z, gradient or None, state, K)`` at the optimiser vector ``x``."""
-        theta, noise = self._split(x, kernel)
-        k = kernel.clone_with_theta(theta)
-        K, dK = self._gram(k, Z, eval_gradient)
-        state = laplace_posterior(K, pairs, noise, f_init=f_warm, tol=self.newton_tol, max_iter=self.max_newton_iter)
-        if not eval_gradient:
-            return state.log_evidence, None, state, K
-        grad = laplace_evidence_gradient(K, dK, state, noise_gradient=self.fit_noise)
-        return state.log_evidence, grad, state, K
+        logz, grad, state, K, _ = _Evidence(self, kernel, Z, pairs, f_warm).evaluate(x, eval_gradient)
+        return logz, grad, state, K
 
     # ---- fitting -------------------------------------------------------------------------
     def fit(
@@ -647,7 +765,8 @@ class GPPreference:
             raise ConfigError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}.")
         scaler = Standardizer().fit(X) if self.standardize_x else None
         Z = scaler.transform(X) if scaler is not None else X
-        if self.kernel_ is not None and self._Z is not None and self._Z.shape[1] == d:
+        refit = self.kernel_ is not None and self._Z is not None and self._Z.shape[1] == d
+        if refit:
             kernel, noise0 = self.kernel_, self.noise_  # current hyperparameters
         else:
             kernel = self.kernel if self.kernel is not None else kernel_from_spec("se", d)
@@ -661,11 +780,11 @@ class GPPreference:
             x0 = np.append(x0, np.clip(np.log(noise0), lo, hi))
             bounds = np.vstack([bounds, [lo, hi]])
 
-        info = {"n_newton": 0, "n_evals": 0, "n_starts": 0, "optimizer_message": "not optimised"}
+        info = {"n_newton": 0, "n_evals": 0, "n_evals_subset": 0, "n_starts": 0, "optimizer_message": "not optimised"}
         x_best, solved = x0, None
         optimize = self.optimize if optimize is None else bool(optimize)
         if optimize and pairs.shape[0] > 0 and x0.size > 0:
-            x_best, solved = self._optimise(kernel, Z, pairs, x0, bounds, rng, f_init, info)
+            x_best, solved = self._optimise(kernel, Z, pairs, x0, bounds, rng, f_init, info, refit)
 
         theta, noise = self._split(x_best, kernel)
         kernel.theta = theta
@@ -686,47 +805,73 @@ class GPPreference:
             "noise": float(noise),
             "n_newton": int(info["n_newton"]),
             "n_evals": int(info["n_evals"]),
+            "n_evals_subset": int(info["n_evals_subset"]),
             "n_starts": int(info["n_starts"]),
             "converged": bool(state.converged),
             "optimizer_message": str(info["optimizer_message"]),
         }
         return self
 
-    def _optimise(self, kernel, Z, pairs, x0, bounds, rng, f_init, info):
+    def _optimise(self, kernel, Z, pairs, x0, bounds, rng, f_init, info, refit):
         """L-BFGS-B on ``-log Z`` from each start; returns the best ``x`` and, when available,
-        the ``(state, K)`` already computed there."""
+        the ``(state, K)`` already computed there.
+
+        Coarse to fine for ``m > 2 * _SUBSET_PAIRS``: every start is first optimised on an evenly
+        spread subset of the pairs (cheap, the cost being cubic in ``m``). The deterministic start
+        then continues on all pairs from its subset optimum (first fit; Newton starts from the
+        subset's MAP) or from the current hyperparameters (refit); a random start continues only
+        if its subset optimum beat the deterministic one's. On all pairs the coordinates are
+        scaled by the square root of the subset evidence's curvature (finite differences of its
+        gradient, ``P`` cheap evaluations), so that L-BFGS-B's first steps are well sized and its
+        stopping rules act on a well-scaled problem.
+        """
         starts = [x0]
         if self.n_restarts > 0 and rng is not None:
             if not np.all(np.isfinite(bounds)):
                 raise ConfigError("random restarts need finite hyperparameter bounds.")
             starts += [rng.uniform(bounds[:, 0], bounds[:, 1]) for _ in range(self.n_restarts)]
         info["n_starts"] = len(starts)
-        last = {"x": None, "state": None, "K": None}
-
-        def negative_evidence(x):
-            info["n_evals"] += 1
-            warm = f_init if last["state"] is None else last["state"].f
-            try:
-                logz, grad, state, K = self._evidence(kernel, Z, pairs, x, warm, True)
-            except ModelFittingError:
-                return np.inf, np.zeros_like(x)
-            info["n_newton"] += state.n_iter
-            if not (np.isfinite(logz) and np.all(np.isfinite(grad))):
-                return np.inf, np.zeros_like(x)
-            last.update(x=np.array(x, dtype=float), state=state, K=K)
-            return -logz, -grad
+        n, m = Z.shape[0], pairs.shape[0]
+        runs = [(start, None, None) for start in starts]  # (start, Hessian estimate, a start)
+        if m > 2 * _SUBSET_PAIRS:
+            sub_pairs, sub_points = _pair_subset(pairs, _SUBSET_PAIRS)
+            screened = []
+            for start in starts:
+                objective = _Evidence(self, kernel, Z[sub_points], sub_pairs, None)
+                res = _minimise(objective, start, bounds)
+                screened.append((res, objective))
+            best = int(np.argmin([res.fun for res, _ in screened]))
+            chosen = [0] if best == 0 or not np.isfinite(screened[best][0].fun) else [0, best]
+            runs = []
+            for i in chosen:
+                res, objective = screened[i]
+                info["n_evals_subset"] += objective.n_evals
+                x_sub = np.clip(np.asarray(res.x, dtype=float), bounds[:, 0], bounds[:, 1])
+                a_start = None
+                last = objective.last
+                if not (i == 0 and refit) and last is not None and np.array_equal(last[0], x_sub):
+                    a_start = np.zeros(n)
+                    a_start[sub_points] = last[1].a  # f = K a_start: the subset model's prediction
+                start = x0 if (i == 0 and refit) else x_sub
+                hessian = _hessian_fd(objective, start, bounds)
+                info["n_evals_subset"] += x0.size + (0 if start is x_sub else 1)
+                runs.append((start, hessian, a_start))
 
         best_x, best_val, best_solved, messages = None, np.inf, None, []
-        for start in starts:
-            res = scipy.optimize.minimize(
-                negative_evidence, np.clip(start, bounds[:, 0], bounds[:, 1]), jac=True,
-                method="L-BFGS-B", bounds=bounds, options={"maxiter": 200},
-            )
+        for start, hessian, a_start in runs:
+            objective = _Evidence(self, kernel, Z, pairs, f_init, a_start)
+            if hessian is None:
+                res = _minimise(objective, start, bounds)
+            else:
+                res = _bounded_quasi_newton(objective, start, hessian, bounds)
+            info["n_evals"] += objective.n_evals
+            info["n_newton"] += objective.n_newton
             messages.append(str(res.message))
             if np.isfinite(res.fun) and res.fun < best_val:
                 best_x, best_val = np.asarray(res.x, dtype=float), float(res.fun)
-                same = last["x"] is not None and np.array_equal(last["x"], best_x)
-                best_solved = (last["state"], last["K"]) if same else None
+                last = objective.last
+                same = last is not None and np.array_equal(last[0], best_x)
+                best_solved = (last[1], last[2]) if same else None
         if best_x is None:
             raise ModelFittingError(
                 "every evaluation of the preference-model evidence failed; check the data and "
@@ -863,6 +1008,172 @@ class GPPreference:
             model._scaler, model._Z, model._K, model._state = scaler, Z, K, state
             model.fit_info_ = dict(fitted.get("fit_info") or {})
         return model
+
+
+class _Evidence:
+    """``-log Z / m`` and its gradient at optimiser vectors ``x``, warm-started between calls.
+
+    Each call starts Newton from the better (lower ``S``) of ``a_prev`` and a first-order
+    prediction of the new ``a`` (see :meth:`_predict_a`); the first call starts from ``f_init``
+    (one Newton step) or cold.
+    """
+
+    def __init__(self, model: GPPreference, kernel: Kernel, Z: np.ndarray, pairs: np.ndarray, f_init, a_init=None):
+        self.model, self.kernel, self.Z, self.pairs, self.f_init = model, kernel, Z, pairs, f_init
+        self.a_init = a_init
+        self.last = None  # (x, state, K, -log Z, -gradient) of the latest successful evaluation
+        self.n_evals = 0
+        self.n_newton = 0
+
+    @staticmethod
+    def _predict_a(state: LaplaceState, K: np.ndarray, s: float) -> np.ndarray:
+        """First-order prediction of the MAP's ``a`` for a new covariance ``K`` and scale ``s``.
+
+        The MAP satisfies ``a = g(f) = A^T r(A f / s) / s`` with ``f = K a``. Linearising ``g``
+        at the previous MAP ``f0`` (``dg/df = -Gamma``) and keeping the previous
+        ``R = (I + Gamma K)^-1 Gamma`` gives ``a ~ g(f0) - R (K g(f0) - f0)``: exact to first order
+        in the change of ``K`` and ``s``, and free of any new factorisation.
+        """
+        g0 = _scatter(_probit_terms(_diff(state.f, state.pairs) / s)[1] / s, state.pairs, state.n_points)
+        return g0 - state.apply_R(K @ g0 - state.f)
+
+    def evaluate(self, x: np.ndarray, eval_gradient: bool):
+        """``(log Z, gradient or None, state, K, kernel)`` at ``x``."""
+        model, pairs = self.model, self.pairs
+        theta, noise = model._split(x, self.kernel)
+        k = self.kernel.clone_with_theta(theta)
+        K, _ = model._gram(k, self.Z, False)
+        s = math.sqrt(2.0) * noise
+        C = pair_cross_gram(K, pairs, pairs)
+        if self.last is not None and pairs.shape[0]:
+            prev = self.last[1]
+            f, a, S = _warm_start(K, C, pairs, s, None, [prev.a, self._predict_a(prev, K, s)])
+        else:
+            f, a, S = _warm_start(K, C, pairs, s, self.f_init, [] if self.a_init is None else [self.a_init])
+        if pairs.shape[0]:
+            state = _newton(K, C, pairs, noise, f, a, S, model.newton_tol, model.max_newton_iter)
+        else:
+            state = _prior_state(K.shape[0], noise)
+        self.n_newton += state.n_iter
+        if not eval_gradient:
+            return state.log_evidence, None, state, K, k
+        if state.n_pairs == 0:
+            return state.log_evidence, np.zeros(np.size(x)), state, K, k
+        G, noise_part = _gradient_weights(K, state, model.fit_noise)
+        grad = k._gradient_dot(self.Z, G)  # sum_ik dK_p[i, k] G[i, k] without the (n, n, P) tensor
+        if noise_part is not None:
+            grad = np.append(grad, noise_part)
+        return state.log_evidence, grad, state, K, k
+
+    def __call__(self, x: np.ndarray):
+        self.n_evals += 1
+        try:
+            logz, grad, state, K, _ = self.evaluate(x, True)
+        except ModelFittingError:
+            return np.inf, np.zeros_like(x)
+        if not (np.isfinite(logz) and np.all(np.isfinite(grad))):
+            return np.inf, np.zeros_like(x)
+        self.last = (np.array(x, dtype=float), state, K, -logz, -grad)
+        return -logz, -grad
+
+
+def _minimise(objective: _Evidence, start: np.ndarray, bounds: np.ndarray):
+    return scipy.optimize.minimize(
+        objective, np.clip(start, bounds[:, 0], bounds[:, 1]), jac=True, method="L-BFGS-B",
+        bounds=bounds, options={"maxiter": 200},
+    )
+
+
+def _hessian_fd(objective: _Evidence, x: np.ndarray, bounds: np.ndarray, step: float = 0.1) -> np.ndarray:
+    """Hessian (P, P) of ``objective`` at ``x`` by forward differences of its gradient (steps into
+    the box), symmetrised."""
+    last = objective.last
+    if last is not None and np.array_equal(last[0], x):
+        g0 = last[4]
+    else:
+        _, g0 = objective(x)
+    H = np.empty((x.size, x.size))
+    for i in range(x.size):
+        e = np.zeros(x.size)
+        e[i] = step if x[i] + step <= bounds[i, 1] else -step
+        _, g = objective(x + e)
+        H[i] = (g - g0) / e[i]
+    H = np.where(np.isfinite(H), H, 0.0)
+    return 0.5 * (H + H.T)
+
+
+def _positive_definite(H: np.ndarray) -> np.ndarray:
+    """``H`` with its eigenvalues raised to at least ``max(1e-3 max eig, 1e-2)``."""
+    vals, vecs = np.linalg.eigh(0.5 * (H + H.T))
+    floor = max(1e-3 * float(np.max(np.abs(vals))), 1e-2)
+    return (vecs * np.maximum(vals, floor)) @ vecs.T
+
+
+class _Result:
+    def __init__(self, x, fun, message):
+        self.x, self.fun, self.message = x, fun, message
+
+
+def _bounded_quasi_newton(
+    objective: _Evidence, x0: np.ndarray, H0: np.ndarray, bounds: np.ndarray,
+    decrease_tol: float = _QN_DECREASE_TOL, max_iter: int = 50,
+) -> _Result:
+    """Minimise ``objective`` in the box ``bounds`` by projected quasi-Newton steps from ``x0``.
+
+    Used for the expensive full-data evidence, where each evaluation counts and a good Hessian
+    estimate ``H0`` (from the subset evidence) is available; L-BFGS-B cannot take one. Variables
+    at a bound whose gradient points outwards are held fixed; the others take the Newton step
+    ``-H_FF^-1 g_F``, projected onto the box and backtracked (Armijo). ``H`` is kept positive
+    definite and refined by BFGS updates. Stops when the predicted decrease
+    ``g_F^T H_FF^-1 g_F / 2`` falls below ``decrease_tol`` (nats), when no step decreases the
+    objective, or after ``max_iter`` steps.
+    """
+    lo, hi = bounds[:, 0], bounds[:, 1]
+    x = np.clip(np.asarray(x0, dtype=float), lo, hi)
+    f, g = objective(x)
+    if not np.isfinite(f):
+        return _Result(x, f, "the evidence failed at the start")
+    H = _positive_definite(H0)
+    message = f"stopped after {max_iter} iterations"
+    for _ in range(max_iter):
+        fixed = ((x <= lo) & (g > 0)) | ((x >= hi) & (g < 0))
+        free = ~fixed
+        if not np.any(free):
+            message = "converged: every variable at a bound"
+            break
+        d = np.zeros_like(x)
+        d[free] = -np.linalg.solve(H[np.ix_(free, free)], g[free])
+        predicted = -0.5 * float(g @ d)
+        if predicted <= decrease_tol:
+            message = f"converged: predicted decrease {predicted:.2g} <= {decrease_tol:g}"
+            break
+        t, accepted = 1.0, False
+        for _ in range(30):
+            x_t = np.clip(x + t * d, lo, hi)
+            f_t, g_t = objective(x_t)
+            if np.isfinite(f_t) and f_t <= f + _ARMIJO * float(g @ (x_t - x)):
+                accepted = True
+                break
+            t *= 0.25 if not np.isfinite(f_t) else 0.5
+        if not accepted:
+            message = "stopped: no decrease along the quasi-Newton step"
+            break
+        step, change = x_t - x, g_t - g
+        curvature = float(step @ change)
+        if curvature > 1e-10 * np.linalg.norm(step) * np.linalg.norm(change):
+            Hs = H @ step
+            H = H - np.outer(Hs, Hs) / float(step @ Hs) + np.outer(change, change) / curvature
+        x, f, g = x_t, f_t, g_t
+    return _Result(x, f, message)
+
+
+def _pair_subset(pairs: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """``size`` evenly spread rows of ``pairs`` re-indexed into the points they use, and the
+    indices of those points."""
+    rows = np.unique(np.linspace(0, pairs.shape[0] - 1, size).round().astype(np.int64))
+    sub = pairs[rows]
+    points = np.unique(sub.ravel())
+    return np.searchsorted(points, sub), points
 
 
 def predictive_preference(mean_diff: Any, var_diff: Any, noise: float) -> np.ndarray:

@@ -11,15 +11,12 @@ from prefgrasp_core.experiment import run_experiment, resume_experiment
 from prefgrasp_core.runs.events import read_events
 
 SHORT = {
-    "name": "bt-test", "seed": 3, "rollouts": 60,
+    "name": "bt-test", "seed": 3, "rollouts": 100,
     "task": {"type": "ballthrow"},
-    "init": {"type": "random", "rollouts": 12},
-    "schedule": {"policy_update_every": 5, "model_update_every": 20},
+    "init": {"type": "random", "rollouts": 25},
+    "schedule": {"policy_update_every": 5, "model_update_every": 50},
     "active": {"criterion": "always"},
-    "evaluation": {"every": 20, "contexts": 20},
-    "outcome_model": {"type": "gp-preference", "n_restarts": 0},
-    "parameter_model": {"type": "gp-regression", "n_restarts": 0},
-    "upper_policy": {"type": "gp-ucb", "samples": 10},
+    "evaluation": {"every": 50, "contexts": 20},
 }
 
 
@@ -30,18 +27,20 @@ def registry(prefgrasp_use_registry):
 
 def test_short_run_picks_the_correct_option_more_often_than_chance(tmp_path, registry):
     agg = run_experiment(SHORT, out=tmp_path / "run", progress=False)["default"]
-    final = agg["final"]
+    final, start = agg["final"], agg["curve"][0]
     assert final["correct_option_rate"] >= 0.75  # chance is 0.5
+    assert final["mean_reward"] > start["mean_reward"] + 0.3 and final["regret"] < start["regret"]
     assert agg["queries"] > 0
     files = {p.name for p in (tmp_path / "run").iterdir()}
     assert {"config.toml", "events.jsonl", "metrics.csv", "summary.json", "checkpoints", "figures"} <= files
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
-    assert summary["task"] == "ballthrow" and summary["rollouts"] == 60
-    assert [c["rollouts"] for c in summary["curve"]] == [0, 20, 40, 60]
+    assert summary["task"] == "ballthrow" and summary["rollouts"] == 100
+    assert [c["rollouts"] for c in summary["curve"]] == [0, 50, 100]
 
 
 def test_seed_reproduces_and_resume_after_kill_matches(tmp_path, registry):
-    cfg = dict(SHORT, rollouts=30, evaluation={"every": 10, "contexts": 8})
+    cfg = dict(SHORT, rollouts=30, init={"type": "random", "rollouts": 10},
+               schedule={"policy_update_every": 5, "model_update_every": 10}, evaluation={"every": 10, "contexts": 8})
     full = tmp_path / "full"
     run_experiment(cfg, out=full, progress=False)
     events = read_events(full / "events.jsonl")
@@ -81,7 +80,7 @@ def test_invalid_rollouts_are_logged_and_kept_out(tmp_path, registry, monkeypatc
         return r
 
     monkeypatch.setattr(task_module.BallThrowTask, "_execute", sometimes_nan)
-    cfg = dict(SHORT, rollouts=14, evaluation={"every": 14, "contexts": 4})
+    cfg = dict(SHORT, rollouts=14, init={"type": "random", "rollouts": 8}, evaluation={"every": 14, "contexts": 4})
     run_experiment(cfg, out=tmp_path / "r", progress=False)
     events = read_events(tmp_path / "r" / "events.jsonl")
     invalid = [e for e in events if e["type"] == "rollout" and not e["valid"]]

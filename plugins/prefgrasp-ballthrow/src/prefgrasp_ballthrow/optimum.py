@@ -30,8 +30,9 @@ landing in front of it can beat the steep, expensive throw over it.
 3. Each polished ``ω`` is simulated with ``physics.throw``; the best simulated one wins.
 
 The reported reward is ``true_reward`` of ``physics.throw`` with the returned ``ω``: always
-reachable, a lower bound on the optimum within ``PARAM_BOUNDS`` (against a search with 8
-starts and 12× the evaluations it is on average 0.003 lower, at worst ≈ 0.015).
+reachable, a lower bound on the optimum within ``PARAM_BOUNDS``.  Against a much heavier search
+(8 starts, 10× the evaluations) it was on average 0.003 and at worst 0.014 lower over 34
+option–context pairs; an independent random search in ``ω`` never beat it.
 """
 
 from __future__ import annotations
@@ -94,7 +95,8 @@ if not np.allclose(ph.PARAM_BOUNDS[3:], [[-_QDOT_BOUND, _QDOT_BOUND]] * 3):
 
 
 def _aim_speed_sq(x0, y0, ax, ay, elevation):
-    """``v²`` of the parabola from ``(x0, y0)`` through ``(ax, ay)`` at ``elevation`` (inf if none)."""
+    """``v²`` of the parabola from ``(x0, y0)`` through ``(ax, ay)`` at ``elevation`` (Eq. 4.2
+    solved for ``v0``); ``inf`` where no parabola at that elevation reaches the point."""
     dx = np.abs(ax - x0)
     denom = 2.0 * np.cos(elevation) ** 2 * (dx * np.tan(elevation) - (ay - y0))
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -102,7 +104,7 @@ def _aim_speed_sq(x0, y0, ax, ay, elevation):
 
 
 def _least_norm_qdot(jac: np.ndarray, vel: np.ndarray) -> np.ndarray:
-    """``q̇ = Jᵀ (J Jᵀ)⁻¹ v`` for ``jac`` (..., 2, 3) and ``vel`` (..., 2); NaN where J is singular."""
+    """``q̇ = Jᵀ (J Jᵀ)⁻¹ v`` for ``jac`` (..., 2, 3), ``vel`` (..., 2); NaN where J is singular."""
     jjt = jac @ np.swapaxes(jac, -1, -2)
     det = jjt[..., 0, 0] * jjt[..., 1, 1] - jjt[..., 0, 1] * jjt[..., 1, 0]
     adj = np.stack(
@@ -311,7 +313,7 @@ def best_throw(option: int, s: float) -> tuple[float, np.ndarray]:
     simulation of the polished throws (see the module docstring).  The returned reward is
     ``true_reward`` of ``throw(option, ω, goal_x=s)``.
     """
-    option = ph._check_option(option)
+    option = ph.check_option(option)
     s = float(s)
     if not math.isfinite(s):
         raise InvalidData(f"context s must be finite, got {s!r}")
@@ -416,7 +418,7 @@ def best_rewards(contexts, cache_dir: str | os.PathLike | None = None) -> np.nda
     in a JSON file in ``cache_dir`` (default ``$PREFGRASP_CACHE_DIR``, else ``~/.cache/prefgrasp``)
     named after a hash of the physics constants; a corrupt file is ignored and rewritten.
     """
-    ctx = np.round(_validate_contexts(contexts), _CONTEXT_DECIMALS)
+    ctx = np.round(_validate_contexts(contexts), _CONTEXT_DECIMALS) + 0.0  # no "-0.000000"
     keys = [f"{c:.{_CONTEXT_DECIMALS}f}" for c in ctx]
     path = _cache_file(cache_dir)
     cached = _read_cache(path)

@@ -21,19 +21,20 @@ get ``β ∈ (π/2, π]``) and ``v0 = ‖v0‖`` (Eq. 4.4).  The goal of context
 
 Landscape
 ---------
-``h(x) = −1 + Σ_k a_k exp(−(x − μ_k)² / (2 σ_k²))`` with the four hills of ``HILLS``:
+``h(x) = −1 + Σ_k a_k exp(−(x − μ_k)² / (2 σ_k²))`` with the five hills of ``HILLS``:
 
-* a hill at x = 2.2 (top ≈ 0.5 m) — ``h(2.6) ≈ 0.44`` as in the thesis's Fig. 4.1 — which hides
-  the valley behind it (x ≈ 3.5–4.5) from flat throws of the left arm;
-* a low hump at x = 5.4;
-* the highest hill at x = 8.3 (top ≈ 0.9 m), which makes goals on the right half of the range
-  high and therefore expensive to reach, and hides x ≈ 6–7 from flat throws of the right arm;
-* a narrow hill at x = 12.6 between the right arm and the goals that blocks flat right throws.
+* a hill at x = 2.3 (top 0.50 m; ``h(2.6) ≈ 0.44`` like the goal in the thesis's Fig. 4.1);
+* a low shoulder at x = 4.6 (a plateau ≈ −0.27 m over x ≈ 3.8–4.6) and a valley at x ≈ 5.5;
+* the highest, steep hill at x = 7.0 (top 1.0 m), which shields the goals behind it: for
+  s ≈ 6.0–6.5 (right arm) and s ≈ 7.5–8.0 (left arm) clearing it costs so much energy that
+  the best throw lands 1.5–2.3 m short, in front of the hill;
+* a gentle hill at x = 10.0 (top −0.1 m) and a narrow one at x = 12.6 (top 0.11 m) between
+  the right arm and the goals, which blocks flat throws of the right arm.
 
 Far from the hills the ground is flat at ``y = −1`` (``LANDSCAPE_FLOOR``, also a strict lower
 bound because all hills are positive), i.e. both arms stand on 1 m pedestals and can never
 reach into the ground (reach 0.6 m).  The hills are not mirror-symmetric about x = 6, so the
-context where both options are equally good is not 6 (it is ≈ 6.2, see ``optimum``).
+context where both options are equally good is not 6: it is ≈ 6.32 (see ``optimum``).
 
 Reward and its constants (Eq. 4.5)
 ----------------------------------
@@ -44,27 +45,26 @@ from the thesis, which writes the bare ``½ m v0²``).
 
 Choice of κ.  Near the optimum the ball is thrown at ≈ 45°, where the range grows as
 ``d range / d(v0²) ≈ 1/g``, while the energy term costs ``κ m / 2`` per unit ``v0²``.  If
-``κ m / 2 > 1/g ≈ 0.102`` a longer throw never pays and the best "throw" is dropping the ball
-at the arm's feet (e.g. ``κ = 1/16`` gives ``κ m / 2 = 0.125``: the optimum is a 1 m lob that
-lands ≈ 6–14 m from the goal).  We take ``κ = 1/32`` so ``R = −dist − v0²/16 + c``: reaching
-the goal is worth it (``g κ m / 2 ≈ 0.61 < 1``), and the best throw is the minimum-energy throw
-that clears the hills and lands on the goal, costing ``≈ 0.61 · (distance + rise)``.  An
-outcome model therefore has to learn both that the distance matters (a throw that falls
-short loses 1 per metre) and that speed is expensive (quadratically) — it cannot maximise
-either in isolation.
+``κ m / 2 > 1/g ≈ 0.102`` a longer throw never pays: with ``κ = 1/16`` (``κ m / 2 = 0.125``)
+the best "throw" is a ≈ 2 m lob off the pedestal that lands 4–12 m from the goal.  We take
+``κ = 1/32``, so ``R = −dist − v0²/16 + c``: reaching the goal pays (``g κ m / 2 ≈ 0.61 < 1``),
+and the best throw is usually the cheapest throw that clears the hills and lands on the goal,
+costing ≈ 0.61 · (distance + rise); behind a steep hill, landing short in front of it can be
+better.  An outcome model therefore has to learn both that the distance matters (1 per metre)
+and that speed is expensive (quadratically) — neither can be maximised in isolation.
 
 Choice of c.  With κ = 1/32 the best reward of the better option over s ∈ [2, 10] is
-``c − 3.3`` (at s = 2) to ``c − 6.5`` (near the crossing context).  ``c = C = 7.5`` puts these
-between ≈ 1 and ≈ 4, with a context average ≈ 2.5, the order of the thesis's Figs. 4.3/4.6
-(learned policies converging to ≈ 1.9–2.05).
+``c − 6.3`` (at the crossing context ≈ 6.32) to ``c − 3.4`` (at s = 10).  ``c = C = 7.5`` puts
+these between ≈ 1.2 and ≈ 4.1 (context average ≈ 2.8), the order of the thesis's Figs. 4.3 and
+4.6, where learned policies converge to average rewards of ≈ 1.9–2.05.
 
 Motion parameter bounds (``PARAM_BOUNDS``, not given in the thesis)
 ------------------------------------------------------------------
 ``q1 ∈ [0, π]`` (the first link points into the upper half plane), ``q2, q3 ∈ [−π/2, π/2]``,
 ``q̇1, q̇2, q̇3 ∈ [−15, 15] rad/s``.  The fastest tip speed is 18 m/s (straight arm, all joints
-at 15 rad/s); the longest useful throw (14 m over the hills) needs ≈ 12 m/s.  The same bounds
-serve both options: the left arm throws to the right with its arm tilted back and rotating
-clockwise, the right arm throws to the left.
+at 15 rad/s); the longest useful throw (14 m over the hills) needs ≈ 12 m/s, and the best
+throws typically run two joints at their velocity limit.  The same bounds serve both options
+(``q1 ∈ [0, π]`` lets either arm lean towards or away from its goal).
 """
 
 from __future__ import annotations
@@ -91,6 +91,7 @@ __all__ = [
     "HILLS",
     "LANDSCAPE_FLOOR",
     "landscape",
+    "check_option",
     "forward_kinematics",
     "jacobian",
     "tip_velocity",
@@ -168,7 +169,8 @@ def landscape(x):
     return LANDSCAPE_FLOOR + np.exp(-(d * d) * _HILL_INV2S2) @ _HILL_A
 
 
-def _check_option(option) -> int:
+def check_option(option) -> int:
+    """``option`` as an int, after checking it is 0 (left) or 1 (right)."""
     if isinstance(option, bool) or not isinstance(option, (int, np.integer)):
         raise InvalidData(
             f"option must be the integer 0 ({OPTION_NAMES[0]}) or 1 ({OPTION_NAMES[1]}), "
@@ -199,7 +201,7 @@ def forward_kinematics(option: int, q) -> np.ndarray:
 
     ``q``: joint angles, shape ``(3,)`` or ``(n, 3)``; returns shape ``(2,)`` or ``(n, 2)``.
     """
-    option = _check_option(option)
+    option = check_option(option)
     theta = _absolute_angles(_finite_array(q, 3, "q"))
     offset = np.stack([np.cos(theta) @ _LINKS, np.sin(theta) @ _LINKS], axis=-1)
     return _BASES[option] + offset
@@ -224,7 +226,7 @@ def tip_velocity(option: int, q, qdot) -> np.ndarray:
 
     ``option`` is validated for a uniform signature; the velocity does not depend on the base.
     """
-    _check_option(option)
+    check_option(option)
     qdot = _finite_array(qdot, 3, "qdot")
     return np.einsum("...ij,...j->...i", jacobian(q), qdot)
 
@@ -243,7 +245,12 @@ def release_state(option: int, omega) -> tuple[np.ndarray, np.ndarray]:
     s1, s2, s3 = math.sin(t1), math.sin(t2), math.sin(t3)
     bx, by = BASES[option]
     p0 = np.array([bx + l1 * c1 + l2 * c2 + l3 * c3, by + l1 * s1 + l2 * s2 + l3 * s3])
-    v0 = np.array([-(l1 * w1 * s1 + l2 * w2 * s2 + l3 * w3 * s3), l1 * w1 * c1 + l2 * w2 * c2 + l3 * w3 * c3])
+    v0 = np.array(
+        [
+            -(l1 * w1 * s1 + l2 * w2 * s2 + l3 * w3 * s3),
+            l1 * w1 * c1 + l2 * w2 * c2 + l3 * w3 * c3,
+        ]
+    )
     return p0, v0
 
 
@@ -287,7 +294,7 @@ def _fall_time(y0: float, vy: float, depth: float) -> float:
 
 
 def first_contact_time(p0, v0, ground: Callable | None = None) -> float:
-    """Smallest ``t ≥ 0`` with ``y(t) = h(x(t))`` on the parabola of Eq. 4.1 from ``p0``, ``v0`` (2,).
+    """Smallest ``t ≥ 0`` with ``y(t) = h(x(t))`` on the parabola (Eq. 4.1) from ``p0``, ``v0``.
 
     ``0`` if the release is below the ground (or on it and moving into it).  Otherwise a grid in
     time, one point per ≈ 4 cm of horizontal travel, brackets the first sign change of
@@ -317,7 +324,8 @@ def first_contact_time(p0, v0, ground: Callable | None = None) -> float:
         horizon = _fall_time(y0, vy, 1.0 + max(y0 - float(ground(x0)), 0.0))
     t_start = 0.0
     while t_start < _MAX_HORIZON:
-        n = min(max(int(abs(vx) * (horizon - t_start) / _GRID_DX), _GRID_MIN_POINTS), _GRID_MAX_POINTS)
+        n = int(abs(vx) * (horizon - t_start) / _GRID_DX)
+        n = min(max(n, _GRID_MIN_POINTS), _GRID_MAX_POINTS)
         t = np.linspace(t_start, horizon, n)
         gaps = y0 + (vy - 0.5 * G * t) * t - np.asarray(ground(x0 + vx * t), dtype=float)
         below = np.flatnonzero(gaps[1:] <= 0.0)
@@ -344,8 +352,8 @@ def first_contact_time(p0, v0, ground: Callable | None = None) -> float:
             return brentq(gap, lo, hi, xtol=1e-13, rtol=4 * np.finfo(float).eps)
         t_start, horizon = horizon, 2.0 * horizon
     raise BackendError(
-        f"the ball released at {(x0, y0)} with velocity {(vx, vy)} did not reach the ground within "
-        f"{_MAX_HORIZON} s; the ground function must be bounded below"
+        f"the ball released at {(x0, y0)} with velocity {(vx, vy)} did not reach the ground "
+        f"within {_MAX_HORIZON} s; the ground function must be bounded below"
     )
 
 
@@ -364,7 +372,7 @@ def throw(
     must accept floats and arrays and be bounded below.  ``goal_x`` (the context ``s``) adds
     ``goal = [s, h(s)]`` and ``distance``.
     """
-    option = _check_option(option)
+    option = check_option(option)
     omega = _finite_array(omega, 6, "omega")
     if omega.shape != (6,):
         raise InvalidData(f"omega must have shape (6,), got {omega.shape}")
@@ -413,6 +421,8 @@ def true_reward(distance, speed):
     if not (np.all(np.isfinite(d)) and np.all(np.isfinite(v))):
         raise InvalidData(f"distance and speed must be finite, got {distance!r}, {speed!r}")
     if np.any(d < 0) or np.any(v < 0):
-        raise InvalidData(f"distance and speed are norms and cannot be negative: {distance!r}, {speed!r}")
+        raise InvalidData(
+            f"distance and speed are norms and cannot be negative: {distance!r}, {speed!r}"
+        )
     r = -d - ENERGY_SCALE * 0.5 * MASS * v * v + C
     return float(r) if r.ndim == 0 else r

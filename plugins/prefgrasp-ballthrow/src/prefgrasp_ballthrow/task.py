@@ -69,8 +69,10 @@ class BallThrowTask(Task):
         return self._context(float(rng.uniform(lo, hi)))
 
     def evaluation_contexts(self, n, rng):
+        """n evenly spaced goals (cell midpoints of [2, 10]): every part of the range, the crossing included, is
+        tested equally often, rather than whatever a random draw happens to cluster (``rng`` is not used)."""
         lo, hi = physics.CONTEXT_RANGE
-        return [self._context(float(s)) for s in np.sort(rng.uniform(lo, hi, size=n))]
+        return [self._context(float(s)) for s in lo + (hi - lo) * (np.arange(n) + 0.5) / n]
 
     def candidates(self, context, option, n, rng):
         return [LocalContext(s=context.features.copy())]
