@@ -50,6 +50,8 @@ def prefgrasp_register_upper_policies(register):
 def prefgrasp_register_oracles(register):
     register("synthetic", f"{C}.oracles:SyntheticOracle", config=f"{C}.oracles:SyntheticOracleConfig",
              summary="noisy true reward (thesis §4)")
+    register("terminal", f"{C}.terminal_oracle:TerminalOracle", config=f"{C}.terminal_oracle:TerminalOracleConfig",
+             summary="a person at the terminal answers with one key (1/2/e/s)")
 
 
 @hookimpl

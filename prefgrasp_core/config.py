@@ -72,6 +72,9 @@ class ActiveConfig(StrictModel):
 
     criterion: Literal["always", "laplace-kl", "bald"] = "laplace-kl"
     threshold: float = Field(0.0, ge=0.0)
+    during_init: Literal["always", "criterion"] = Field(
+        "always", description="initial rollouts: ask every consecutive pair (the outcome model starts from nothing: "
+        "under the prior a single answer carries too little information to pass any useful threshold)")
 
     @model_validator(mode="after")
     def _check(self):

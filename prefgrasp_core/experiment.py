@@ -77,7 +77,21 @@ class LocalExecutor:
 
 
 def run_trial(raw: dict[str, Any], trial: int, out: str, resume: bool = False, progress: bool = False) -> dict:
-    """Run (or resume) one trial into directory ``out``; returns its summary."""
+    """Run (or resume) one trial into directory ``out``; returns its summary.
+
+    BLAS runs on one thread inside a trial, whatever the process: a trial's floating-point results then do not
+    depend on how many workers share the machine, and parallel trials do not oversubscribe the cores.
+    """
+    import scipy.linalg  # noqa: F401  (load every BLAS before limiting it: threadpoolctl limits loaded libraries only)
+    import scipy.optimize  # noqa: F401
+    import scipy.sparse.linalg  # noqa: F401
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        return _run_trial(raw, trial, out, resume, progress)
+
+
+def _run_trial(raw: dict[str, Any], trial: int, out: str, resume: bool, progress: bool) -> dict:
     from .loop import HierarchicalLearner
     from .plugins import get_registry
 
@@ -92,12 +106,8 @@ def run_trial(raw: dict[str, Any], trial: int, out: str, resume: bool = False, p
     log = EventLog(out_dir / "events.jsonl", resume=resume)
     seed_seq = np.random.SeedSequence([cfg.seed, trial])
     learner = HierarchicalLearner(cfg, components, registry, log, seed_seq, run_dir=out_dir)
-    if not resume or not log.logged:
-        log.append("start", trial=trial, seed=cfg.seed, config=raw)
-    else:
-        log.append("start", trial=trial, seed=cfg.seed, config=raw)
-        log.append_resume = True
-    bar = _bar(cfg.rollouts, f"trial {trial}", progress)
+    log.append("start", trial=trial, seed=cfg.seed, config=raw)
+    bar = _bar(cfg.rollouts, f"trial {trial}", progress, unit="rollout")
     t0 = time.perf_counter()
     try:
         learner.initialise()
@@ -135,12 +145,12 @@ def run_trial(raw: dict[str, Any], trial: int, out: str, resume: bool = False, p
             learner.oracle.close()
 
 
-def _bar(total: int, desc: str, enabled: bool):
+def _bar(total: int, desc: str, enabled: bool, unit: str = "trial"):
     if not enabled:
         return None
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=desc, unit="rollout", dynamic_ncols=True)
+    return tqdm(total=total, desc=desc, unit=unit, dynamic_ncols=True)
 
 
 def aggregate(summaries: list[dict]) -> dict:

@@ -280,7 +280,9 @@ class HierarchicalLearner:
         if partner is None:
             return
         gain = None
-        if self.cfg.active.criterion != "always":
+        always = self.cfg.active.criterion == "always" or (
+            rollout.phase == "init" and self.cfg.active.during_init == "always")
+        if not always:
             gain = self.information_gain(new, partner)
             if not gain > self.cfg.active.threshold:
                 self.log.append("no_query", item=new, partner=partner, info_gain=gain)

@@ -90,3 +90,22 @@ def test_invalid_rollouts_are_logged_and_kept_out(tmp_path, registry, monkeypatc
         assert q["first"] not in bad and q["second"] not in bad
     summary = json.loads((tmp_path / "r" / "summary.json").read_text())
     assert summary["invalid_rollouts"] == len(invalid)
+
+
+def test_results_do_not_depend_on_the_number_of_workers(tmp_path, registry):
+    cfg = dict(SHORT, rollouts=10, trials=2, init={"type": "random", "rollouts": 6},
+               evaluation={"every": 10, "contexts": 4},
+               variants={"ours": {}, "lambda": {"active": {"criterion": "laplace-kl", "threshold": 0.3}}})
+    one = run_experiment(cfg, out=tmp_path / "one", workers=1, progress=False)
+    two = run_experiment(cfg, out=tmp_path / "two", workers=2, progress=False)
+    assert one == two
+    for variant in ("ours", "lambda"):
+        for trial in (0, 1):
+            a = json.loads((tmp_path / "one" / "variants" / variant / f"trial-{trial}" / "summary.json").read_text())
+            b = json.loads((tmp_path / "two" / "variants" / variant / f"trial-{trial}" / "summary.json").read_text())
+            assert a == b
+    t0 = json.loads((tmp_path / "one" / "variants" / "ours" / "trial-0" / "summary.json").read_text())
+    t1 = json.loads((tmp_path / "one" / "variants" / "ours" / "trial-1" / "summary.json").read_text())
+    assert t0["curve"] != t1["curve"]  # independent trials get independent streams
+    assert (tmp_path / "one" / "figures" / "learning_curves.png").exists()
+    assert (tmp_path / "one" / "figures" / "table.md").exists()

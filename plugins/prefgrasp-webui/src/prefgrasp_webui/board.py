@@ -1,0 +1,111 @@
+"""The question board: the one open question, shared by the learner's thread and the HTTP server's threads.
+
+The learner posts a question and blocks in :meth:`QuestionBoard.wait_answer`; the browser reads it and posts an
+answer. Rules for answers (the HTTP status the server sends):
+
+* to the open question: recorded once, the learner wakes up (200 ``recorded``);
+* the same answer again, to the open or an earlier question: not applied again (200 ``already answered``) —
+  a double click or a retried request is harmless;
+* a different answer to a question already answered (409 ``conflict``): the first answer stands;
+* to a question id that is not open and was never answered — unknown, or from a page left open across a
+  resume — refused (409 ``stale``): reload the page.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+from typing import Any
+
+from prefgrasp_core.errors import PrefGraspError
+
+__all__ = ["QuestionBoard", "AnswerResult", "OracleClosed"]
+
+
+class OracleClosed(PrefGraspError):
+    """The web oracle was closed while a question was open (the run stopped); resume asks it again."""
+
+
+@dataclass(frozen=True)
+class AnswerResult:
+    http_status: int
+    status: str  # "recorded" | "already answered" | "conflict" | "stale"
+    message: str
+
+
+class QuestionBoard:
+    """Thread-safe: at most one open question; answers kept per question id."""
+
+    def __init__(self):
+        self._cond = threading.Condition()
+        self._open_id: int | None = None
+        self._payload: dict[str, Any] | None = None
+        self._answers: dict[int, str] = {}
+        self._closed = False
+        self.asked = 0
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def post(self, qid: int, payload: dict[str, Any]) -> None:
+        """Open question ``qid`` (a new question with the id of an earlier one replaces the old answer)."""
+        with self._cond:
+            if self._closed:
+                raise OracleClosed("the web oracle is closed; it cannot ask another question")
+            self._answers.pop(qid, None)
+            self._open_id, self._payload = qid, payload
+            self.asked += 1
+            self._cond.notify_all()
+
+    def wait_answer(self, qid: int, poll_s: float = 0.5) -> str:
+        """Block until question ``qid`` is answered (never guesses); raises :class:`OracleClosed` on close."""
+        with self._cond:
+            while qid not in self._answers:
+                if self._closed:
+                    raise OracleClosed(
+                        f"the web oracle was closed while question {qid} was open; the question is logged without "
+                        "an answer and `prefgrasp resume RUN_DIR` asks it again")
+                self._cond.wait(poll_s)  # a timeout keeps Ctrl-C responsive
+            if self._open_id == qid:
+                self._open_id, self._payload = None, None
+                self._cond.notify_all()
+            return self._answers[qid]
+
+    def current(self, after: int | None = None, wait_s: float = 0.0) -> tuple[str, dict[str, Any] | None]:
+        """("question", payload) of the open question, ("waiting", None) or ("closed", None).
+
+        With ``after`` set to the id the page already shows, waits up to ``wait_s`` seconds for a different question
+        (long polling), so a page learns of a new question at once without polling fast.
+        """
+        with self._cond:
+            def ready() -> bool:
+                return self._closed or (self._open_id is not None and self._open_id != after)
+
+            if wait_s > 0:
+                self._cond.wait_for(ready, timeout=wait_s)
+            if self._closed:
+                return "closed", None
+            if self._open_id is None:
+                return "waiting", None
+            return "question", self._payload
+
+    def answer(self, qid: int, answer: str) -> AnswerResult:
+        with self._cond:
+            if qid in self._answers:
+                first = self._answers[qid]
+                if first == answer:
+                    return AnswerResult(200, "already answered", f"question {qid} was already answered {first!r}")
+                return AnswerResult(409, "conflict",
+                                    f"question {qid} was already answered {first!r}; that answer stands")
+            if self._open_id != qid:
+                return AnswerResult(409, "stale", f"question {qid} is not open (unknown, or from an earlier "
+                                                  f"session of the run); reload the page")
+            self._answers[qid] = answer
+            self._cond.notify_all()
+            return AnswerResult(200, "recorded", f"question {qid}: {answer!r} recorded")
+
+    def close(self) -> None:
+        with self._cond:
+            self._closed = True
+            self._cond.notify_all()

@@ -1,0 +1,81 @@
+"""What the progress panel shows, read from the run's own event log (``events.jsonl``).
+
+The learner writes every rollout, answer and evaluation to the log before it asks the next question, so the log is
+the one source of truth, also after a resume; the oracle needs no extra channel from the learner. The file is read
+incrementally (only complete lines, from where the last read stopped).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+from pathlib import Path
+from typing import Any
+
+__all__ = ["RunProgress"]
+
+
+def _finite(x: Any) -> float | None:
+    return float(x) if isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) else None
+
+
+class RunProgress:
+    """Counts rollouts, questions (answered, skipped, equal) and the evaluation curve of one trial directory."""
+
+    def __init__(self, run_dir: str | Path | None):
+        self.path = Path(run_dir) / "events.jsonl" if run_dir is not None else None
+        self._lock = threading.Lock()
+        self._offset = 0
+        self.init_rollouts = 0
+        self.learning_rollouts = 0
+        self.answered = 0
+        self.skipped = 0
+        self.equal = 0
+        self.curve: list[tuple[int, float | None]] = []
+
+    def _consume(self, event: dict[str, Any]) -> None:
+        kind = event.get("type")
+        if kind == "rollout":
+            if event.get("phase") == "init":
+                self.init_rollouts += 1
+            elif event.get("phase") == "learn":
+                self.learning_rollouts += 1
+        elif kind == "answer":
+            self.answered += 1
+            self.skipped += event.get("answer") == "skip"
+            self.equal += event.get("answer") == "equal"
+        elif kind == "evaluation":
+            self.curve.append((int(event.get("rollouts", 0)), _finite(event.get("mean_reward"))))
+
+    def _read_new(self) -> None:
+        if self.path is None or not self.path.exists():
+            return
+        with self.path.open("rb") as fh:
+            fh.seek(self._offset)
+            data = fh.read()
+        end = data.rfind(b"\n") + 1  # a line still being written is left for the next read
+        for line in data[:end].split(b"\n"):
+            if line.strip():
+                try:
+                    self._consume(json.loads(line))
+                except json.JSONDecodeError:
+                    continue
+        self._offset += end
+
+    def note_answer(self, answer: str) -> None:
+        """Count an answer when there is no event log to read it from (an oracle used outside a run)."""
+        if self.path is None:
+            with self._lock:
+                self._consume({"type": "answer", "answer": answer})
+
+    def snapshot(self, open_question: bool = False) -> dict[str, Any]:
+        """JSON for the page: ``questions`` counts the open one too; ``curve`` is [[rollouts, mean reward], ...]."""
+        with self._lock:
+            self._read_new()
+            return {
+                "init_rollouts": self.init_rollouts, "learning_rollouts": self.learning_rollouts,
+                "questions": self.answered + int(open_question), "answered": self.answered - self.skipped,
+                "skipped": self.skipped, "equal": self.equal, "curve": [list(p) for p in self.curve],
+                "source": "events" if self.path is not None else "none",
+            }

@@ -1,0 +1,67 @@
+"""End to end without a browser: a scripted person answers through the HTTP API; resume after an unanswered question."""
+
+import shutil
+
+from prefgrasp_core.experiment import resume_experiment, run_experiment
+from prefgrasp_core.runs.events import read_events
+from prefgrasp_webui.client import WebOracleClient, answer_all
+from prefgrasp_webui.oracle import URL_FILE
+
+
+def by_rule(question):
+    """A deterministic person: answers depend on the question id only."""
+    return ("first", "second", "equal", "first", "skip")[question["id"] % 5]
+
+
+def answer_run(run, run_dir):
+    client = WebOracleClient.from_run_dir(run_dir, stop=lambda: run.done)
+    return answer_all(client, by_rule, stop=lambda: run.done)
+
+
+def qa(events):
+    return [(e["type"], e.get("query"), e.get("answer"), e.get("first"), e.get("second"))
+            for e in events if e["type"] in ("query", "answer")]
+
+
+def test_scripted_person_answers_reach_the_event_log(tmp_path, webui_registry, live_oracles, make_config,
+                                                     in_background):
+    out = tmp_path / "run"
+    run = in_background(lambda: run_experiment(make_config(rollouts=2), out=out, progress=False))
+    seen = answer_run(run, out)
+    agg = run.join()
+    events = read_events(out / "events.jsonl")
+    answers = [(e["query"], e["answer"]) for e in events if e["type"] == "answer"]
+    assert answers == [(q["id"], by_rule(q)) for q in seen] and len(answers) == 5
+    queries = {e["query"]: (e["first"], e["second"]) for e in events if e["type"] == "query"}
+    assert all(queries[q["id"]] == tuple(s["rollout"] for s in q["sides"]) for q in seen)
+    assert agg["default"]["queries"] == 5 - 1  # the skipped one does not count
+    assert not (out / URL_FILE).exists()  # the server is gone with the run
+
+
+def test_resume_asks_the_unanswered_question_again_and_logs_one_answer(
+        tmp_path, webui_registry, live_oracles, make_config, in_background):
+    cfg = make_config(rollouts=2)
+    full = tmp_path / "full"
+    run = in_background(lambda: run_experiment(cfg, out=full, progress=False))
+    answer_run(run, full)
+    run.join()
+    lines = (full / "events.jsonl").read_text().splitlines(keepends=True)
+
+    # the person walked away at question 2: the log ends with its "query" event, no answer
+    cut = next(i for i, line in enumerate(lines) if '"type": "query"' in line and '"query": 2,' in line) + 1
+    stopped = tmp_path / "stopped"
+    stopped.mkdir()
+    shutil.copy(full / "config.toml", stopped / "config.toml")
+    (stopped / "events.jsonl").write_text("".join(lines[:cut]))
+    logged_q2 = [e for e in read_events(stopped / "events.jsonl") if e["type"] == "query"][-1]
+    assert logged_q2["query"] == 2 and not any(e["type"] == "answer" and e["query"] == 2
+                                               for e in read_events(stopped / "events.jsonl"))
+
+    run = in_background(lambda: resume_experiment(stopped, progress=False))
+    seen = answer_run(run, stopped)
+    run.join()
+    assert seen[0]["id"] == 2  # the same question again, the earlier answers were reused
+    assert tuple(s["rollout"] for s in seen[0]["sides"]) == (logged_q2["first"], logged_q2["second"])
+    events = read_events(stopped / "events.jsonl")
+    assert [e["query"] for e in events if e["type"] == "answer"] == [0, 1, 2, 3, 4]  # each answer logged once
+    assert qa(events) == qa(read_events(full / "events.jsonl"))

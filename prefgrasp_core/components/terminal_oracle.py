@@ -1,0 +1,183 @@
+"""Preference oracle ``terminal``: a person answers each question with one key in the terminal.
+
+The question is printed as text, the two rollouts side by side (option, context, outcome features), and one key
+answers it: ``1`` (or ←) the left rollout — ``Query.first`` — is better, ``2`` (or →) the right one — ``Query.second``
+— is better, ``e`` equal, ``s`` skip, ``r`` prints the question again. While a question is open the terminal is in
+cbreak mode: keys arrive without Enter and are not echoed, and keys typed before the question was shown are discarded
+(they cannot be an answer to it). Ctrl-C stops the run; ``prefgrasp resume RUN_DIR`` asks the unanswered question
+again.
+
+The oracle never guesses: when stdin is not an interactive terminal (a pipe, a batch job, CI) it raises
+:class:`~prefgrasp_core.errors.PrefGraspError` at the first question and names the oracles that work there. The check
+happens at the first question, not at construction, so that resuming a run whose answers are all logged needs no
+terminal; rollouts done before the error are logged and reused on resume.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from contextlib import contextmanager
+from typing import Callable, TextIO
+
+import numpy as np
+from pydantic import Field
+
+from ..config import StrictModel
+from ..errors import PrefGraspError
+from ..interfaces import PreferenceOracle, Query, Rollout
+
+__all__ = ["TerminalOracleConfig", "TerminalOracle", "KEYS", "format_question", "split_keys"]
+
+#: key -> answer; "r" (show again) is handled by the oracle itself.
+KEYS = {"1": "first", "2": "second", "e": "equal", "s": "skip"}
+_ARROWS = {"\x1b[D": "1", "\x1bOD": "1", "\x1b[C": "2", "\x1bOC": "2"}
+_END_OF_INPUT = {"", "\x04"}  # EOF, Ctrl-D (cbreak mode delivers it as a character)
+_PROMPT = "Which is better?  1/← = left   2/→ = right   e = equal   s = skip   r = show again"
+
+
+class TerminalOracleConfig(StrictModel):
+    precision: int = Field(3, ge=0, le=12, description="digits after the point for outcome features")
+    bell: bool = Field(False, description="ring the terminal bell when a question is asked")
+
+
+def _fmt(x: float, precision: int) -> str:
+    return f"{x:.{precision}f}" if np.isfinite(x) else str(x)
+
+
+def _vector(v: np.ndarray, precision: int) -> str:
+    return ", ".join(_fmt(float(x), precision) for x in np.ravel(v))
+
+
+def format_question(query: Query, task, precision: int = 3, width: int = 26) -> str:
+    """The question as a text table: one row per property, the left (first) and right (second) rollout as columns."""
+    names = tuple(getattr(task, "option_names", ()) or ())
+    outcome_names = tuple(getattr(task, "outcome_names", ()) or ())
+
+    def option(r: Rollout) -> str:
+        return f"{names[r.option]} ({r.option})" if r.option < len(names) else str(r.option)
+
+    rows = [("", "[1] LEFT", "[2] RIGHT"), ("rollout", str(query.first.index), str(query.second.index)),
+            ("option", option(query.first), option(query.second)),
+            ("context", query.first.context.key, query.second.context.key)]
+    if any(not np.array_equal(r.local.s, r.context.features) for r in (query.first, query.second)):
+        rows.append(("local context", _vector(query.first.local.s, precision),
+                     _vector(query.second.local.s, precision)))
+    for j in range(max(query.first.outcome.size, query.second.outcome.size)):
+        label = outcome_names[j] if j < len(outcome_names) else f"outcome[{j}]"
+        rows.append((label, _fmt(float(query.first.outcome[j]), precision),
+                     _fmt(float(query.second.outcome[j]), precision)))
+    label_w = max(len(r[0]) for r in rows) + 2
+    col_w = max(width, max(len(c) for r in rows for c in r[1:]) + 2)
+    rule = "─" * (label_w + 2 * col_w)
+    title = f"Question {query.id}"
+    if query.info_gain is not None:
+        title += f"  (expected information gain {query.info_gain:.3g} nats)"
+    lines = [rule, title] + [r[0].ljust(label_w) + r[1].ljust(col_w) + r[2] for r in rows] + [rule, _PROMPT]
+    return "\n".join(lines) + "\n"
+
+
+def split_keys(chunk: str) -> list[str]:
+    """Keys in a chunk read from the terminal: arrow escape sequences become "1"/"2", letters are lower-cased."""
+    keys, i = [], 0
+    while i < len(chunk):
+        for seq, key in _ARROWS.items():
+            if chunk.startswith(seq, i):
+                keys.append(key)
+                i += len(seq)
+                break
+        else:
+            keys.append(chunk[i].lower())
+            i += 1
+    return keys
+
+
+class TerminalOracle(PreferenceOracle):
+    """Asks a person at the terminal. ``stdin``/``stdout``/``read_key`` default to the process's terminal."""
+
+    def __init__(self, task, config: TerminalOracleConfig | None = None, seed: int = 0, run_dir=None, *,
+                 stdin: TextIO | None = None, stdout: TextIO | None = None, read_key: Callable[[], str] | None = None):
+        self.task = task
+        self.config = config or TerminalOracleConfig()
+        self._in = stdin if stdin is not None else sys.stdin
+        self._out = stdout if stdout is not None else sys.stdout
+        self._read_key_fn = read_key
+        self._pending: list[str] = []
+
+    def _check_interactive(self) -> None:
+        stream = self._in
+        interactive = False
+        try:
+            interactive = stream is not None and not stream.closed and stream.isatty()
+        except (AttributeError, ValueError, OSError):
+            interactive = False
+        if not interactive:
+            raise PrefGraspError(
+                "the terminal oracle needs an interactive terminal, but stdin is not one (a pipe, a batch job or "
+                "CI?); it will not guess answers. Use oracle type 'web' (pip install prefgrasp-webui) to answer in a "
+                "browser, or 'synthetic' for simulated answers."
+            )
+
+    def _ask(self, query: Query):
+        if self._read_key_fn is not None:
+            return self._dialogue(query)
+        self._check_interactive()
+        with self._cbreak():
+            return self._dialogue(query)
+
+    def _dialogue(self, query: Query):
+        self._pending.clear()
+        # the leading newline keeps the question off the line of a progress bar
+        bell = "\a" if self.config.bell else ""
+        self._write(bell + "\n" + format_question(query, self.task, self.config.precision))
+        while True:
+            key = self._next_key()
+            if key in _END_OF_INPUT:
+                raise PrefGraspError(
+                    f"the terminal closed while question {query.id} was open; it is logged without an answer and "
+                    "`prefgrasp resume RUN_DIR` asks it again")
+            if key in KEYS:
+                self._pending.clear()  # keys typed after the answer belong to no question yet
+                self._write(f"→ {KEYS[key]}\n")
+                return KEYS[key]
+            if key == "r":
+                self._write(format_question(query, self.task, self.config.precision))
+            elif key.strip():
+                self._write(f"unknown key {key!r}. {_PROMPT}\n")
+
+    def _next_key(self) -> str:
+        if not self._pending:
+            chunk = self._read_key_fn() if self._read_key_fn is not None else self._read_terminal()
+            if chunk in _END_OF_INPUT:
+                return chunk
+            self._pending = split_keys(chunk)
+        return self._pending.pop(0) if self._pending else ""
+
+    @contextmanager
+    def _cbreak(self):
+        """While a question is open: keys arrive unbuffered and unechoed; keys typed before it are dropped."""
+        try:
+            import termios
+            import tty
+        except ImportError:  # Windows: msvcrt reads single keys as they are
+            yield
+            return
+        fd = self._in.fileno()
+        old = termios.tcgetattr(fd)
+        try:
+            tty.setcbreak(fd, termios.TCSAFLUSH)  # TCSAFLUSH discards type-ahead: it cannot answer this question
+            yield
+        finally:
+            termios.tcsetattr(fd, termios.TCSADRAIN, old)
+
+    def _read_terminal(self) -> str:
+        """One read of whatever the person typed (in cbreak mode on POSIX: no Enter needed)."""
+        try:
+            import msvcrt
+        except ImportError:
+            return os.read(self._in.fileno(), 32).decode("utf-8", errors="ignore")
+        return msvcrt.getwch()
+
+    def _write(self, text: str) -> None:
+        self._out.write(text)
+        self._out.flush()
