@@ -145,6 +145,18 @@ class ExperimentConfig(StrictModel):
     report: ReportConfig = ReportConfig()
     variants: dict[str, dict[str, Any]] = Field(default_factory=dict)
 
+    @model_validator(mode="before")
+    @classmethod
+    def _default_component_types(cls, data):
+        """``--set lower_policy.epsilon=0.3`` on a config without a [lower_policy] table keeps the default type."""
+        if isinstance(data, dict):
+            for name in COMPONENT_KINDS:
+                value = data.get(name)
+                default = cls.model_fields[name].default
+                if isinstance(value, dict) and "type" not in value and isinstance(default, Component):
+                    data = {**data, name: {"type": default.type, **value}}
+        return data
+
     @field_validator("options")
     @classmethod
     def _options(cls, v):

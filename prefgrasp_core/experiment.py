@@ -196,15 +196,15 @@ def run_experiment(config: str | Path | dict, out: str | Path | None = None, ove
     else:
         cfg, raw = load_config(config, overrides)
     out = Path(out) if out is not None else Path("runs") / f"{cfg.name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    registry = get_registry()
+    variants, cfg0, flat, jobs = _prepare(raw, out, resume)
+    for vraw in variants.values():  # fail before anything is written or any trial starts
+        resolve_components(parse_config(vraw), registry)
     if not resume:
         if out.exists() and any(out.iterdir()):
             raise RunDirectoryError(f"run directory {out} is not empty; choose another --out or `prefgrasp resume {out}`")
         out.mkdir(parents=True, exist_ok=True)
         (out / "config.toml").write_text(dump_toml(raw))
-    registry = get_registry()
-    variants, cfg0, flat, jobs = _prepare(raw, out, resume)
-    for vraw in variants.values():  # fail before any trial starts
-        resolve_components(parse_config(vraw), registry)
     executor = registry["executors"].get(cfg0.executor.type).load()(cfg0.executor.params or None)
     workers = workers or cfg0.workers
     if len(jobs) == 1:

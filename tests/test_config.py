@@ -79,3 +79,18 @@ def test_toml_round_trip():
 
     raw = apply_overrides(BASE, ["lower_policy.epsilon=0.3", "options=[0, 1]"])
     assert tomllib.loads(dump_toml(raw)) == raw
+
+
+def test_override_without_table_keeps_default_component_type():
+    cfg = parse_config(apply_overrides(BASE, ["lower_policy.epsilon=0.3", "oracle.noise=0.5"]))
+    assert cfg.lower_policy.type == "creps" and cfg.lower_policy.params == {"epsilon": 0.3}
+    assert cfg.oracle.type == "synthetic"
+
+
+def test_invalid_config_writes_no_run_directory(tmp_path, prefgrasp_use_registry):
+    from prefgrasp_core.experiment import run_experiment
+
+    prefgrasp_use_registry()
+    with pytest.raises(PluginNotFound):
+        run_experiment(BASE, out=tmp_path / "run", progress=False)
+    assert not (tmp_path / "run").exists()

@@ -1,0 +1,32 @@
+"""Smoke runs of the shipped ball-throwing example configs, shortened to seconds (the full runs are in the README)."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+import prefgrasp_ballthrow.plugin as ballthrow_plugin
+from prefgrasp_core.config import load_config
+from prefgrasp_core.experiment import expand_variants, run_experiment
+
+EXAMPLES = Path(__file__).resolve().parents[3] / "examples"
+SHORTEN = ["rollouts=20", "trials=1", "init.rollouts=8", "evaluation.every=10", "evaluation.contexts=5",
+           "schedule.model_update_every=10"]
+
+
+@pytest.mark.parametrize("name", ["ball_throw.toml", "ball_throw_baselines.toml", "ball_throw_active.toml"])
+def test_example_runs_shortened(name, tmp_path, prefgrasp_use_registry):
+    prefgrasp_use_registry(ballthrow_plugin)
+    cfg, raw = load_config(EXAMPLES / name)
+    variants = expand_variants(raw)
+    out = tmp_path / "run"
+    agg = run_experiment(EXAMPLES / name, out=out, overrides=SHORTEN, workers=1, progress=False)
+    assert set(agg) == set(variants)
+    for summary in agg.values():
+        assert summary["curve"][-1]["rollouts"] == 20 and summary["queries"] > 0
+    assert (out / "figures" / "learning_curves.png").exists()
+    table = (out / "figures" / "table.md").read_text()
+    for variant in variants:
+        assert variant in table
+    if len(variants) > 1:
+        assert json.loads((out / "summary.json").read_text())["variants"].keys() == agg.keys()
