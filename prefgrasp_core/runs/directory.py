@@ -1,0 +1,72 @@
+"""Layout of a run directory and the files written into it.
+
+A *trial directory* holds one learner run::
+
+    events.jsonl      append-only event log (rollouts, queries, answers, model and policy updates, evaluations)
+    metrics.csv       one row per evaluation
+    summary.json      task, rollouts, queries, final and curve (see :func:`summary`)
+    timing.json       wall-clock costs (kept out of summary.json so that summaries compare exactly)
+    checkpoints/      rollout-NNNNNN.json + .npz: learner state (policies, models, data); never pickle
+
+An *experiment directory* holds ``config.toml`` (the resolved config), ``summary.json`` (aggregated over trials per
+variant), ``figures/`` and, per variant and trial, ``variants/<variant>/trial-<i>/``. With one variant and one trial
+the trial files sit directly in the experiment directory.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..interfaces import EvaluationResult
+from .serialize import to_jsonable
+
+__all__ = ["write_json", "write_metrics", "summary", "write_checkpoint", "trial_dir", "METRIC_FIELDS"]
+
+METRIC_FIELDS = ("rollouts", "queries", "mean_reward", "regret", "correct_option_rate", "success_rate")
+
+
+def write_json(path: Path, data: Any) -> None:
+    """Atomic JSON write (tmp file + rename)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(to_jsonable(data), indent=2, allow_nan=False) + "\n")
+    os.replace(tmp, path)
+
+
+def write_metrics(path: Path, evaluations: Sequence[EvaluationResult]) -> None:
+    tmp = path.with_suffix(".csv.tmp")
+    with tmp.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(METRIC_FIELDS)
+        for e in evaluations:
+            w.writerow(["" if getattr(e, f) is None else getattr(e, f) for f in METRIC_FIELDS])
+    os.replace(tmp, path)
+
+
+def summary(task: str, evaluations: Sequence[EvaluationResult], rollouts: int, queries: int, extra=None) -> dict:
+    """``{"task", "rollouts", "queries", "final": {...}, "curve": [...]}`` of one trial."""
+    curve = [{f: getattr(e, f) for f in METRIC_FIELDS} for e in evaluations]
+    final = {k: v for k, v in curve[-1].items() if k not in ("rollouts",)} if curve else {}
+    out = {"task": task, "rollouts": rollouts, "queries": queries, "final": final, "curve": curve}
+    if extra:
+        out.update(extra)
+    return out
+
+
+def write_checkpoint(directory: Path, rollouts: int, meta: dict, arrays: dict[str, np.ndarray]) -> Path:
+    directory.mkdir(parents=True, exist_ok=True)
+    stem = directory / f"rollout-{rollouts:06d}"
+    np.savez(str(stem) + ".npz.tmp.npz", **arrays)
+    os.replace(str(stem) + ".npz.tmp.npz", str(stem) + ".npz")
+    write_json(Path(str(stem) + ".json"), meta)
+    return stem
+
+
+def trial_dir(root: Path, variant: str, trial: int, flat: bool) -> Path:
+    return root if flat else root / "variants" / variant / f"trial-{trial}"
