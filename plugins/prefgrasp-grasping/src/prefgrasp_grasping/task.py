@@ -1,0 +1,233 @@
+"""The grasping task (thesis §3.3, §4.2): an object is presented, a grasp type and omega are chosen, the hand grasps
+and lifts it on a grasp simulator backend, and the outcome o = [horizontal, vertical displacement, orientation
+change] is what preferences are about.
+
+* global context: the object presented (from the library; ``objects`` in the config), standing at ``object_pos``;
+  ``features`` = [x, y, z, yaw, extent_x, extent_y, extent_z] (7,).
+* options: the three grasp types (pinch, power, medium wrap).
+* local context s (12,): thumb and index contact positions and normals (:mod:`prefgrasp_core.scene.grasp`).
+* omega (10,): pre-grasp position, grasp position, grasp orientation (normalised before use).
+* candidates: a geometric placeholder (contacts on the object's surface along the canonical approach of the type,
+  at a random height and a small random yaw); ``matching_error`` is the relative mismatch of the contact width with
+  the type's nominal aperture. ICP candidates (Algorithm 2) are a separate generator.
+* demonstrations: 12 per type, hand-fixed omega on the two known objects of that type (§4.2.2); the initial policy
+  of a type is the Gaussian of its demonstrations' omegas (mean, covariance + a diagonal floor).
+* feasibility (§3.3.2): a cheap geometric check of the approach path (palm above the table, hand not inside the
+  object or the table along pre-grasp -> grasp -> lift).
+* true reward: Eq. 4.6 (:func:`prefgrasp_core.scene.outcome.true_reward`); success = lifted and held;
+  correct options: the object's intended grasp type (the thesis's "policy initialised with the presented object").
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+from pydantic import Field, field_validator
+
+from prefgrasp_core.config import Component, StrictModel
+from prefgrasp_core.errors import ConfigError, InvalidData
+from prefgrasp_core.interfaces import GlobalContext, LocalContext, Rollout, Task
+from prefgrasp_core.scene.grasp import FINGER_TARGETS, GRASP_TYPES, GraspSetup, Timings, parse_omega
+from prefgrasp_core.scene.hand import default_hand
+from prefgrasp_core.scene.objects import ObjectSpec, Table, default_library
+from prefgrasp_core.scene.outcome import (C1, C2, OUTCOME_NAMES, GraspSummary, contact_term, lift_flag,
+                                          outcome_features)
+from prefgrasp_core.scene.shapes import quat_angle, quat_to_matrix
+
+from .geometry import PlacedObject, hand_sample_points
+from .scripted import CANDIDATE_HEIGHTS, DEMO_VARIANTS, SideGrasp, TopGrasp, approach_kind, scripted_grasp
+
+__all__ = ["GraspingConfig", "GraspingTask", "KNOWN_OBJECTS"]
+
+KNOWN_OBJECTS = ["small_box", "small_cylinder", "bottle", "can", "rod", "bar"]
+NOMINAL_APERTURE = {"pinch": 0.035, "power": 0.066, "medium_wrap": 0.032}  # m, contact width a type suits best
+
+
+class GraspingConfig(StrictModel):
+    objects: list[str] = Field(default_factory=lambda: list(KNOWN_OBJECTS), min_length=1,
+                               description="names of the library objects presented (global contexts)")
+    include_extras: bool = Field(True, description="also offer pybullet_data meshes if that package is installed")
+    simulator: Component = Field(default_factory=lambda: Component(type="mujoco"),
+                                 description="grasp simulator backend {type = name, ...its params}")
+    object_pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    object_yaw: float = 0.0
+    candidate_yaw_std: float = Field(0.1, ge=0, description="std (rad) of the placeholder candidates' approach yaw")
+    position_std_floor: float = Field(0.005, gt=0, description="m, added to the demos' position std")
+    quat_std_floor: float = Field(0.03, gt=0, description="added to the demos' quaternion std")
+    penetration_tolerance: float = Field(0.004, ge=0, description="m, hand-object/table overlap still feasible")
+
+    @field_validator("objects")
+    @classmethod
+    def _unique(cls, v):
+        if len(set(v)) != len(v):
+            raise ValueError(f"objects are listed twice: {v}")
+        return v
+
+
+class GraspingTask(Task):
+    name = "grasping"
+    option_names = GRASP_TYPES
+    context_dim = 12
+    param_dim = 10
+    outcome_dim = 3
+    outcome_names = OUTCOME_NAMES
+
+    def __init__(self, config: GraspingConfig | dict | None = None, registry=None, simulator=None):
+        if isinstance(config, dict):
+            config = GraspingConfig(**config)
+        self.config = config or GraspingConfig()
+        self.library = default_library(self.config.include_extras)
+        self.objects = [self.library.get(n) for n in self.config.objects]  # unknown names: ConfigError
+        for name in KNOWN_OBJECTS:
+            self.library.get(name)
+        self.hand = default_hand()
+        self.table = Table()
+        self.timings = Timings()
+        self.simulator = simulator if simulator is not None else self._make_simulator(registry)
+        self._placed: dict[str, PlacedObject] = {}
+        self._demos: dict[int, list] = {}
+        self._hand_points: dict[int, tuple] = {}
+
+    def _make_simulator(self, registry):
+        if registry is None:
+            from prefgrasp_core.plugins import get_registry
+
+            registry = get_registry()
+        spec = self.config.simulator
+        entry = registry["simulators"].get(spec.type)
+        model = entry.config_model()
+        params = spec.params
+        if model is not None:
+            try:
+                params = model(**params)
+            except Exception as exc:  # pydantic ValidationError
+                raise ConfigError(f"task.simulator ({spec.type!r}): {exc}") from exc
+        return entry.load()(params or None)
+
+    # -- contexts ------------------------------------------------------------------------------------------------
+    def context_for(self, obj: ObjectSpec) -> GlobalContext:
+        c = self.config
+        feats = np.concatenate([np.asarray(c.object_pos, float), [c.object_yaw], obj.extents])
+        return GlobalContext(key=obj.name, features=feats, info={"object": obj.name, "grasp_type": obj.grasp_type})
+
+    def sample_global_context(self, rng):
+        return self.context_for(self.objects[int(rng.integers(len(self.objects)))])
+
+    def evaluation_contexts(self, n, rng):
+        """Every configured object in turn (shuffled once by ``rng``), repeated to ``n`` contexts."""
+        order = rng.permutation(len(self.objects))
+        return [self.context_for(self.objects[order[i % len(order)]]) for i in range(n)]
+
+    def initial_contexts(self, option, n, rng, options: Sequence[int]):
+        """Objects meant for ``option`` among the configured ones (all of them if none is)."""
+        pool = [o for o in self.objects if o.grasp_type == GRASP_TYPES[option]] or self.objects
+        return [self.context_for(pool[int(rng.integers(len(pool)))]) for _ in range(n)]
+
+    def _object(self, context: GlobalContext) -> ObjectSpec:
+        return self.library.get(context.key)
+
+    def placed(self, obj: ObjectSpec) -> PlacedObject:
+        if obj.name not in self._placed:
+            self._placed[obj.name] = PlacedObject(obj, self.config.object_pos, self.config.object_yaw)
+        return self._placed[obj.name]
+
+    def candidates(self, context, option, n, rng):
+        """Geometric placeholder: contacts along the type's canonical approach at random height and yaw."""
+        obj = self._object(context)
+        gtype = GRASP_TYPES[option]
+        placed = self.placed(obj)
+        base = np.asarray(self.config.object_pos, float)
+        out = []
+        for _ in range(n):
+            yaw = float(rng.normal(0.0, self.config.candidate_yaw_std))
+            lo, hi = CANDIDATE_HEIGHTS[gtype]
+            if approach_kind(gtype) == "top":
+                planner = TopGrasp(depth=float(rng.uniform(lo, hi)), yaw=yaw)
+            else:
+                planner = SideGrasp(height_frac=float(rng.uniform(lo, hi)), yaw=yaw)
+            _, s = planner.plan(placed, base)
+            width = float(np.linalg.norm(s[0:3] - s[6:9]))
+            err = abs(width - NOMINAL_APERTURE[gtype]) / NOMINAL_APERTURE[gtype]
+            out.append(LocalContext(s=s, matching_error=err, info={"yaw": yaw}))
+        return out
+
+    # -- initialisation --------------------------------------------------------------------------------------------
+    def demonstrations(self, option):
+        """12 hand-fixed grasps: six variants on each of the two known objects of the type (§4.2.2)."""
+        if option not in self._demos:
+            gtype = GRASP_TYPES[option]
+            base = np.asarray(self.config.object_pos, float)
+            demos = []
+            for obj in self.library.known(gtype):
+                for params in DEMO_VARIANTS[gtype]:
+                    omega, s = scripted_grasp(gtype, **params).plan(self.placed(obj), base)
+                    demos.append((self.context_for(obj), LocalContext(s=s, info={"demo": params}), omega))
+            if len(demos) != 12:
+                raise InvalidData(f"grasp type {gtype!r} has {len(demos)} demonstrations instead of 12")
+            self._demos[option] = demos
+        return list(self._demos[option])
+
+    def initial_policy(self, option):
+        """Mean and covariance of the type's demonstration omegas, plus a diagonal floor (std floors of the config)."""
+        W = np.stack([w for _, _, w in self.demonstrations(option)])
+        mean = W.mean(axis=0)
+        floor = np.array([self.config.position_std_floor] * 6 + [self.config.quat_std_floor] * 4)
+        cov = np.cov(W, rowvar=False) + np.diag(floor**2)
+        return mean, 0.5 * (cov + cov.T)
+
+    # -- feasibility (§3.3.2) ----------------------------------------------------------------------------------------
+    def is_feasible(self, context, local, option, omega) -> bool:
+        """False if the palm goes below the table top or the pre-shaped hand overlaps the table or the object by more
+        than ``penetration_tolerance`` anywhere on pre-grasp -> grasp (5 poses) or at the lifted pose."""
+        try:
+            pose = parse_omega(omega)
+        except InvalidData:
+            return False
+        if np.linalg.norm(pose.grasp - pose.pre) > 0.3 or np.any(np.abs(pose.grasp[:2]) > 0.4):
+            return False
+        placed = self.placed(self._object(context))
+        if option not in self._hand_points:  # the pre-shaped hand in the palm frame (the fingers do not move)
+            self._hand_points[option] = hand_sample_points(self.hand, FINGER_TARGETS[GRASP_TYPES[option]][0])
+        centres0, radii, corners0 = self._hand_points[option]
+        R = quat_to_matrix(pose.quat)
+        top = self.table.top_z
+        tol = self.config.penetration_tolerance
+        lifted = pose.grasp + np.array([0.0, 0.0, self.timings.lift_height])
+        if (corners0 @ R.T + lifted)[:, 2].min() < top:
+            return False
+        for a in np.linspace(0.0, 1.0, 5):
+            pos = pose.pre + a * (pose.grasp - pose.pre)
+            centres, corners = centres0 @ R.T + pos, corners0 @ R.T + pos
+            if corners[:, 2].min() < top or np.min(centres[:, 2] - radii) < top - tol:
+                return False
+            if placed.penetration(centres, radii) > tol:
+                return False
+        return True
+
+    # -- execution ---------------------------------------------------------------------------------------------------
+    def setup_for(self, context, option, open_fingers=False) -> GraspSetup:
+        return GraspSetup(self._object(context), GRASP_TYPES[option], self.config.object_pos, self.config.object_yaw,
+                          self.timings, open_fingers=open_fingers)
+
+    def _execute(self, index, context, local, option, omega, *, phase, record, seed):
+        traj = self.simulator.execute(self.setup_for(context, option), omega, record=record, seed=seed)
+        summary = GraspSummary.from_trajectory(traj)
+        lifted = lift_flag(summary)
+        info: dict[str, Any] = {
+            "contacts_grasp": summary.contacts_grasp, "contacts_lift": summary.contacts_lift, "lifted": lifted,
+            "slip_angle": quat_angle(summary.object_quat_grasp, summary.object_quat_lift),
+            "object": context.key, "simulator": getattr(self.simulator, "name", "?"),
+        }
+        return Rollout(index=index, option=option, context=context, local=local, omega=omega,
+                       outcome=outcome_features(summary), phase=phase, success=lifted, info=info,
+                       frames=traj.frames)
+
+    def true_reward(self, rollout) -> float:
+        """Eq. 4.6 from the rollout's contact counts, lift flag and orientation change grasp -> lift."""
+        i = rollout.info
+        return float(C1 * bool(i["lifted"]) + contact_term(i["contacts_grasp"], i["contacts_lift"])
+                     - C2 * float(i["slip_angle"]))
+
+    def correct_options(self, context):
+        return {GRASP_TYPES.index(self._object(context).grasp_type)}

@@ -1,0 +1,178 @@
+"""The grasping task: conformance, demonstrations, feasibility, the simulator lookup and the initial policy."""
+
+import numpy as np
+import pytest
+
+import prefgrasp_grasping.plugin as grasping_plugin
+import prefgrasp_sim_mujoco.plugin as mujoco_plugin
+from prefgrasp_core.errors import ConfigError, InvalidData, PluginNotFound
+from prefgrasp_core.scene.grasp import GRASP_TYPES
+from prefgrasp_core.testing import TaskChecks, isolated_registry
+from prefgrasp_grasping.task import KNOWN_OBJECTS, GraspingConfig, GraspingTask
+
+REGISTRY = isolated_registry([mujoco_plugin, grasping_plugin])
+_TASK = {}
+
+
+def make_task(**cfg):
+    key = tuple(sorted((k, str(v)) for k, v in cfg.items()))
+    if key not in _TASK:
+        _TASK[key] = REGISTRY["tasks"].get("grasping").load()(GraspingConfig(**cfg), REGISTRY)
+    return _TASK[key]
+
+
+class TestGraspingTask(TaskChecks):
+    def make_task(self):
+        return make_task()
+
+    def valid_omega(self, task, option, local):
+        # the first option's initial mean on the sampled object; conformance checks rollouts, not success
+        return np.asarray(task.initial_policy(option)[0], float)
+
+
+@pytest.fixture(scope="module")
+def task():
+    return make_task()
+
+
+@pytest.fixture(scope="module")
+def demo_rollouts(task):
+    return {k: [task.execute(i, c, s, k, w, phase="init") for i, (c, s, w) in enumerate(task.demonstrations(k))]
+            for k in range(task.n_options)}
+
+
+def test_twelve_demonstrations_per_type_on_its_two_known_objects(task):
+    for k, gtype in enumerate(GRASP_TYPES):
+        demos = task.demonstrations(k)
+        assert len(demos) == 12
+        names = {c.key for c, _, _ in demos}
+        assert names == {o.name for o in task.library.known(gtype)} and len(names) == 2
+        for ctx, local, w in demos:
+            assert local.s.shape == (12,) and w.shape == (10,)
+            assert np.isclose(np.linalg.norm(w[6:]), 1.0)
+            assert task.is_feasible(ctx, local, k, w), (gtype, ctx.key, local.info)
+
+
+@pytest.mark.parametrize("name", KNOWN_OBJECTS)
+def test_every_known_object_is_lifted_by_a_demonstration(task, demo_rollouts, name):
+    k = GRASP_TYPES.index(task.library.get(name).grasp_type)
+    mine = [r for r in demo_rollouts[k] if r.context.key == name]
+    assert len(mine) == 6 and all(r.valid for r in mine)
+    lifted = [r.local.info["demo"] for r in mine if r.success]
+    print(f"{name}: {len(lifted)}/6 {GRASP_TYPES[k]} demonstrations lift it: {lifted}")
+    assert lifted, f"no {GRASP_TYPES[k]} demonstration lifts {name!r}: outcomes {[r.outcome.tolist() for r in mine]}"
+
+
+def test_demonstrations_are_rewarded_above_a_failed_grasp(task, demo_rollouts):
+    for rollouts in demo_rollouts.values():
+        rewards = [task.true_reward(r) for r in rollouts]
+        assert min(rewards) > 3.0  # c1 = 3 for the lift plus a positive contact term
+
+
+def test_initial_policy_is_centred_on_the_demonstrations(task):
+    for k in range(task.n_options):
+        W = np.stack([w for _, _, w in task.demonstrations(k)])
+        mean, cov = task.initial_policy(k)
+        assert np.allclose(mean, W.mean(axis=0))
+        assert np.all(np.diag(cov) >= np.var(W, axis=0, ddof=1) - 1e-12)
+
+
+def test_initial_policy_mean_lifts_each_known_object_of_its_type(task):
+    rng = np.random.default_rng(0)
+    for k, gtype in enumerate(GRASP_TYPES):
+        mean, _ = task.initial_policy(k)
+        for obj in task.library.known(gtype):
+            ctx = task.context_for(obj)
+            r = task.execute(0, ctx, task.candidates(ctx, k, 1, rng)[0], k, mean)
+            assert r.success, (gtype, obj.name)
+
+
+def test_feasibility_rejects_a_palm_below_the_table(task):
+    ctx, local, w = task.demonstrations(1)[0]
+    low = w.copy()
+    low[2] = low[5] = 0.01
+    assert not task.is_feasible(ctx, local, 1, low)
+
+
+def test_feasibility_rejects_an_approach_through_the_object(task):
+    ctx, local, w = task.demonstrations(1)[0]
+    through = w.copy()
+    through[0:3] = w[3:6] + [0.12, 0.0, 0.0]  # pre-grasp on the far side: the path crosses the bottle
+    assert not task.is_feasible(ctx, local, 1, through)
+    inside = w.copy()
+    inside[3:6] = [0.0, 0.0, 0.08]  # grasp pose at the bottle's axis
+    assert not task.is_feasible(ctx, local, 1, inside)
+
+
+def test_feasibility_is_false_not_an_error_for_bad_quaternions(task):
+    ctx, local, w = task.demonstrations(0)[0]
+    bad = w.copy()
+    bad[6:] = 0.0
+    assert not task.is_feasible(ctx, local, 0, bad)
+
+
+def test_zero_quaternion_rollout_is_a_clear_error(task):
+    ctx, local, w = task.demonstrations(0)[0]
+    bad = w.copy()
+    bad[6:] = 0.0
+    with pytest.raises(InvalidData, match="zero norm"):
+        task.execute(0, ctx, local, 0, bad)
+
+
+def test_candidates_touch_the_object_surface(task):
+    rng = np.random.default_rng(2)
+    for k in range(task.n_options):
+        for obj in task.library.known(GRASP_TYPES[k]):
+            ctx = task.context_for(obj)
+            for c in task.candidates(ctx, k, 4, rng):
+                thumb, index = c.s[0:3], c.s[6:9]
+                placed = task.placed(obj)
+                assert placed.penetration(np.stack([thumb, index]), np.full(2, 1e-4)) == pytest.approx(1e-4,
+                                                                                                      abs=1e-6)
+                assert np.dot(c.s[3:6], c.s[9:12]) < -0.5  # opposing normals
+                assert c.matching_error >= 0
+
+
+def test_candidates_match_error_prefers_the_intended_type(task):
+    rng = np.random.default_rng(3)
+    for obj in task.library.known():
+        ctx = task.context_for(obj)
+        errs = [np.mean([c.matching_error for c in task.candidates(ctx, k, 5, rng)]) for k in range(3)]
+        assert int(np.argmin(errs)) == GRASP_TYPES.index(obj.grasp_type), (obj.name, errs)
+
+
+def test_correct_option_is_the_objects_type(task):
+    for obj in task.library.known():
+        assert task.correct_options(task.context_for(obj)) == {GRASP_TYPES.index(obj.grasp_type)}
+
+
+def test_contexts_cover_the_configured_objects(task):
+    ctxs = task.evaluation_contexts(12, np.random.default_rng(0))
+    assert sorted({c.key for c in ctxs}) == sorted(KNOWN_OBJECTS)
+    pinch = task.initial_contexts(0, 10, np.random.default_rng(0), [0, 1, 2])
+    assert {c.key for c in pinch} <= {"small_box", "small_cylinder"}
+
+
+def test_unknown_object_in_config_is_a_config_error():
+    with pytest.raises(ConfigError, match="Did you mean 'bottle'"):
+        GraspingTask(GraspingConfig(objects=["botle"]), REGISTRY)
+
+
+def test_unknown_simulator_names_the_installed_ones():
+    with pytest.raises(PluginNotFound, match="mujoco"):
+        GraspingTask(GraspingConfig(simulator={"type": "mujocoo"}), REGISTRY)
+
+
+def test_simulator_params_are_validated_by_the_backend_model():
+    with pytest.raises(ConfigError, match="timestep"):
+        GraspingTask(GraspingConfig(simulator={"type": "mujoco", "timestep": -1.0}), REGISTRY)
+
+
+def test_familiar_objects_run(task):
+    t = make_task(objects=["mug", "book", "small_bowl", "pb_duck"] if "pb_duck" in task.library else
+                  ["mug", "book", "small_bowl"])
+    rng = np.random.default_rng(0)
+    for ctx in t.evaluation_contexts(len(t.objects), rng):
+        k = GRASP_TYPES.index(t.library.get(ctx.key).grasp_type)
+        r = t.execute(0, ctx, t.candidates(ctx, k, 1, rng)[0], k, t.initial_policy(k)[0])
+        assert r.valid and r.outcome.shape == (3,) and np.isfinite(t.true_reward(r))

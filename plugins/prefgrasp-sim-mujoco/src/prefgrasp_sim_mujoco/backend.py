@@ -1,0 +1,208 @@
+"""MuJoCo grasp backend: compiles the neutral scene to MJCF and runs the grasp protocol deterministically.
+
+One rollout: a fresh ``MjData`` of a (cached) compiled model; the palm and its kinematic target start at the
+pre-grasp pose with the fingers in the type's pre-shape; every step the target follows
+:class:`~prefgrasp_core.scene.grasp.GraspProtocol` and the finger position actuators get the protocol's joint
+targets; fixed timestep (2 ms), ``implicitfast`` integrator, elliptic friction cones. MuJoCo has no randomness
+here, so the seed changes nothing: equal inputs give bit-identical outputs.
+
+Divergence: MuJoCo resets the state silently when accelerations become non-finite and only counts it in
+``data.warning``; the backend reads those counters (and checks the state) and raises
+:class:`~prefgrasp_core.errors.InvalidRollout` instead of reporting a plausible outcome.
+
+Contacts are counted as :mod:`prefgrasp_core.scene.outcome` defines them: distinct hand bodies touching the object.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from typing import Any
+
+import mujoco
+import numpy as np
+from pydantic import Field
+
+from prefgrasp_core.config import StrictModel
+from prefgrasp_core.errors import BackendError, InvalidData, InvalidRollout
+from prefgrasp_core.interfaces import Simulator, Trajectory
+from prefgrasp_core.scene.grasp import GraspProtocol, GraspSetup, parse_omega
+from prefgrasp_core.scene.hand import default_hand
+from prefgrasp_core.scene.mjcf import TIMESTEP, scene_mjcf
+
+__all__ = ["MujocoConfig", "MujocoGraspSimulator"]
+
+_DIVERGENCE_WARNINGS = ("mjWARN_BADQACC", "mjWARN_BADQVEL", "mjWARN_BADQPOS")
+
+
+class MujocoConfig(StrictModel):
+    timestep: float = Field(TIMESTEP, gt=0, le=0.005, description="physics timestep (s)")
+    record_every: int = Field(10, ge=1, description="steps between recorded frames when record=True")
+    render: bool = Field(False, description="render off-screen images when recording (needs MUJOCO_GL=osmesa/egl)")
+    width: int = Field(320, ge=16, le=1920)
+    height: int = Field(240, ge=16, le=1080)
+    cache_models: int = Field(8, ge=1, description="compiled scene models kept in memory")
+
+
+class MujocoGraspSimulator(Simulator):
+    """Grasp rollouts in MuJoCo. ``setup`` is a :class:`~prefgrasp_core.scene.grasp.GraspSetup`."""
+
+    name = "mujoco"
+
+    def __init__(self, config: MujocoConfig | dict | None = None):
+        if isinstance(config, dict):
+            config = MujocoConfig(**config)
+        self.config = config or MujocoConfig()
+        self.hand = default_hand()
+        self._models: OrderedDict[tuple, Any] = OrderedDict()
+
+    # -- model -------------------------------------------------------------------------------------------------
+    def model_for(self, setup: GraspSetup):
+        obj = setup.object
+        # the entry keeps ``obj.shapes`` alive, so its id cannot be reused by another object while cached
+        key = (obj.name, obj.mass, obj.friction, id(obj.shapes), setup.object_pos, setup.object_yaw)
+        if key in self._models:
+            self._models.move_to_end(key)
+            return self._models[key]
+        xml = scene_mjcf(obj, self.hand, object_pos=setup.object_pos, object_quat=setup.object_quat(),
+                         timestep=self.config.timestep)
+        try:
+            model = mujoco.MjModel.from_xml_string(xml)
+        except ValueError as exc:
+            raise BackendError(f"MuJoCo could not compile the scene of object {obj.name!r}: {exc}") from exc
+        self._models[key] = _Compiled(model, self.hand, keep=obj.shapes)
+        while len(self._models) > self.config.cache_models:
+            self._models.popitem(last=False)
+        return self._models[key]
+
+    # -- rollout -----------------------------------------------------------------------------------------------
+    def _execute(self, setup, omega, *, record, seed) -> Trajectory:
+        if not isinstance(setup, GraspSetup):
+            raise InvalidData(f"the mujoco grasp backend needs a GraspSetup, got {type(setup).__name__}")
+        pose = parse_omega(omega)
+        protocol = GraspProtocol(pose, setup.grasp_type, setup.timings, open_fingers=setup.open_fingers)
+        cm = self.model_for(setup)
+        model, data = cm.model, mujoco.MjData(cm.model)
+        dt = model.opt.timestep
+        n_steps = int(round(protocol.duration / dt))
+        marks = {name: int(round(t / dt)) for name, t in protocol.ends.items()}
+
+        data.qpos[cm.palm_qadr:cm.palm_qadr + 3] = pose.pre
+        data.qpos[cm.palm_qadr + 3:cm.palm_qadr + 7] = pose.quat
+        data.qpos[cm.finger_qadr] = protocol.fingers(0.0)
+        data.mocap_pos[0], data.mocap_quat[0] = pose.pre, pose.quat
+        data.ctrl[:] = protocol.fingers(0.0)
+        mujoco.mj_forward(model, data)
+
+        out: dict[str, Any] = {}
+        frames: list[np.ndarray] = []
+        images: list[np.ndarray] = []
+        renderer = camera = None
+        if record and self.config.render:
+            renderer = mujoco.Renderer(model, self.config.height, self.config.width)
+            camera = mujoco.MjvCamera()
+            camera.lookat[:] = np.asarray(setup.object_pos) + [0.0, 0.0, 0.1]
+            camera.distance, camera.azimuth, camera.elevation = 0.7, 135.0, -25.0
+        try:
+            for step in range(n_steps + 1):
+                if step == marks["settle"]:
+                    out["object_pos_start"], out["object_quat_start"] = cm.object_pose(data)
+                if step == marks["squeeze"]:
+                    out["object_pos_grasp"], out["object_quat_grasp"] = cm.object_pose(data)
+                    out["contacts_grasp"] = cm.contact_links(data)
+                    out["palm_pos_grasp"] = data.qpos[cm.palm_qadr:cm.palm_qadr + 3].copy()
+                if record and step % self.config.record_every == 0:
+                    mujoco.mj_kinematics(model, data)  # xpos lags qpos by a step; mj_step recomputes it anyway
+                    frames.append(cm.body_poses(data))
+                    if renderer is not None:
+                        renderer.update_scene(data, camera)
+                        images.append(renderer.render().copy())
+                if step == n_steps:
+                    break
+                t = (step + 1) * dt
+                pos, quat = protocol.palm(t)
+                data.mocap_pos[0], data.mocap_quat[0] = pos, quat
+                data.ctrl[:] = protocol.fingers(t)
+                mujoco.mj_step(model, data)
+                if step % 50 == 0:
+                    cm.check_divergence(data, step)
+        finally:
+            if renderer is not None:
+                renderer.close()
+        cm.check_divergence(data, n_steps)
+        out["object_pos_lift"], out["object_quat_lift"] = cm.object_pose(data)
+        out["contacts_lift"] = cm.contact_links(data)
+        out["palm_pos_lift"] = data.qpos[cm.palm_qadr:cm.palm_qadr + 3].copy()
+        out["lift_height"] = protocol.timings.lift_height
+        out["touching_links_lift"] = np.array(cm.touching(data), dtype=np.int64)
+        traj = Trajectory({k: (np.asarray(v, float) if not isinstance(v, (int, float, np.ndarray)) else v)
+                           for k, v in out.items()})
+        if record:
+            traj.frames = {"times": np.arange(len(frames)) * self.config.record_every * dt,
+                           "bodies": list(cm.frame_bodies), "poses": np.stack(frames)}
+            if images:
+                traj.frames["images"] = np.stack(images)
+        return traj
+
+    def close(self) -> None:
+        self._models.clear()
+
+
+class _Compiled:
+    """A compiled scene with the indices a rollout needs."""
+
+    def __init__(self, model, hand, keep=None):
+        self.model = model
+        self._keep = keep
+        body = lambda n: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n)  # noqa: E731
+        self.palm_body = body("palm")
+        self.object_body = body("object")
+        self.hand_bodies = np.array([body(n) for n in hand.link_names])
+        if np.any(self.hand_bodies < 0) or self.object_body < 0:
+            raise BackendError("compiled scene lacks the hand or the object body")
+        self.is_hand = np.zeros(model.nbody, bool)
+        self.is_hand[self.hand_bodies] = True
+        self.palm_qadr = int(model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "palm_free")])
+        self.object_qadr = int(model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "object_free")])
+        self.finger_qadr = np.array([model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)]
+                                     for j in hand.joint_names])
+        self.frame_bodies = tuple(hand.link_names) + ("object",)
+        self._frame_ids = np.concatenate([self.hand_bodies, [self.object_body]])
+        self._warn_ids = [int(getattr(mujoco.mjtWarning, w)) for w in _DIVERGENCE_WARNINGS]
+
+    def object_pose(self, data) -> tuple[np.ndarray, np.ndarray]:
+        q = data.qpos[self.object_qadr:self.object_qadr + 7]
+        quat = q[3:7] / np.linalg.norm(q[3:7])
+        return q[:3].copy(), quat.copy()
+
+    def touching(self, data) -> list[int]:
+        """Indices (into the hand's link list) of hand links with at least one contact with the object."""
+        n = data.ncon
+        if n == 0:
+            return []
+        geoms = data.contact.geom[:n]
+        bodies = self.model.geom_bodyid[geoms]
+        links = set()
+        for b1, b2 in bodies:
+            if b1 == self.object_body and self.is_hand[b2]:
+                links.add(int(b2))
+            elif b2 == self.object_body and self.is_hand[b1]:
+                links.add(int(b1))
+        return sorted(int(np.flatnonzero(self.hand_bodies == b)[0]) for b in links)
+
+    def contact_links(self, data) -> int:
+        return len(self.touching(data))
+
+    def body_poses(self, data) -> np.ndarray:
+        """(n_bodies, 7) world position and quaternion (w, x, y, z) of every hand link and the object."""
+        return np.hstack([data.xpos[self._frame_ids], data.xquat[self._frame_ids]]).copy()
+
+    def check_divergence(self, data, step: int) -> None:
+        counts = {w: int(data.warning[i].number) for w, i in zip(_DIVERGENCE_WARNINGS, self._warn_ids)}
+        if any(counts.values()):
+            raise InvalidRollout(f"MuJoCo diverged by step {step} and reset the state silently (warnings "
+                                 f"{ {k: v for k, v in counts.items() if v} }): no outcome is reported")
+        if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))):
+            raise InvalidRollout(f"MuJoCo state became non-finite by step {step}")
+        if np.max(np.abs(data.qpos[self.object_qadr:self.object_qadr + 3])) > 5.0:
+            raise InvalidRollout(f"the object left the workspace (|position| > 5 m) by step {step}: the "
+                                 "simulation exploded")
