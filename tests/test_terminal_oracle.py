@@ -2,6 +2,7 @@
 
 import io
 import os
+import select
 import pty
 import signal
 import sys
@@ -97,6 +98,8 @@ def test_each_answer_key(terminal, keys, answer):
 def test_keys_typed_before_the_question_are_discarded(terminal):
     master, stdin = terminal
     os.write(master, b"2")  # pressed while the learner was still working
+    # the pty delivers input asynchronously: wait until the key is really queued before the question opens
+    assert select.select([stdin], [], [], 5.0)[0]
     assert TerminalOracle(Task(), stdin=stdin, stdout=Person(master, ["e"])).ask(QUERY) == "equal"
 
 
