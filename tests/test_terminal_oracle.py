@@ -3,6 +3,7 @@
 import io
 import os
 import select
+import tty
 import pty
 import signal
 import sys
@@ -97,6 +98,7 @@ def test_each_answer_key(terminal, keys, answer):
 
 def test_keys_typed_before_the_question_are_discarded(terminal):
     master, stdin = terminal
+    tty.setcbreak(stdin.fileno())  # so that a single key is readable (and select can see it) without Enter
     os.write(master, b"2")  # pressed while the learner was still working
     # the pty delivers input asynchronously: wait until the key is really queued before the question opens
     assert select.select([stdin], [], [], 5.0)[0]
