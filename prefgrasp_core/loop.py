@@ -214,19 +214,28 @@ class HierarchicalLearner:
         return self.policies[k].sample(S, rng)
 
     # ------------------------------------------------------------------------------------------ rollouts --
-    def _feasible_omega(self, k: int, ctx, local, rng) -> np.ndarray:
-        omega = None
+    def _feasible_omega(self, k: int, ctx, local, rng) -> np.ndarray | None:
+        """§3.3.2: draw omega ~ pi^k(.|s) until the task accepts it; then the policy mean; None if neither is."""
         for _ in range(self.cfg.schedule.max_resample):
             omega = self.policies[k].sample(local.s[None], rng)[0]
             if self.task.is_feasible(ctx, local, k, omega):
                 return omega
+        mean = self.policies[k].mean_action(local.s[None])[0]
+        if self.task.is_feasible(ctx, local, k, mean):
+            return mean
         self.log.append("infeasible", option=k, context=ctx.key, attempts=self.cfg.schedule.max_resample)
-        return omega
+        return None
 
-    def _do_rollout(self, ctx: GlobalContext, local: LocalContext, k: int, omega: np.ndarray, phase: str) -> Rollout:
+    def _do_rollout(self, ctx: GlobalContext, local: LocalContext, k: int, omega: np.ndarray | None,
+                    phase: str) -> Rollout:
         index = len(self.rollouts)
         logged = self.log.rollouts.get(index)
-        if logged is not None:
+        if omega is None:  # nothing feasible was found: nothing is executed, and nothing is learned from it
+            omega = self.policies[k].mean_action(local.s[None])[0]
+            rollout = Rollout(index=index, option=k, context=ctx, local=local, omega=omega,
+                              outcome=np.full(self.task.outcome_dim, np.nan), valid=False, phase=phase,
+                              success=False, info={"error": "no feasible motion parameters found; not executed"})
+        elif logged is not None:
             rollout = self._replayed_rollout(logged, index, ctx, local, k, omega, phase)
         else:
             seed = int(np.random.SeedSequence([self.streams.sim_seed, index]).generate_state(1)[0])
@@ -289,7 +298,8 @@ class HierarchicalLearner:
                 return
         qid = self.n_queries
         first, second = self.rollouts[self.items[new].rollout], self.rollouts[self.items[partner].rollout]
-        self.log.append("query", query=qid, first=first.index, second=second.index, info_gain=gain, sync=True)
+        durable = getattr(self.oracle, "durable_answers", True)
+        self.log.append("query", query=qid, first=first.index, second=second.index, info_gain=gain, sync=durable)
         logged = self.log.answers.get(qid)
         t0 = time.perf_counter()
         if logged is not None:
@@ -297,7 +307,7 @@ class HierarchicalLearner:
         else:
             answer = self.oracle.ask(Query(id=qid, first=first, second=second, info_gain=gain))
         rollout.info["query_wait_s"] = time.perf_counter() - t0
-        self.log.append("answer", query=qid, answer=answer, sync=True)
+        self.log.append("answer", query=qid, answer=answer, sync=durable)
         self.n_queries += 1
         if answer == "skip":
             self.n_skipped += 1
@@ -371,8 +381,8 @@ class HierarchicalLearner:
             ok = self.task.correct_options(ctx)
             if ok is not None:
                 correct.append(sel.option in ok)
-            if r.success is not None:
-                success.append(bool(r.success))
+            if r.success is not None or not r.valid:
+                success.append(bool(r.success) and r.valid)  # a diverged or refused rollout is a failure
         finite = [x for x in rewards if np.isfinite(x)]
         res = EvaluationResult(
             rollouts=self.learning_rollouts, queries=self.n_queries - self.n_skipped,

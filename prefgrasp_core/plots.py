@@ -78,6 +78,8 @@ def _fmt(v) -> str:
 
 def _at(curve: list[dict], mark: int, key: str):
     """Value of ``key`` at the last evaluation with rollouts <= mark (None if there is none)."""
+    if not curve or mark > curve[-1]["rollouts"]:
+        return None, None  # the run did not get that far
     rows = [r for r in curve if r["rollouts"] <= mark]
     return (rows[-1].get(key), rows[-1].get(key + "_std")) if rows else (None, None)
 

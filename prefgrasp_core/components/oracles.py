@@ -23,6 +23,8 @@ class SyntheticOracleConfig(StrictModel):
 
 
 class SyntheticOracle(PreferenceOracle):
+    durable_answers = False  # recomputed exactly from (seed, query number); flushed, not fsynced
+
     def __init__(self, task, config: SyntheticOracleConfig | None = None, seed: int = 0):
         self.task = task
         self.config = config or SyntheticOracleConfig()

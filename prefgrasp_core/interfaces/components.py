@@ -207,7 +207,14 @@ class UpperPolicy(ABC):
 
 
 class PreferenceOracle(ABC):
-    """Answers preference queries. A person may answer ``equal`` or ``skip``; a synthetic oracle never skips."""
+    """Answers preference queries. A person may answer ``equal`` or ``skip``; a synthetic oracle never skips.
+
+    ``durable_answers``: each query and answer is fsynced to the event log before the next question (a person's
+    answers are the most expensive data of the system). An oracle whose answers can be recomputed exactly from the
+    run's seed may set it to False.
+    """
+
+    durable_answers: bool = True
 
     def ask(self, query: Query) -> Answer:
         answer = self._ask(query)

@@ -16,13 +16,20 @@ phase                 duration  targets
 ``settle``            0.2 s     palm at x_pre with q_grasp, fingers in the type's pre-shape
 ``approach``          0.5 s     palm moves linearly x_pre -> x_grasp
 ``close``             0.5 s     fingers move linearly pre-shape -> the type's closed targets
-``squeeze``           0.2 s     hold; contacts gamma_grasp are counted at its end
+``squeeze``           0.2 s     hold; contacts gamma_grasp counted (and contact points taken) at its end
 ``lift``              0.6 s     palm moves up by ``lift_height`` = 0.15 m
 ``hold``              0.5 s     hold in the air; contacts gamma_lift and the object pose at its end
 ====================  ========  ================================================================
 
 The palm orientation is q_grasp throughout. The closed finger targets lie beyond contact for the objects a type is
 meant for, so the position controllers squeeze (see :class:`~.hand.FingerGains`).
+
+A rollout must start with the hand *outside* the object and the table: a backend refuses (InvalidRollout) a start
+in which any hand link penetrates either by more than :data:`START_PENETRATION_TOLERANCE`. A simulator that
+starts interpenetrated pushes the bodies apart with penalty forces, which can squeeze an object into the closing
+fingers and "lift" it with a hand that could never have got there (samples of the initial pinch policy, made
+for 4-cm objects, start inside the 21-cm bottle and "lift" it about two times in three). An approach that only
+*passes through* the object is simulated: the hand then pushes the object, as a real one would.
 """
 
 from __future__ import annotations
@@ -37,9 +44,11 @@ from .shapes import normalise_quat
 __all__ = [
     "GRASP_TYPES", "FINGER_TARGETS", "GraspPose", "parse_omega", "make_omega", "LOCAL_CONTEXT_NAMES",
     "make_local_context", "split_local_context", "Timings", "GraspProtocol", "GraspSetup", "palm_quat_from_axes",
+    "START_PENETRATION_TOLERANCE",
 ]
 
 GRASP_TYPES = ("pinch", "power", "medium_wrap")
+START_PENETRATION_TOLERANCE = 0.005  # m; hand-object or hand-table overlap allowed at the start of a rollout
 
 # Per finger (thumb, index, middle, ring, little) the angles of joints 1..3 (rad): (pre-shape, closed).
 _T = {

@@ -143,6 +143,54 @@ class ObjectSpec:
         pts = tri[:, 0] + u[:, None] * (tri[:, 1] - tri[:, 0]) + v[:, None] * (tri[:, 2] - tri[:, 0])
         return pts, mesh.face_normals[idx]
 
+    def _piece_planes(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per piece the half-spaces ``n . x <= c`` ((f, 3) unit normals, (f,) offsets) of its trimesh."""
+        if "planes" not in self._cache:
+            planes = []
+            for s in self.shapes:
+                m = s.to_trimesh()
+                normals = np.asarray(m.face_normals, float)
+                planes.append((normals, np.einsum("ij,ij->i", normals, m.triangles[:, 0])))
+            self._cache["planes"] = planes
+        return self._cache["planes"]
+
+    def sample_outer_surface(self, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """(n, 3) points and (n, 3) outward normals, uniform by area on the object's *outer* surface.
+
+        Pieces may touch or overlap (the frustums of a revolved profile share their caps), so a sample of a piece's
+        face counts only if it is not covered by another piece: moved 0.1 mm along its normal, it must not lie
+        strictly inside any other piece. A point cloud for matching (Algorithm 2) then has no interior points."""
+        if n < 1:
+            raise InvalidData(f"need at least one surface sample, got n = {n}")
+        pieces = [s.to_trimesh() for s in self.shapes]
+        planes = self._piece_planes()
+        areas = np.concatenate([m.area_faces for m in pieces])
+        owner = np.concatenate([np.full(len(m.faces), i) for i, m in enumerate(pieces)])
+        tris = np.concatenate([m.triangles for m in pieces])
+        fnormals = np.concatenate([m.face_normals for m in pieces])
+        pts_out, nrm_out, have = [], [], 0
+        for _ in range(100):
+            m = 2 * (n - have) + 16
+            idx = rng.choice(len(areas), size=m, p=areas / areas.sum())
+            u, v = rng.uniform(size=(2, m))
+            flip = u + v > 1
+            u[flip], v[flip] = 1 - u[flip], 1 - v[flip]
+            tri = tris[idx]
+            pts = tri[:, 0] + u[:, None] * (tri[:, 1] - tri[:, 0]) + v[:, None] * (tri[:, 2] - tri[:, 0])
+            probe = pts + 1e-4 * fnormals[idx]
+            covered = np.zeros(m, bool)
+            for j, (pn, pc) in enumerate(planes if len(planes) > 1 else []):
+                inside = np.max(probe @ pn.T - pc, axis=1) < -1e-6
+                covered |= inside & (owner[idx] != j)
+            pts_out.append(pts[~covered])
+            nrm_out.append(fnormals[idx][~covered])
+            have += int((~covered).sum())
+            if have >= n:
+                break
+        else:
+            raise InvalidData(f"object {self.name!r}: its pieces cover (almost) all of each other's surface")
+        return np.concatenate(pts_out)[:n], np.concatenate(nrm_out)[:n]
+
     def with_mass(self, mass: float) -> "ObjectSpec":
         return ObjectSpec(self.name, self.grasp_type, self.shapes, float(mass), self.friction, self.category,
                           self.known, self.source)

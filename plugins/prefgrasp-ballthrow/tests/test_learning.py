@@ -109,3 +109,26 @@ def test_results_do_not_depend_on_the_number_of_workers(tmp_path, registry):
     assert t0["curve"] != t1["curve"]  # independent trials get independent streams
     assert (tmp_path / "one" / "figures" / "learning_curves.png").exists()
     assert (tmp_path / "one" / "figures" / "table.md").exists()
+
+
+def test_infeasible_motions_are_resampled_and_never_executed(tmp_path, registry, monkeypatch):
+    from prefgrasp_ballthrow import task as task_module
+
+    executed = []
+    original = task_module.BallThrowTask._execute
+
+    def record(self, index, *args, **kwargs):
+        executed.append(index)
+        return original(self, index, *args, **kwargs)
+
+    # the right arm may only throw with a positive first joint velocity: most of its samples are refused
+    monkeypatch.setattr(task_module.BallThrowTask, "is_feasible",
+                        lambda self, ctx, local, k, omega: k == 0 or omega[3] > 100.0)
+    monkeypatch.setattr(task_module.BallThrowTask, "_execute", record)
+    cfg = dict(SHORT, rollouts=6, init={"type": "random", "rollouts": 4}, evaluation={"every": 6, "contexts": 4})
+    run_experiment(cfg, out=tmp_path / "r", progress=False)
+    events = read_events(tmp_path / "r" / "events.jsonl")
+    right = [e for e in events if e["type"] == "rollout" and e["option"] == 1]
+    assert right and all(not e["valid"] and "not executed" in e["info"]["error"] for e in right)
+    assert not {e["index"] for e in right} & set(executed)
+    assert any(e["type"] == "infeasible" for e in events)

@@ -2,23 +2,12 @@
 
 import numpy as np
 import pytest
+from grasping_test_helpers import REGISTRY, make_task
 
-import prefgrasp_grasping.plugin as grasping_plugin
-import prefgrasp_sim_mujoco.plugin as mujoco_plugin
-from prefgrasp_core.errors import ConfigError, InvalidData, PluginNotFound
+from prefgrasp_core.errors import ConfigError, InvalidData, InvalidRollout, PluginNotFound
 from prefgrasp_core.scene.grasp import GRASP_TYPES
-from prefgrasp_core.testing import TaskChecks, isolated_registry
+from prefgrasp_core.testing import TaskChecks
 from prefgrasp_grasping.task import KNOWN_OBJECTS, GraspingConfig, GraspingTask
-
-REGISTRY = isolated_registry([mujoco_plugin, grasping_plugin])
-_TASK = {}
-
-
-def make_task(**cfg):
-    key = tuple(sorted((k, str(v)) for k, v in cfg.items()))
-    if key not in _TASK:
-        _TASK[key] = REGISTRY["tasks"].get("grasping").load()(GraspingConfig(**cfg), REGISTRY)
-    return _TASK[key]
 
 
 class TestGraspingTask(TaskChecks):
@@ -28,17 +17,6 @@ class TestGraspingTask(TaskChecks):
     def valid_omega(self, task, option, local):
         # the first option's initial mean on the sampled object; conformance checks rollouts, not success
         return np.asarray(task.initial_policy(option)[0], float)
-
-
-@pytest.fixture(scope="module")
-def task():
-    return make_task()
-
-
-@pytest.fixture(scope="module")
-def demo_rollouts(task):
-    return {k: [task.execute(i, c, s, k, w, phase="init") for i, (c, s, w) in enumerate(task.demonstrations(k))]
-            for k in range(task.n_options)}
 
 
 def test_twelve_demonstrations_per_type_on_its_two_known_objects(task):
@@ -176,3 +154,22 @@ def test_familiar_objects_run(task):
         k = GRASP_TYPES.index(t.library.get(ctx.key).grasp_type)
         r = t.execute(0, ctx, t.candidates(ctx, k, 1, rng)[0], k, t.initial_policy(k)[0])
         assert r.valid and r.outcome.shape == (3,) and np.isfinite(t.true_reward(r))
+
+
+def test_a_hand_starting_inside_the_object_is_not_simulated(task):
+    """The initial pinch policy is made for 4-cm objects: at a 21-cm bottle its pre-grasp pose lies inside the
+    bottle. Such a start is refused (MuJoCo would push the bottle out of the hand into the closing fingers)."""
+    bottle = task.context_for(task.library.get("bottle"))
+    ctx, local, w = task.demonstrations(0)[0]
+    inside = w.copy()
+    inside[0:3] = [0.0, 0.0, 0.1]  # the pre-grasp palm centre on the bottle's axis
+    assert task.starts_inside(bottle, 0, inside) and not task.starts_inside(ctx, 0, w)
+    r = task.execute(0, bottle, local, 0, inside)
+    assert not r.valid and r.success is False and np.all(np.isnan(r.outcome)) and "inside" in r.info["error"]
+    with pytest.raises(InvalidRollout, match="inside the object"):
+        task.simulator.execute(task.setup_for(bottle, 0), inside)
+    in_table = w.copy()
+    in_table[0:3] = [0.3, 0.3, 0.0]  # away from the object, palm in the table top
+    assert task.starts_inside(ctx, 0, in_table)
+    with pytest.raises(InvalidRollout, match="inside the table"):
+        task.simulator.execute(task.setup_for(ctx, 0), in_table)

@@ -13,7 +13,12 @@ change] is what preferences are about.
 * demonstrations: 12 per type, hand-fixed omega on the two known objects of that type (§4.2.2); the initial policy
   of a type is the Gaussian of its demonstrations' omegas (mean, covariance + a diagonal floor).
 * feasibility (§3.3.2): a cheap geometric check of the approach path (palm above the table, hand not inside the
-  object or the table along pre-grasp -> grasp -> lift).
+  object or the table along pre-grasp -> grasp -> lift). A rollout whose hand would *start* inside the object or
+  the table is not simulated (the protocol forbids it, see :mod:`prefgrasp_core.scene.grasp`): it comes back
+  invalid (no outcome, kept out of the models) with ``success=False``, so evaluations count it as a failed grasp.
+* contacts: ``info["contacts"]`` of a rollout holds the hand-object contacts at the end of closing in the object's
+  frame, thumb and index identified (:mod:`prefgrasp_core.scene.contacts`); successful rollouts seed the
+  per-type contact databases (:mod:`prefgrasp_core.scene.contact_db`).
 * true reward: Eq. 4.6 (:func:`prefgrasp_core.scene.outcome.true_reward`); success = lifted and held;
   correct options: the object's intended grasp type (the thesis's "policy initialised with the presented object").
 """
@@ -28,7 +33,9 @@ from pydantic import Field, field_validator
 from prefgrasp_core.config import Component, StrictModel
 from prefgrasp_core.errors import ConfigError, InvalidData
 from prefgrasp_core.interfaces import GlobalContext, LocalContext, Rollout, Task
-from prefgrasp_core.scene.grasp import FINGER_TARGETS, GRASP_TYPES, GraspSetup, Timings, parse_omega
+from prefgrasp_core.scene.contacts import contacts_from_trajectory
+from prefgrasp_core.scene.grasp import (FINGER_TARGETS, GRASP_TYPES, START_PENETRATION_TOLERANCE, GraspSetup, Timings,
+                                        parse_omega)
 from prefgrasp_core.scene.hand import default_hand
 from prefgrasp_core.scene.objects import ObjectSpec, Table, default_library
 from prefgrasp_core.scene.outcome import (C1, C2, OUTCOME_NAMES, GraspSummary, contact_term, lift_flag,
@@ -124,7 +131,8 @@ class GraspingTask(Task):
         pool = [o for o in self.objects if o.grasp_type == GRASP_TYPES[option]] or self.objects
         return [self.context_for(pool[int(rng.integers(len(pool)))]) for _ in range(n)]
 
-    def _object(self, context: GlobalContext) -> ObjectSpec:
+    def object_for(self, context: GlobalContext) -> ObjectSpec:
+        """The object a global context presents."""
         return self.library.get(context.key)
 
     def placed(self, obj: ObjectSpec) -> PlacedObject:
@@ -134,7 +142,7 @@ class GraspingTask(Task):
 
     def candidates(self, context, option, n, rng):
         """Geometric placeholder: contacts along the type's canonical approach at random height and yaw."""
-        obj = self._object(context)
+        obj = self.object_for(context)
         gtype = GRASP_TYPES[option]
         placed = self.placed(obj)
         base = np.asarray(self.config.object_pos, float)
@@ -177,6 +185,21 @@ class GraspingTask(Task):
         return mean, 0.5 * (cov + cov.T)
 
     # -- feasibility (§3.3.2) ----------------------------------------------------------------------------------------
+    def _preshaped_hand(self, option) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Sphere centres, radii and palm corners of the pre-shaped hand in the palm frame (cached per option)."""
+        if option not in self._hand_points:
+            self._hand_points[option] = hand_sample_points(self.hand, FINGER_TARGETS[GRASP_TYPES[option]][0])
+        return self._hand_points[option]
+
+    def _overlaps(self, placed, option, R, pos, tol) -> bool:
+        """The pre-shaped hand at palm pose (R, pos) reaches into the table or the object by more than ``tol``."""
+        centres0, radii, corners0 = self._preshaped_hand(option)
+        centres, corners = centres0 @ R.T + pos, corners0 @ R.T + pos
+        top = self.table.top_z
+        if corners[:, 2].min() < top or np.min(centres[:, 2] - radii) < top - tol:
+            return True
+        return placed.penetration(centres, radii) > tol
+
     def is_feasible(self, context, local, option, omega) -> bool:
         """False if the palm goes below the table top or the pre-shaped hand overlaps the table or the object by more
         than ``penetration_tolerance`` anywhere on pre-grasp -> grasp (5 poses) or at the lifted pose."""
@@ -186,31 +209,35 @@ class GraspingTask(Task):
             return False
         if np.linalg.norm(pose.grasp - pose.pre) > 0.3 or np.any(np.abs(pose.grasp[:2]) > 0.4):
             return False
-        placed = self.placed(self._object(context))
-        if option not in self._hand_points:  # the pre-shaped hand in the palm frame (the fingers do not move)
-            self._hand_points[option] = hand_sample_points(self.hand, FINGER_TARGETS[GRASP_TYPES[option]][0])
-        centres0, radii, corners0 = self._hand_points[option]
+        placed = self.placed(self.object_for(context))
+        _, _, corners0 = self._preshaped_hand(option)
         R = quat_to_matrix(pose.quat)
-        top = self.table.top_z
-        tol = self.config.penetration_tolerance
         lifted = pose.grasp + np.array([0.0, 0.0, self.timings.lift_height])
-        if (corners0 @ R.T + lifted)[:, 2].min() < top:
+        if (corners0 @ R.T + lifted)[:, 2].min() < self.table.top_z:
             return False
-        for a in np.linspace(0.0, 1.0, 5):
-            pos = pose.pre + a * (pose.grasp - pose.pre)
-            centres, corners = centres0 @ R.T + pos, corners0 @ R.T + pos
-            if corners[:, 2].min() < top or np.min(centres[:, 2] - radii) < top - tol:
-                return False
-            if placed.penetration(centres, radii) > tol:
-                return False
-        return True
+        tol = self.config.penetration_tolerance
+        return not any(self._overlaps(placed, option, R, pose.pre + a * (pose.grasp - pose.pre), tol)
+                       for a in np.linspace(0.0, 1.0, 5))
+
+    def starts_inside(self, context, option, omega) -> bool:
+        """The pre-shaped hand at the pre-grasp pose overlaps the object or the table by more than the protocol's
+        :data:`~prefgrasp_core.scene.grasp.START_PENETRATION_TOLERANCE`: such a rollout is not simulated."""
+        pose = parse_omega(omega)
+        return self._overlaps(self.placed(self.object_for(context)), option, quat_to_matrix(pose.quat), pose.pre,
+                              START_PENETRATION_TOLERANCE)
 
     # -- execution ---------------------------------------------------------------------------------------------------
     def setup_for(self, context, option, open_fingers=False) -> GraspSetup:
-        return GraspSetup(self._object(context), GRASP_TYPES[option], self.config.object_pos, self.config.object_yaw,
+        return GraspSetup(self.object_for(context), GRASP_TYPES[option], self.config.object_pos, self.config.object_yaw,
                           self.timings, open_fingers=open_fingers)
 
     def _execute(self, index, context, local, option, omega, *, phase, record, seed):
+        if self.starts_inside(context, option, omega):
+            # not simulated: no outcome (kept out of every model), but a failed grasp for the success rate
+            return Rollout(index=index, option=option, context=context, local=local, omega=omega,
+                           outcome=np.full(self.outcome_dim, np.nan), phase=phase, valid=False, success=False,
+                           info={"error": "the hand would start inside the object or the table (pre-grasp pose)",
+                                 "object": context.key, "lifted": False})
         traj = self.simulator.execute(self.setup_for(context, option), omega, record=record, seed=seed)
         summary = GraspSummary.from_trajectory(traj)
         lifted = lift_flag(summary)
@@ -219,6 +246,9 @@ class GraspingTask(Task):
             "slip_angle": quat_angle(summary.object_quat_grasp, summary.object_quat_lift),
             "object": context.key, "simulator": getattr(self.simulator, "name", "?"),
         }
+        contacts = contacts_from_trajectory(traj, self.hand.link_names)
+        if contacts is not None:  # object frame, end of closing: what the contact databases store
+            info["contacts"] = contacts.to_json()
         return Rollout(index=index, option=option, context=context, local=local, omega=omega,
                        outcome=outcome_features(summary), phase=phase, success=lifted, info=info,
                        frames=traj.frames)
@@ -230,4 +260,4 @@ class GraspingTask(Task):
                      - C2 * float(i["slip_angle"]))
 
     def correct_options(self, context):
-        return {GRASP_TYPES.index(self._object(context).grasp_type)}
+        return {GRASP_TYPES.index(self.object_for(context).grasp_type)}

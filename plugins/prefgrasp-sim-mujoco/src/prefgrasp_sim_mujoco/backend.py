@@ -11,6 +11,14 @@ Divergence: MuJoCo resets the state silently when accelerations become non-finit
 :class:`~prefgrasp_core.errors.InvalidRollout` instead of reporting a plausible outcome.
 
 Contacts are counted as :mod:`prefgrasp_core.scene.outcome` defines them: distinct hand bodies touching the object.
+At the end of the squeeze the contact points themselves are reported too (:mod:`prefgrasp_core.scene.contacts`):
+MuJoCo puts a contact midway between the two surfaces, with ``dist`` < 0 the penetration and the frame's normal
+pointing from geom1 to geom2, so the point on the object's surface is ``pos - dist / 2 * n_out`` with ``n_out``
+the normal turned to point out of the object. (They are the contacts of the last step, 2 ms before the object
+pose read with them; the grasp is at rest by then.)
+
+A start with the hand inside the object or the table (penetration beyond the protocol's tolerance right after
+the initial ``mj_forward``) raises InvalidRollout (see :mod:`prefgrasp_core.scene.grasp`).
 """
 
 from __future__ import annotations
@@ -25,7 +33,8 @@ from pydantic import Field
 from prefgrasp_core.config import StrictModel
 from prefgrasp_core.errors import BackendError, InvalidData, InvalidRollout
 from prefgrasp_core.interfaces import Simulator, Trajectory
-from prefgrasp_core.scene.grasp import GraspProtocol, GraspSetup, parse_omega
+from prefgrasp_core.scene.contacts import compact_contacts
+from prefgrasp_core.scene.grasp import START_PENETRATION_TOLERANCE, GraspProtocol, GraspSetup, parse_omega
 from prefgrasp_core.scene.hand import default_hand
 from prefgrasp_core.scene.mjcf import TIMESTEP, scene_mjcf
 
@@ -92,6 +101,7 @@ class MujocoGraspSimulator(Simulator):
         data.mocap_pos[0], data.mocap_quat[0] = pose.pre, pose.quat
         data.ctrl[:] = protocol.fingers(0.0)
         mujoco.mj_forward(model, data)
+        cm.check_start(data)
 
         out: dict[str, Any] = {}
         frames: list[np.ndarray] = []
@@ -109,6 +119,9 @@ class MujocoGraspSimulator(Simulator):
                 if step == marks["squeeze"]:
                     out["object_pos_grasp"], out["object_quat_grasp"] = cm.object_pose(data)
                     out["contacts_grasp"] = cm.contact_links(data)
+                    links, points, normals = compact_contacts(*cm.contact_points(data))
+                    out["contact_links_grasp"] = links.astype(np.int64)
+                    out["contact_points_grasp"], out["contact_normals_grasp"] = points, normals
                     out["palm_pos_grasp"] = data.qpos[cm.palm_qadr:cm.palm_qadr + 3].copy()
                 if record and step % self.config.record_every == 0:
                     mujoco.mj_kinematics(model, data)  # xpos lags qpos by a step; mj_step recomputes it anyway
@@ -161,6 +174,8 @@ class _Compiled:
             raise BackendError("compiled scene lacks the hand or the object body")
         self.is_hand = np.zeros(model.nbody, bool)
         self.is_hand[self.hand_bodies] = True
+        self.table_geoms = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n)
+                                     for n in ("table", "floor")])
         self.palm_qadr = int(model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "palm_free")])
         self.object_qadr = int(model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "object_free")])
         self.finger_qadr = np.array([model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)]
@@ -189,12 +204,45 @@ class _Compiled:
                 links.add(int(b1))
         return sorted(int(np.flatnonzero(self.hand_bodies == b)[0]) for b in links)
 
+    def contact_points(self, data) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Hand-object contacts: link indices (n,), points on the object's surface (n, 3) and outward object
+        normals (n, 3), world frame."""
+        links, points, normals = [], [], []
+        for i in range(data.ncon):
+            c = data.contact[i]
+            b1, b2 = self.model.geom_bodyid[c.geom]
+            if b1 == self.object_body and self.is_hand[b2]:
+                hand_body, n_out = b2, c.frame[:3].copy()
+            elif b2 == self.object_body and self.is_hand[b1]:
+                hand_body, n_out = b1, -c.frame[:3]
+            else:
+                continue
+            links.append(int(np.flatnonzero(self.hand_bodies == hand_body)[0]))
+            points.append(c.pos - 0.5 * c.dist * n_out)
+            normals.append(n_out)
+        return (np.array(links, dtype=np.int64), np.array(points, float).reshape(-1, 3),
+                np.array(normals, float).reshape(-1, 3))
+
     def contact_links(self, data) -> int:
         return len(self.touching(data))
 
     def body_poses(self, data) -> np.ndarray:
         """(n_bodies, 7) world position and quaternion (w, x, y, z) of every hand link and the object."""
         return np.hstack([data.xpos[self._frame_ids], data.xquat[self._frame_ids]]).copy()
+
+    def check_start(self, data) -> None:
+        """Refuse a start with a hand link inside the object or the table (see the grasp protocol's rules)."""
+        for i in range(data.ncon):
+            c = data.contact[i]
+            g1, g2 = c.geom
+            b1, b2 = self.model.geom_bodyid[g1], self.model.geom_bodyid[g2]
+            if not (self.is_hand[b1] or self.is_hand[b2]) or c.dist >= -START_PENETRATION_TOLERANCE:
+                continue
+            other_body, other_geom = (b2, g2) if self.is_hand[b1] else (b1, g1)
+            if other_body == self.object_body or other_geom in self.table_geoms:
+                what = "the object" if other_body == self.object_body else "the table"
+                raise InvalidRollout(f"the hand starts {-c.dist * 1000:.1f} mm inside {what} (at the pre-grasp "
+                                     "pose): a rollout must start with the hand outside it")
 
     def check_divergence(self, data, step: int) -> None:
         counts = {w: int(data.warning[i].number) for w, i in zip(_DIVERGENCE_WARNINGS, self._warn_ids)}
