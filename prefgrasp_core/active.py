@@ -51,6 +51,7 @@ from prefgrasp_core.errors import ConfigError, InvalidData, InvalidPreference
 from prefgrasp_core.gp.preference import (
     LaplaceState,
     check_pairs,
+    laplace_add_pairs,
     laplace_posterior,
     laplace_predictive,
     pair_cross_gram,
@@ -66,6 +67,7 @@ __all__ = [
 ]
 
 _LN2 = math.log(2.0)
+_QUOTIENT_GUARD = 1e-2  # w1 / w0 below which a KL trace term is computed directly
 
 
 @dataclass(frozen=True)
@@ -87,7 +89,9 @@ class InfoGain:
 def laplace_kl(K: np.ndarray, after: LaplaceState, before: LaplaceState) -> float:
     """``KL(after || before)`` between two Laplace posteriors that share the prior ``K`` (n, n).
 
-    Computed in M-space (module docstring); clipped at 0 against round-off.
+    Computed in M-space (module docstring); clipped at 0 against round-off. When ``after``'s
+    pairs extend ``before``'s (the active-learning case) one triangular solve suffices
+    (:func:`_nested_trace`).
     """
     if after.n_points != before.n_points or K.shape != (after.n_points, after.n_points):
         raise InvalidData(
@@ -96,20 +100,56 @@ def laplace_kl(K: np.ndarray, after: LaplaceState, before: LaplaceState) -> floa
         )
     d = before.f - after.f
     total = float((before.a - after.a) @ d)
-    m1 = after.n_pairs
-    if m1:
-        inv_chol1 = scipy.linalg.solve_triangular(after.chol_B, np.eye(m1), lower=True, check_finite=False)
-        total += float(np.sum(inv_chol1 * inv_chol1)) - m1 + after.logdet_B
-    if before.n_pairs:
-        sw0 = before.sqrt_w
-        total += float(np.sum(before.w * np.diag(before.gram)))  # tr(L0 K L0^T)
-        Ld = sw0 * (d[before.pairs[:, 0]] - d[before.pairs[:, 1]])
+    m0, m1 = before.n_pairs, after.n_pairs
+    if m0:
+        Ld = before.sqrt_w * (d[before.pairs[:, 0]] - d[before.pairs[:, 1]])
         total += float(Ld @ Ld) - before.logdet_B
+    if m1:
+        total += after.logdet_B
+    if m1 and m1 >= m0 and np.array_equal(after.pairs[:m0], before.pairs):
+        total += _nested_trace(after, before)
+        return max(0.5 * total, 0.0)
+    if m1:
+        inv_chol1, info = scipy.linalg.lapack.dtrtri(after.chol_B, lower=1)
+        if info != 0:
+            raise InvalidData(f"the Cholesky factor of B is singular (LAPACK info {info}).")
+        total += float(np.sum(inv_chol1 * inv_chol1)) - m1  # tr(B1^-1)
+    if m0:
+        total += float(np.sum(before.w * np.diag(before.gram)))  # tr(L0 K L0^T)
         if m1:
-            cross = after.sqrt_w[:, None] * pair_cross_gram(K, after.pairs, before.pairs) * sw0[None, :]
+            cross = after.sqrt_w[:, None] * pair_cross_gram(K, after.pairs, before.pairs) * before.sqrt_w[None, :]
             V = scipy.linalg.solve_triangular(after.chol_B, cross, lower=True, check_finite=False)
             total -= float(np.sum(V * V))
     return max(0.5 * total, 0.0)
+
+
+def _nested_trace(after: LaplaceState, before: LaplaceState) -> float:
+    r"""``tr(P0 S1) - n = tr((Gamma_0 - Gamma_1) S1)`` when ``after.pairs`` starts with ``before.pairs``.
+
+    With ``P0 = P1 + Gamma_0 - Gamma_1`` and both ``Gamma = A^T diag(w) A`` on the rows of ``A1``
+    (``w0 = 0`` on the new rows) the trace is ``sum_k (w0_k - w1_k) (A1 S1 A1^T)_kk``. Since
+    ``w1_k (A1 S1 A1^T)_kk = 1 - (B1^-1)_kk =: e_k``, a term is ``(w0_k / w1_k - 1) e_k``, and
+    ``diag(B1^-1)`` costs one triangular inversion (``m^3 / 3``). Where ``w1_k`` is tiny next to
+    ``w0_k`` that quotient would amplify the rounding error of ``e_k``; those few terms use
+    ``(A1 S1 A1^T)_kk = C1_kk - ||chol(B1)^-1 diag(sqrt w1) C1[:, k]||^2`` directly.
+    """
+    m0 = before.n_pairs
+    inv_chol, info = scipy.linalg.lapack.dtrtri(after.chol_B, lower=1)
+    if info != 0:
+        raise InvalidData(f"the Cholesky factor of B is singular (LAPACK info {info}).")
+    e = np.clip(1.0 - np.einsum("ij,ij->j", inv_chol, inv_chol), 0.0, 1.0)  # B^-1 = L^-T L^-1
+    w0 = np.zeros(after.n_pairs)
+    w0[:m0] = before.w
+    w1 = after.w
+    direct = w1 <= _QUOTIENT_GUARD * w0
+    terms = np.zeros(after.n_pairs)
+    ok = ~direct
+    terms[ok] = (w0[ok] / w1[ok] - 1.0) * e[ok]
+    for k in np.flatnonzero(direct):
+        column = after.sqrt_w * after.gram[:, k]
+        y = inv_chol @ column
+        terms[k] = (w0[k] - w1[k]) * (after.gram[k, k] - float(y @ y))
+    return float(np.sum(terms))
 
 
 def _check_candidate(candidate: Any, n: int) -> tuple[int, int]:
@@ -142,7 +182,10 @@ def expected_information_gain(
         candidate: point indices ``(a, b)`` of the query.
         state: Laplace solution for ``(K, pairs, noise)`` if already known (it is reused, not checked
             beyond its shape); otherwise it is computed.
-        tol, max_iter: Newton settings for the two "after" posteriors (warm-started from ``state``).
+        tol, max_iter: Newton settings for the two "after" posteriors. Each starts from
+            ``state``'s MAP with ``state``'s factor of ``B`` extended by the new row
+            (:func:`~prefgrasp_core.gp.preference.laplace_add_pairs`), so a decision costs about
+            one ``O(m^3 / 3)`` factorisation and one triangular inversion per answer.
 
     Returns:
         :class:`InfoGain` in nats.
@@ -166,8 +209,8 @@ def expected_information_gain(
 
     kls = []
     for new in ([a, b], [b, a]):
-        pairs_after = np.vstack([pairs, np.array([new], dtype=np.int64)])
-        after = laplace_posterior(K, pairs_after, state.noise, tol=tol, max_iter=max_iter, a_init=state.a)
+        # Newton from the current MAP; B's factor is extended by the new row, not recomputed
+        after = laplace_add_pairs(K, state, np.array([new], dtype=np.int64), tol=tol, max_iter=max_iter)
         kls.append(laplace_kl(K, after, state))
     value = p_first * kls[0] + (1.0 - p_first) * kls[1]
     return InfoGain(value=float(value), p_first=p_first, kl_first=kls[0], kl_second=kls[1])

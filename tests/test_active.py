@@ -9,10 +9,11 @@ import pytest
 from scipy import integrate
 from scipy.special import log_ndtr
 
+import prefgrasp_core.active as active
 from prefgrasp_core.active import InfoGain, ask, bald_information_gain, expected_information_gain, laplace_kl
 from prefgrasp_core.errors import ConfigError, InvalidPreference
 from prefgrasp_core.gp.kernels import SquaredExponential
-from prefgrasp_core.gp.preference import laplace_posterior, laplace_predictive, predictive_preference
+from prefgrasp_core.gp.preference import laplace_add_pairs, laplace_posterior, laplace_predictive, predictive_preference
 
 LN2 = math.log(2.0)
 
@@ -149,3 +150,25 @@ def test_bald_limits():
     assert bald_information_gain([0.0, 0.0], np.zeros((2, 2)), 1.0) == pytest.approx(0.0, abs=1e-12)
     assert bald_information_gain([0.0, 0.0], np.eye(2) * 1e8, 1.0) == pytest.approx(LN2, abs=1e-3)
     assert bald_information_gain([50.0, 0.0], np.eye(2), 1.0) == pytest.approx(0.0, abs=1e-6)
+
+
+@pytest.mark.parametrize("guard", [0.0, 1e300])  # every trace term by the quotient / directly
+def test_nested_kl_shortcut_equals_dense_kl(monkeypatch, guard):
+    monkeypatch.setattr(active, "_QUOTIENT_GUARD", guard)
+    K = _problem(n=12, seed=2)
+    pairs = np.array([[0, 1], [2, 3], [1, 4], [5, 6], [0, 6], [7, 8], [9, 10], [11, 2]])
+    pairs = np.vstack([pairs, pairs[:4]])  # repeated pairs: confident, small weights
+    before = laplace_posterior(K, pairs, 0.4, tol=1e-12)
+    after = laplace_add_pairs(K, before, np.array([[6, 0], [3, 9]]), tol=1e-12)
+    assert laplace_kl(K, after, before) == pytest.approx(_dense_kl(K, after, before), rel=1e-9)
+
+
+def test_nested_and_general_kl_formulas_agree():
+    K = _problem(n=10, seed=4)
+    before = laplace_posterior(K, PAIRS, 1.0, tol=1e-12)
+    after = laplace_add_pairs(K, before, np.array([[8, 3]]), tol=1e-12)
+    # the same posterior with its pairs listed in another order is not recognised as nested
+    order = np.arange(before.n_pairs)[::-1]
+    shuffled = laplace_posterior(K, PAIRS[order], 1.0, tol=1e-12, a_init=before.a)
+    np.testing.assert_allclose(shuffled.f, before.f, atol=1e-9)
+    assert laplace_kl(K, after, shuffled) == pytest.approx(laplace_kl(K, after, before), rel=1e-8)

@@ -57,6 +57,28 @@ last term is the implicit part ``g_f^T d f_MAP / d theta_j`` with
 ``q`` being ``d grad log p(D|f) / d log sigma_n`` at fixed ``f``. Both are checked against
 central finite differences of ``log Z`` in the tests.
 
+Computation
+-----------
+The cost drivers are ``O(m^3)`` operations on ``B``; everything is float64 and ``K`` is never
+inverted.
+
+* ``B`` is factorised in place by LAPACK and its factor kept in Fortran order, so that solves
+  with it make no copies. A Laplace solve warm-started from a nearby MAP (the previous evidence
+  evaluation's, or the state before a preference was added) takes one Newton step and then
+  *chord* steps, Newton steps that reuse that step's factor (``O(n^2 + m^2)`` each, converging
+  linearly while ``Gamma`` changes little); one more factorisation at the point reached confirms
+  the decrement criterion and is the factor the state keeps. Adding preferences to a solved state
+  extends its factor by a block instead of refactorising (:func:`laplace_add_pairs`).
+* The evidence gradient contracts the kernel derivatives with a single weight matrix
+  ``G = (a/2 + v) a^T - R/2`` (:func:`_gradient_weights`); the built-in kernels compute
+  ``sum_ik dK_p[i, k] G[i, k]`` one hyperparameter at a time (squared distances of one input
+  dimension at a time), never the (n, n, P) tensor. The trace term needs ``B^-1`` explicitly,
+  once per evaluation.
+* :meth:`GPPreference.fit` searches the hyperparameters by a bounded quasi-Newton method; for
+  more than 256 preferences it goes coarse to fine over nested quarter-size pair subsets, seeding
+  each level with the optimum, the MAP and a finite-difference Hessian of the level below, so
+  that few evaluations on all pairs are needed.
+
 Identifiability and noise
 -------------------------
 Only the ratio of the signal scale ``sigma_f`` to ``sigma_n`` enters the likelihood, so the two are
@@ -89,6 +111,7 @@ __all__ = [
     "GPPreference",
     "LaplaceState",
     "check_pairs",
+    "hyperprior_log_density",
     "laplace_posterior",
     "laplace_predictive",
     "laplace_evidence_gradient",
@@ -102,8 +125,12 @@ _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 _ARMIJO = 1e-4
 _MAX_HALVINGS = 40
 _FLOOR = 1e-8  # relative decrement below which stagnation is attributed to rounding
-_SUBSET_PAIRS = 256  # size of the pair subset that screens optimiser starts for large m
-_QN_DECREASE_TOL = 1e-4  # nats: stop the full-data quasi-Newton when less is predicted
+_SUBSET_PAIRS = 128  # smallest pair subset of the coarse-to-fine hyperparameter search
+_CHORD_START = 1e-2  # relative Newton decrement below which chord steps take over
+_MAX_CHORD = 20
+_CHORD_RATE = 0.1  # chord steps stop unless each shrinks the decrement this much (else refactorising pays)
+_QN_DECREASE_TOL = 1e-4  # nats: stop the quasi-Newton on all pairs when less is predicted (large m)
+_QN_SMALL_DECREASE_TOL = 1e-9  # the same where evaluations are cheap (m <= 2 * _SUBSET_PAIRS, subsets)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -197,10 +224,13 @@ def _incidence(pairs: np.ndarray, n: int) -> scipy.sparse.csr_matrix:
 
 
 def pair_cross_gram(K: np.ndarray, pairs_a: np.ndarray, pairs_b: np.ndarray) -> np.ndarray:
-    """``A_a K A_b^T`` (m_a, m_b) by fancy indexing:
+    """``A_a K A_b^T`` (m_a, m_b) by gathering rows and columns:
     ``K[v_k, v_l] - K[v_k, u_l] - K[u_k, v_l] + K[u_k, u_l]``."""
-    rows = K[pairs_a[:, 0]] - K[pairs_a[:, 1]]
-    return rows[:, pairs_b[:, 0]] - rows[:, pairs_b[:, 1]]
+    rows = np.take(K, pairs_a[:, 0], axis=0)
+    rows -= np.take(K, pairs_a[:, 1], axis=0)
+    out = np.take(rows, pairs_b[:, 0], axis=1)
+    out -= np.take(rows, pairs_b[:, 1], axis=1)
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -218,8 +248,9 @@ class LaplaceState:
         gram: ``A K A^T`` (m, m). chol_B: lower Cholesky factor of ``B = I + L K L^T`` (m, m),
             zero above the diagonal, stored in Fortran order (LAPACK solves use it without a copy).
         logdet_B: ``log|B| = log|I + K Gamma|``. objective: ``S(f)``.
-        decrement: last Newton decrement ``lambda^2``. n_iter: accepted Newton steps.
+        decrement: last Newton decrement ``lambda^2``. n_iter: accepted Newton (and chord) steps.
         converged: whether the decrement criterion was met.
+        n_factor: Cholesky factorisations of ``B`` computed (the cost driver, ``O(m^3)`` each).
     """
 
     f: np.ndarray
@@ -240,6 +271,7 @@ class LaplaceState:
     decrement: float
     n_iter: int
     converged: bool
+    n_factor: int = 0
 
     @property
     def n_points(self) -> int:
@@ -262,8 +294,10 @@ class LaplaceState:
         inv, info = scipy.linalg.lapack.dpotri(self.chol_B, lower=1)
         if info != 0:
             raise ModelFittingError(f"inverting B failed (LAPACK info {info}).")
-        inv = np.tril(inv)
-        return inv + np.tril(inv, -1).T
+        # dpotri fills the lower triangle of a copy of chol_B, whose upper triangle is zero
+        full = inv + inv.T
+        full[np.diag_indices_from(full)] = np.diag(inv)
+        return full
 
     def B_solve(self, x: np.ndarray) -> np.ndarray:
         """``B^-1 x`` for ``x`` (m,) or (m, q)."""
@@ -405,39 +439,53 @@ def laplace_posterior(
     elif f_init is not None:
         f_init = check_finite_1d(f_init, "f_init", n)
     C = pair_cross_gram(K, pairs, pairs)
-    f, a, S = _warm_start(K, C, pairs, math.sqrt(2.0) * noise, f_init, [] if a_init is None else [a_init])
+    if a_init is None and f_init is not None:
+        return _newton(K, C, pairs, noise, f_init, None, None, tol, max_iter, f_only=True)
+    f, a, S = _start(K, pairs, math.sqrt(2.0) * noise, a_init)
     return _newton(K, C, pairs, noise, f, a, S, tol, max_iter)
 
 
-def _warm_start(K, C, pairs, s, f_init, a_candidates):
-    """The best start ``(f, a, S)``: the lowest ``S`` among ``f = K a`` for the candidate ``a``'s
-    (one matrix-vector product each) or, without candidates, one Newton step from ``f_init``;
-    the cold start ``f = 0`` when neither beats ``S = m log 2``."""
+def _start(K, pairs, s, a_init=None):
+    """Newton's start ``(f, a, S)``: ``f = K a_init`` if that beats the cold start ``f = 0``
+    (``S = m log 2``), else the cold start."""
     n = K.shape[0]
-    best = (np.zeros(n), np.zeros(n), pairs.shape[0] * _LOG_2)
-    if a_candidates:
-        for a0 in a_candidates:
-            f0 = K @ a0
-            S0 = _objective(f0, a0, pairs, s)
-            if S0 < best[2]:
-                best = (f0, a0, S0)
-    elif f_init is not None:
-        _, a1, f1 = _factorise(K, C, pairs, s, f_init)
-        S1 = _objective(f1, a1, pairs, s) if np.all(np.isfinite(f1)) else np.inf
-        if S1 < best[2]:
-            best = (f1, a1, S1)
-    return best
+    if a_init is not None:
+        f0 = K @ a_init
+        S0 = _objective(f0, a_init, pairs, s)
+        if S0 < pairs.shape[0] * _LOG_2:
+            return f0, a_init, S0
+    return np.zeros(n), np.zeros(n), pairs.shape[0] * _LOG_2
 
 
-def _newton(K, C, pairs, noise, f, a, S, tol, max_iter, first_chol=None):
-    """Damped Newton iterations from ``(f, a)`` with ``S = S(f)``; ``first_chol`` is the factor of
-    ``B`` at the start if the caller already has it."""
+def _newton(K, C, pairs, noise, f, a, S, tol, max_iter, first_chol=None, f_only=False):
+    """Damped Newton iterations from ``(f, a)`` with ``S = S(f)``.
+
+    ``first_chol`` is the factor of ``B`` at the start if the caller already has it. With
+    ``f_only`` the start's ``a`` and ``S`` are unknown (``f`` is a warm start from another
+    covariance): the first, undamped Newton step needs only ``f`` and is kept if it beats the
+    cold start. After a full step taken close to the optimum (``lambda^2 <= _CHORD_START
+    (1 + |S|)``) the iteration continues with chord steps (:func:`_chord_steps`), which reuse the
+    factor just computed; the factorisation at the point they reach confirms convergence (and is
+    the one the state needs anyway), so a solve typically costs two factorisations.
+    """
     s = math.sqrt(2.0) * noise
-    n_steps, converged, dec2_prev = 0, False, np.inf
+    n_steps, n_factor, converged, dec2_prev = 0, 0, False, np.inf
     chol = first_chol
     while True:
         factors, a_new, f_new = _factorise(K, C, pairs, s, f, chol)
+        n_factor += chol is None
         chol = None
+        if f_only:
+            f_only = False
+            S_new = _objective(f_new, a_new, pairs, s) if np.all(np.isfinite(f_new)) else np.inf
+            if S_new < pairs.shape[0] * _LOG_2:
+                f, a, S = f_new, a_new, S_new
+                # the Hessian at the warm start is close to the one here: finish with chord steps
+                f, a, S, n_chord = _chord_steps(K, pairs, s, f, a, S, factors, tol, max_iter)
+                n_steps += n_chord
+            else:
+                f, a, S = np.zeros_like(f), np.zeros_like(f), pairs.shape[0] * _LOG_2
+            continue
         df, da = f_new - f, a_new - a
         Ldf = factors[6] * _diff(df, pairs)
         dec2 = float(da @ df + Ldf @ Ldf)
@@ -474,13 +522,50 @@ def _newton(K, C, pairs, noise, f, a, S, tol, max_iter, first_chol=None):
         f, a, S = f + t * df, a + t * da, S_t
         n_steps += 1
         dec2_prev = dec2
+        if t == 1.0 and dec2 <= _CHORD_START * scale and n_steps < max_iter:
+            f, a, S, n_chord = _chord_steps(K, pairs, s, f, a, S, factors, tol, max_iter - n_steps)
+            n_steps += n_chord
+            if n_chord:
+                dec2_prev = np.inf  # the next decrement is not a Newton step's successor
 
     z, log_cdf, r, h, dh, w, sw, Lb = factors
     return LaplaceState(
         f=f, a=a, pairs=pairs, noise=noise, z=z, log_cdf=log_cdf, r=r, h=h, dh=dh, w=w, sqrt_w=sw,
         gram=C, chol_B=Lb, logdet_B=float(2.0 * np.sum(np.log(np.diag(Lb)))),
         objective=_objective(f, a, pairs, s), decrement=dec2, n_iter=n_steps, converged=converged,
+        n_factor=n_factor,
     )
+
+
+def _chord_steps(K, pairs, s, f, a, S, factors, tol, max_steps):
+    """Newton steps with the Hessian ``K^-1 + Gamma_0`` of an earlier point (its ``B`` factor in
+    ``factors``): ``da = -(u - L0^T B0^-1 L0 K u)``, ``df = K da`` for the gradient
+    ``u = a - A^T r / s`` of ``S`` at ``f``. ``O(n^2 + m^2)`` each instead of ``O(m^3)``; they
+    converge linearly, fast when ``Gamma`` has changed little. Stops when ``-u^T df`` (the
+    decrement for that Hessian) is below the Newton tolerance, or when a step fails to decrease
+    ``S`` or to shrink the decrement by ``_CHORD_RATE``. Returns ``(f, a, S, steps taken)``.
+    """
+    n = f.shape[0]
+    sw, Lb = factors[6], factors[7]
+    dec_prev, steps = np.inf, 0
+    while steps < min(max_steps, _MAX_CHORD):
+        Af = _diff(f, pairs)
+        r = _probit_terms(Af / s)[1]
+        u = a - _scatter(r / s, pairs, n)
+        t, info = scipy.linalg.lapack.dpotrs(Lb, sw * _diff(K @ u, pairs), lower=1)
+        if info != 0:
+            break
+        da = _scatter(sw * t, pairs, n) - u
+        df = K @ da
+        dec = -float(u @ df)
+        if not np.isfinite(dec) or dec <= tol * tol * (1.0 + abs(S)) or dec > _CHORD_RATE * dec_prev:
+            break
+        S_new = _objective(f + df, a + da, pairs, s)
+        if not S_new <= S:
+            break
+        f, a, S, dec_prev = f + df, a + da, S_new, dec
+        steps += 1
+    return f, a, S, steps
 
 
 def laplace_add_pairs(
@@ -551,7 +636,7 @@ def laplace_predictive(
     return mean, np.maximum(K_test - np.sum(V * V, axis=0), 0.0)
 
 
-def _gradient_weights(K: np.ndarray, state: LaplaceState, noise_gradient: bool):
+def _gradient_weights(K: np.ndarray, state: LaplaceState, noise_gradient: bool, At=None):
     """``G`` (n, n) with ``d log Z / d theta_p = sum_ik dK_p[i, k] G[i, k]``, and the noise derivative.
 
     ``G = (a/2 + v) a^T - R/2`` collects the three terms of the module docstring's formula;
@@ -566,7 +651,8 @@ def _gradient_weights(K: np.ndarray, state: LaplaceState, noise_gradient: bool):
     dh_over_h = np.divide(state.dh, state.h, out=np.zeros(m), where=state.h > 1e-300)
     Binv *= sw[:, None]
     Binv *= sw[None, :]  # now Q
-    At = _incidence(pairs, n).T.tocsr()
+    if At is None:
+        At = _incidence(pairs, n).T.tocsr()  # A^T (n, m)
     R = At @ np.ascontiguousarray((At @ Binv).T)  # A^T Q A (Q symmetric)
     g_f = -0.5 * _scatter(dh_over_h * e / s, pairs, n)
     v = g_f - R @ (K @ g_f)
@@ -630,6 +716,11 @@ class GPPreference:
         jitter: nugget added to the diagonal of ``K``. ``K`` is never inverted; the nugget keeps
             the prior proper when inputs coincide, so that the posterior density (and the KL of
             the active-learning criterion) is defined.
+        hyperprior: optional Gamma priors on the kernel's lengthscales and/or variances, e.g.
+            ``{"lengthscale": (2.4, 2.7)}`` (concentration, rate; natural units). With it the fit
+            maximises ``log Z + log p(theta)`` (MAP-II; an extension, the thesis maximises Eq.
+            2.12c alone); ``fit_info_["log_evidence"]`` still reports ``log Z``. A prior applies to
+            every hyperparameter whose name contains the key (:func:`hyperprior_log_density`).
     """
 
     def __init__(
@@ -644,6 +735,7 @@ class GPPreference:
         newton_tol: float = 1e-8,
         max_newton_iter: int = 100,
         jitter: float = 1e-8,
+        hyperprior: dict | None = None,
     ) -> None:
         if kernel is not None and not isinstance(kernel, Kernel):
             raise ConfigError(f"kernel must be a Kernel instance or None, got {type(kernel).__name__}.")
@@ -668,6 +760,7 @@ class GPPreference:
         if not (jitter >= 0.0):
             raise ConfigError(f"jitter must be non-negative, got {jitter}.")
         self.jitter = float(jitter)
+        self.hyperprior = _check_hyperprior(hyperprior)
         self.kernel_: Kernel | None = None
         self.noise_: float = self.noise
         self.X_train_: np.ndarray | None = None
@@ -744,13 +837,17 @@ class GPPreference:
             optimize: overrides the constructor's ``optimize`` for this call (e.g. ``False`` to
                 refit the posterior with the current hyperparameters kept).
 
-        Hyperparameters maximise Eq. 2.12c with L-BFGS-B on the analytic gradient, starting from
-        the current hyperparameters: those of the previous fit (same input dimension), else the
-        constructor's ``kernel`` (and ``noise``). Refits in a learning loop therefore start near
-        the optimum; build a new model for a fit that ignores history. Each evaluation solves
-        the Laplace problem warm-started from the previous evaluation's MAP. Results are stored in
-        ``kernel_``, ``noise_``, ``latent_`` and ``fit_info_`` (log_evidence, theta, noise,
-        n_newton (total Newton steps), n_evals, n_starts, converged, optimizer_message).
+        Hyperparameters maximise Eq. 2.12c on the analytic gradient, starting from the current
+        hyperparameters: those of the previous fit (same input dimension), else the constructor's
+        ``kernel`` (and ``noise``). Refits in a learning loop therefore start near the optimum;
+        build a new model for a fit that ignores history. The search is a bounded quasi-Newton
+        method; beyond ``2 * _SUBSET_PAIRS`` (256) preferences it runs coarse to fine on nested
+        subsets of the pairs (:meth:`_optimise`), because one evaluation costs ``O(m^3)``. Each
+        evaluation solves the Laplace problem warm-started from the previous evaluation's MAP.
+        Results are stored in ``kernel_``, ``noise_``, ``latent_`` and ``fit_info_`` (log_evidence,
+        theta, noise, n_newton (total Newton and chord steps on all pairs), n_evals (evidence
+        evaluations on all pairs), n_evals_subset (on subsets), n_starts, converged,
+        optimizer_message).
 
         Raises:
             InvalidData / InvalidPreference: bad inputs. ConfigError: restarts without ``rng``.
@@ -813,17 +910,20 @@ class GPPreference:
         return self
 
     def _optimise(self, kernel, Z, pairs, x0, bounds, rng, f_init, info, refit):
-        """L-BFGS-B on ``-log Z`` from each start; returns the best ``x`` and, when available,
-        the ``(state, K)`` already computed there.
+        """Maximise the evidence from each start; returns the best ``x`` and, when available, the
+        ``(state, K)`` already computed there.
 
-        Coarse to fine for ``m > 2 * _SUBSET_PAIRS``: every start is first optimised on an evenly
-        spread subset of the pairs (cheap, the cost being cubic in ``m``). The deterministic start
-        then continues on all pairs from its subset optimum (first fit; Newton starts from the
-        subset's MAP) or from the current hyperparameters (refit); a random start continues only
-        if its subset optimum beat the deterministic one's. On all pairs the coordinates are
-        scaled by the square root of the subset evidence's curvature (finite differences of its
-        gradient, ``P`` cheap evaluations), so that L-BFGS-B's first steps are well sized and its
-        stopping rules act on a well-scaled problem.
+        Up to ``2 * _SUBSET_PAIRS`` preferences: the bounded quasi-Newton search
+        (:func:`_minimise`) on ``-log Z`` from every start. Beyond, coarse to fine, because each
+        evaluation costs ``O(m^3)``: nested, evenly spread subsets of the pairs, each a quarter of
+        the next (at least ``_SUBSET_PAIRS``), down to one of at most ``2 * _SUBSET_PAIRS``. Every
+        start is optimised on the smallest; the deterministic start, and a random one whose
+        optimum there was better, then climb the levels. At each level the optimum of the level
+        below is the start, its MAP (extended by the prediction ``f = K a``) starts Newton, and
+        the Hessian of the level below (forward differences of its gradient, ``P`` cheap
+        evaluations) seeds the bounded quasi-Newton search (:func:`_bounded_quasi_newton`), which
+        then typically needs 3-5 evaluations. A refit starts the deterministic run on all pairs
+        from the current hyperparameters instead.
         """
         starts = [x0]
         if self.n_restarts > 0 and rng is not None:
@@ -831,41 +931,61 @@ class GPPreference:
                 raise ConfigError("random restarts need finite hyperparameter bounds.")
             starts += [rng.uniform(bounds[:, 0], bounds[:, 1]) for _ in range(self.n_restarts)]
         info["n_starts"] = len(starts)
-        n, m = Z.shape[0], pairs.shape[0]
-        runs = [(start, None, None) for start in starts]  # (start, Hessian estimate, a start)
-        if m > 2 * _SUBSET_PAIRS:
-            sub_pairs, sub_points = _pair_subset(pairs, _SUBSET_PAIRS)
-            screened = []
+        levels = _subset_levels(pairs, Z.shape[0])
+
+        created = []  # (level, objective): evaluations are counted once the search is over
+
+        def objective_at(level, f_warm=None, a_warm=None):
+            level_pairs, points = levels[level]
+            objective = _Evidence(self, kernel, Z if level == 0 else Z[points], level_pairs, f_warm, a_warm)
+            created.append((level, objective))
+            return objective
+
+        results = []  # (result, objective on all pairs)
+        if len(levels) == 1:
             for start in starts:
-                objective = _Evidence(self, kernel, Z[sub_points], sub_pairs, None)
-                res = _minimise(objective, start, bounds)
-                screened.append((res, objective))
-            best = int(np.argmin([res.fun for res, _ in screened]))
+                objective = objective_at(0, f_init)
+                results.append((_minimise(objective, start, bounds), objective))
+        else:
+            top = len(levels) - 1
+            screened = []
+            if not (refit and len(starts) == 1):  # a lone refit start needs no screening
+                for start in starts:
+                    objective = objective_at(top)
+                    screened.append((_minimise(objective, start, bounds), objective))
+            best = int(np.argmin([res.fun for res, _ in screened])) if screened else 0
             chosen = [0] if best == 0 or not np.isfinite(screened[best][0].fun) else [0, best]
-            runs = []
             for i in chosen:
-                res, objective = screened[i]
+                from_current = i == 0 and refit
+                if from_current:
+                    x, below, climb = np.clip(x0, bounds[:, 0], bounds[:, 1]), objective_at(1), [0]
+                else:
+                    res, below = screened[i]
+                    x = np.clip(np.asarray(res.x, dtype=float), bounds[:, 0], bounds[:, 1])
+                    climb = range(top - 1, -1, -1)
+                for level in climb:
+                    a_warm = None
+                    last = below.last
+                    if not from_current and last is not None and np.array_equal(last[0], x):
+                        a_warm = np.zeros(levels[level][1].shape[0])
+                        a_warm[np.searchsorted(levels[level][1], levels[level + 1][1])] = last[1].a
+                    # the evidence's curvature grows slowly with m (about m^(1/3) was measured);
+                    # the quasi-Newton updates correct what this estimate gets wrong
+                    growth = (levels[level][0].shape[0] / levels[level + 1][0].shape[0]) ** (1.0 / 3.0)
+                    hessian = _hessian_fd(below, x, bounds) * growth
+                    below = objective_at(level, f_init if level == 0 else None, a_warm)
+                    res = _bounded_quasi_newton(below, x, hessian, bounds)
+                    x = np.asarray(res.x, dtype=float)
+                results.append((res, below))
+        for level, objective in created:
+            if level == 0:
+                info["n_evals"] += objective.n_evals
+                info["n_newton"] += objective.n_newton
+            else:
                 info["n_evals_subset"] += objective.n_evals
-                x_sub = np.clip(np.asarray(res.x, dtype=float), bounds[:, 0], bounds[:, 1])
-                a_start = None
-                last = objective.last
-                if not (i == 0 and refit) and last is not None and np.array_equal(last[0], x_sub):
-                    a_start = np.zeros(n)
-                    a_start[sub_points] = last[1].a  # f = K a_start: the subset model's prediction
-                start = x0 if (i == 0 and refit) else x_sub
-                hessian = _hessian_fd(objective, start, bounds)
-                info["n_evals_subset"] += x0.size + (0 if start is x_sub else 1)
-                runs.append((start, hessian, a_start))
 
         best_x, best_val, best_solved, messages = None, np.inf, None, []
-        for start, hessian, a_start in runs:
-            objective = _Evidence(self, kernel, Z, pairs, f_init, a_start)
-            if hessian is None:
-                res = _minimise(objective, start, bounds)
-            else:
-                res = _bounded_quasi_newton(objective, start, hessian, bounds)
-            info["n_evals"] += objective.n_evals
-            info["n_newton"] += objective.n_newton
+        for res, objective in results:
             messages.append(str(res.message))
             if np.isfinite(res.fun) and res.fun < best_val:
                 best_x, best_val = np.asarray(res.x, dtype=float), float(res.fun)
@@ -956,6 +1076,7 @@ class GPPreference:
             "newton_tol": self.newton_tol,
             "max_newton_iter": self.max_newton_iter,
             "jitter": self.jitter,
+            "hyperprior": None if self.hyperprior is None else {k: list(v) for k, v in self.hyperprior.items()},
         }
 
     def to_dict(self) -> dict:
@@ -989,6 +1110,7 @@ class GPPreference:
             noise=p["noise"], fit_noise=p["fit_noise"], noise_bounds=tuple(p["noise_bounds"]),
             n_restarts=p["n_restarts"], standardize_x=p["standardize_x"], optimize=p["optimize"],
             newton_tol=p["newton_tol"], max_newton_iter=p["max_newton_iter"], jitter=p["jitter"],
+            hyperprior=p.get("hyperprior"),
         )
         fitted = d.get("fitted")
         if fitted:
@@ -1011,31 +1133,24 @@ class GPPreference:
 
 
 class _Evidence:
-    """``-log Z / m`` and its gradient at optimiser vectors ``x``, warm-started between calls.
+    """``-log Z`` and its gradient at optimiser vectors ``x`` for fixed data, warm-started between calls.
 
-    Each call starts Newton from the better (lower ``S``) of ``a_prev`` and a first-order
-    prediction of the new ``a`` (see :meth:`_predict_a`); the first call starts from ``f_init``
-    (one Newton step) or cold.
+    The MAP ``f`` moves little when the hyperparameters change (``a = K^-1 f`` moves a lot), so
+    each call starts with an undamped Newton step from the previous call's ``f`` and continues
+    with chord steps on that step's factorisation (:func:`_newton`): about two Cholesky
+    factorisations per call. The first call starts the same way from ``K a_init`` (a coarser
+    level's MAP) or ``f_init``, else cold. Calling again at the last ``x`` returns the cached
+    values. The gradient contracts the kernel derivatives with one weight matrix
+    (:func:`_gradient_weights`, ``Kernel._gradient_dot``) instead of building ``dK`` (n, n, P).
     """
 
     def __init__(self, model: GPPreference, kernel: Kernel, Z: np.ndarray, pairs: np.ndarray, f_init, a_init=None):
         self.model, self.kernel, self.Z, self.pairs, self.f_init = model, kernel, Z, pairs, f_init
         self.a_init = a_init
         self.last = None  # (x, state, K, -log Z, -gradient) of the latest successful evaluation
+        self._At = None  # A^T, built on first use
         self.n_evals = 0
         self.n_newton = 0
-
-    @staticmethod
-    def _predict_a(state: LaplaceState, K: np.ndarray, s: float) -> np.ndarray:
-        """First-order prediction of the MAP's ``a`` for a new covariance ``K`` and scale ``s``.
-
-        The MAP satisfies ``a = g(f) = A^T r(A f / s) / s`` with ``f = K a``. Linearising ``g``
-        at the previous MAP ``f0`` (``dg/df = -Gamma``) and keeping the previous
-        ``R = (I + Gamma K)^-1 Gamma`` gives ``a ~ g(f0) - R (K g(f0) - f0)``: exact to first order
-        in the change of ``K`` and ``s``, and free of any new factorisation.
-        """
-        g0 = _scatter(_probit_terms(_diff(state.f, state.pairs) / s)[1] / s, state.pairs, state.n_points)
-        return g0 - state.apply_R(K @ g0 - state.f)
 
     def evaluate(self, x: np.ndarray, eval_gradient: bool):
         """``(log Z, gradient or None, state, K, kernel)`` at ``x``."""
@@ -1045,13 +1160,19 @@ class _Evidence:
         K, _ = model._gram(k, self.Z, False)
         s = math.sqrt(2.0) * noise
         C = pair_cross_gram(K, pairs, pairs)
-        if self.last is not None and pairs.shape[0]:
-            prev = self.last[1]
-            f, a, S = _warm_start(K, C, pairs, s, None, [prev.a, self._predict_a(prev, K, s)])
+        f_only = False
+        if self.last is not None:
+            # the MAP f moves little with the hyperparameters (much less than a = K^-1 f does):
+            # start with a Newton step from the previous f
+            f, a, S, f_only = self.last[1].f, None, None, True
+        elif self.a_init is not None:
+            f, a, S, f_only = K @ self.a_init, None, None, True
+        elif self.f_init is not None:
+            f, a, S, f_only = self.f_init, None, None, True
         else:
-            f, a, S = _warm_start(K, C, pairs, s, self.f_init, [] if self.a_init is None else [self.a_init])
+            f, a, S = _start(K, pairs, s)
         if pairs.shape[0]:
-            state = _newton(K, C, pairs, noise, f, a, S, model.newton_tol, model.max_newton_iter)
+            state = _newton(K, C, pairs, noise, f, a, S, model.newton_tol, model.max_newton_iter, f_only=f_only)
         else:
             state = _prior_state(K.shape[0], noise)
         self.n_newton += state.n_iter
@@ -1059,13 +1180,17 @@ class _Evidence:
             return state.log_evidence, None, state, K, k
         if state.n_pairs == 0:
             return state.log_evidence, np.zeros(np.size(x)), state, K, k
-        G, noise_part = _gradient_weights(K, state, model.fit_noise)
+        if self._At is None:
+            self._At = _incidence(pairs, K.shape[0]).T.tocsr()
+        G, noise_part = _gradient_weights(K, state, model.fit_noise, self._At)
         grad = k._gradient_dot(self.Z, G)  # sum_ik dK_p[i, k] G[i, k] without the (n, n, P) tensor
         if noise_part is not None:
             grad = np.append(grad, noise_part)
         return state.log_evidence, grad, state, K, k
 
     def __call__(self, x: np.ndarray):
+        if self.last is not None and np.array_equal(self.last[0], x):
+            return self.last[3], self.last[4]
         self.n_evals += 1
         try:
             logz, grad, state, K, _ = self.evaluate(x, True)
@@ -1073,15 +1198,21 @@ class _Evidence:
             return np.inf, np.zeros_like(x)
         if not (np.isfinite(logz) and np.all(np.isfinite(grad))):
             return np.inf, np.zeros_like(x)
-        self.last = (np.array(x, dtype=float), state, K, -logz, -grad)
-        return -logz, -grad
+        value, grad = -logz, -grad
+        if self.model.hyperprior is not None:
+            log_p, grad_p = hyperprior_log_density(self.model.hyperprior, self.kernel.hyperparameter_names, x)
+            value, grad = value - log_p, grad - grad_p
+        self.last = (np.array(x, dtype=float), state, K, value, grad)
+        return value, grad
 
 
 def _minimise(objective: _Evidence, start: np.ndarray, bounds: np.ndarray):
-    return scipy.optimize.minimize(
-        objective, np.clip(start, bounds[:, 0], bounds[:, 1]), jac=True, method="L-BFGS-B",
-        bounds=bounds, options={"maxiter": 200},
-    )
+    """Bounded quasi-Newton from ``start`` without a Hessian estimate: ``H0 = max(|g0|_inf, 1) I``
+    makes the first step at most one unit of log-hyperparameter long."""
+    x = np.clip(np.asarray(start, dtype=float), bounds[:, 0], bounds[:, 1])
+    _, g0 = objective(x)
+    scale = float(np.max(np.abs(g0))) if np.all(np.isfinite(g0)) and g0.size else 1.0
+    return _bounded_quasi_newton(objective, x, np.eye(x.size) * max(scale, 1.0), bounds, _QN_SMALL_DECREASE_TOL)
 
 
 def _hessian_fd(objective: _Evidence, x: np.ndarray, bounds: np.ndarray, step: float = 0.1) -> np.ndarray:
@@ -1109,6 +1240,38 @@ def _positive_definite(H: np.ndarray) -> np.ndarray:
     return (vecs * np.maximum(vals, floor)) @ vecs.T
 
 
+def _projected_newton_direction(H, g, x, lo, hi) -> np.ndarray:
+    """Newton direction on the variables not held at a bound (P,).
+
+    A variable at a bound is held when its gradient points outwards, and also when the Newton
+    step of the others would push it outwards: projecting such a step afterwards would keep the
+    other components, which were computed assuming it moves, and spoil the direction.
+    """
+    held = ((x <= lo) & (g > 0)) | ((x >= hi) & (g < 0))
+    d = np.zeros_like(x)
+    for _ in range(x.size + 1):
+        free = ~held
+        d[:] = 0.0
+        if not np.any(free):
+            return d
+        d[free] = -np.linalg.solve(H[np.ix_(free, free)], g[free])
+        outwards = free & (((x <= lo) & (d < 0)) | ((x >= hi) & (d > 0)))
+        if not np.any(outwards):
+            return d
+        held |= outwards
+    return d
+
+
+def _bfgs_update(H: np.ndarray, step: np.ndarray, change: np.ndarray) -> np.ndarray:
+    """BFGS update of the Hessian estimate ``H`` with a secant pair; skipped unless
+    ``step^T change > 0`` (which keeps ``H`` positive definite)."""
+    curvature = float(step @ change)
+    if not curvature > 1e-10 * np.linalg.norm(step) * np.linalg.norm(change):
+        return H
+    Hs = H @ step
+    return H - np.outer(Hs, Hs) / float(step @ Hs) + np.outer(change, change) / curvature
+
+
 class _Result:
     def __init__(self, x, fun, message):
         self.x, self.fun, self.message = x, fun, message
@@ -1120,10 +1283,11 @@ def _bounded_quasi_newton(
 ) -> _Result:
     """Minimise ``objective`` in the box ``bounds`` by projected quasi-Newton steps from ``x0``.
 
-    Used for the expensive full-data evidence, where each evaluation counts and a good Hessian
-    estimate ``H0`` (from the subset evidence) is available; L-BFGS-B cannot take one. Variables
-    at a bound whose gradient points outwards are held fixed; the others take the Newton step
-    ``-H_FF^-1 g_F``, projected onto the box and backtracked (Armijo). ``H`` is kept positive
+    Each evaluation of the evidence costs ``O(m^3)``, and for the larger problems a good Hessian
+    estimate ``H0`` (from a subset's evidence) is available, which L-BFGS-B cannot take. Variables
+    at a bound are held fixed where moving them would leave the box
+    (:func:`_projected_newton_direction`); the others take the Newton step ``-H_FF^-1 g_F``,
+    projected onto the box and backtracked (Armijo). ``H`` is kept positive
     definite and refined by BFGS updates. Stops when the predicted decrease
     ``g_F^T H_FF^-1 g_F / 2`` falls below ``decrease_tol`` (nats), when no step decreases the
     objective, or after ``max_iter`` steps.
@@ -1136,13 +1300,10 @@ def _bounded_quasi_newton(
     H = _positive_definite(H0)
     message = f"stopped after {max_iter} iterations"
     for _ in range(max_iter):
-        fixed = ((x <= lo) & (g > 0)) | ((x >= hi) & (g < 0))
-        free = ~fixed
-        if not np.any(free):
+        d = _projected_newton_direction(H, g, x, lo, hi)
+        if not np.any(d):
             message = "converged: every variable at a bound"
             break
-        d = np.zeros_like(x)
-        d[free] = -np.linalg.solve(H[np.ix_(free, free)], g[free])
         predicted = -0.5 * float(g @ d)
         if predicted <= decrease_tol:
             message = f"converged: predicted decrease {predicted:.2g} <= {decrease_tol:g}"
@@ -1151,29 +1312,78 @@ def _bounded_quasi_newton(
         for _ in range(30):
             x_t = np.clip(x + t * d, lo, hi)
             f_t, g_t = objective(x_t)
-            if np.isfinite(f_t) and f_t <= f + _ARMIJO * float(g @ (x_t - x)):
+            if not np.isfinite(f_t):
+                t *= 0.25
+                continue
+            H = _bfgs_update(H, x_t - x, g_t - g)  # a rejected trial still measures curvature
+            slope = float(g @ (x_t - x))
+            if f_t <= f + _ARMIJO * slope:
                 accepted = True
                 break
-            t *= 0.25 if not np.isfinite(f_t) else 0.5
+            # minimiser of the quadratic through f, the slope and f_t, safeguarded
+            t *= min(max(-0.5 * slope / (f_t - f - slope), 0.1), 0.5)
         if not accepted:
             message = "stopped: no decrease along the quasi-Newton step"
             break
-        step, change = x_t - x, g_t - g
-        curvature = float(step @ change)
-        if curvature > 1e-10 * np.linalg.norm(step) * np.linalg.norm(change):
-            Hs = H @ step
-            H = H - np.outer(Hs, Hs) / float(step @ Hs) + np.outer(change, change) / curvature
         x, f, g = x_t, f_t, g_t
     return _Result(x, f, message)
 
 
-def _pair_subset(pairs: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
-    """``size`` evenly spread rows of ``pairs`` re-indexed into the points they use, and the
-    indices of those points."""
-    rows = np.unique(np.linspace(0, pairs.shape[0] - 1, size).round().astype(np.int64))
-    sub = pairs[rows]
-    points = np.unique(sub.ravel())
-    return np.searchsorted(points, sub), points
+def _subset_levels(pairs: np.ndarray, n: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Nested pair subsets for the coarse-to-fine search: ``[(pairs_l, points_l)]``, level 0
+    being all pairs on all ``n`` points; each further level holds an evenly spread quarter (at
+    least ``_SUBSET_PAIRS``) of the previous level's pairs, until at most ``2 * _SUBSET_PAIRS``
+    remain. ``points_l`` are the sorted indices of the points level ``l`` compares, and
+    ``pairs_l`` index into them."""
+    levels = [(pairs, np.arange(n))]
+    current = pairs  # in the original point indices
+    while current.shape[0] > 2 * _SUBSET_PAIRS:
+        size = max(current.shape[0] // 4, _SUBSET_PAIRS)
+        rows = np.unique(np.linspace(0, current.shape[0] - 1, size).round().astype(np.int64))
+        current = current[rows]
+        points = np.unique(current.ravel())
+        levels.append((np.searchsorted(points, current), points))
+    return levels
+
+
+_HYPERPRIOR_KEYS = ("lengthscale", "variance")
+
+
+def _check_hyperprior(hyperprior: Any) -> dict | None:
+    if hyperprior is None:
+        return None
+    if not isinstance(hyperprior, dict) or not hyperprior:
+        raise ConfigError(f"hyperprior must be None or a dict like {{'lengthscale': (2.4, 2.7)}}, got {hyperprior!r}.")
+    out = {}
+    for key, value in hyperprior.items():
+        if key not in _HYPERPRIOR_KEYS:
+            raise ConfigError(f"unknown hyperprior key {key!r}; valid: {', '.join(_HYPERPRIOR_KEYS)}.")
+        try:
+            concentration, rate = (float(v) for v in value)
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"hyperprior[{key!r}] must be (concentration, rate), got {value!r}.") from exc
+        if not (concentration > 0 and rate > 0 and math.isfinite(concentration) and math.isfinite(rate)):
+            raise ConfigError(f"hyperprior[{key!r}] needs a positive, finite concentration and rate, got {value!r}.")
+        out[key] = (concentration, rate)
+    return out
+
+
+def hyperprior_log_density(hyperprior: dict, names: list[str], x: Any) -> tuple[float, np.ndarray]:
+    """``log p(x)`` (up to a constant) and its gradient for log-space hyperparameters ``x``.
+
+    A Gamma(``alpha``, ``beta``) prior on a natural-unit value ``l = e^x`` is, as a density of
+    ``x``, ``alpha x - beta e^x + const`` (Jacobian included), with gradient ``alpha - beta e^x``.
+    It applies to the entries whose ``names`` contain a key of ``hyperprior``; entries beyond
+    ``names`` (``log sigma_n``) get none.
+    """
+    x = np.asarray(x, dtype=float)
+    log_p, grad = 0.0, np.zeros_like(x)
+    for i, name in enumerate(names):
+        for key, (alpha, beta) in hyperprior.items():
+            if key in name:
+                log_p += alpha * x[i] - beta * math.exp(x[i])
+                grad[i] += alpha - beta * math.exp(x[i])
+    return float(log_p), grad
 
 
 def predictive_preference(mean_diff: Any, var_diff: Any, noise: float) -> np.ndarray:

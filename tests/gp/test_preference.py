@@ -11,12 +11,18 @@ import pytest
 from scipy.special import log_ndtr, ndtr
 from scipy.stats import norm
 
+import prefgrasp_core.gp.preference as preference
 from prefgrasp_core.errors import ConfigError, InvalidData, InvalidPreference
-from prefgrasp_core.gp.kernels import SquaredExponential, kernel_from_spec
+from prefgrasp_core.gp.kernels import OptionKernel, SquaredExponential, additive_se, kernel_from_spec
 from prefgrasp_core.gp.preference import (
     GPPreference,
+    _bounded_quasi_newton,
+    _extend_cholesky,
     _probit_terms,
+    _subset_levels,
     check_pairs,
+    laplace_add_pairs,
+    laplace_evidence_gradient,
     laplace_posterior,
 )
 
@@ -314,3 +320,168 @@ def test_predictive_variance_shrinks_where_compared():
     assert var[:5].max() < var[8:].min()
     mean, _ = model.predict(X)
     assert np.all(np.diff(mean[:5]) < 0)
+
+
+# ---- fast paths: kernel contractions, low-rank updates, chord steps, optimiser -------------------
+@pytest.mark.parametrize(
+    "kernel",
+    [
+        SquaredExponential([0.7, 1.3, 2.0], 1.7),
+        SquaredExponential(0.9, 0.6, ard=False),
+        SquaredExponential([0.5, 1.5], 2.0, active_dims=[2, 1]),
+        additive_se(3),
+        OptionKernel(dim=0) * SquaredExponential([0.6, 1.4], 1.2, active_dims=[1, 2]),
+        SquaredExponential([0.7, 1.3, 2.0], 1.5) * SquaredExponential(2.0, 0.8, active_dims=[1]),
+    ],
+)
+def test_kernel_gradient_contraction_equals_the_tensor_contraction(kernel):
+    rng = np.random.default_rng(3)
+    X = rng.normal(size=(11, 3))
+    X[:, 0] = rng.integers(0, 2, size=11)
+    G = rng.normal(size=(11, 11))  # not symmetric: the contraction must not assume it
+    _, dK = kernel(X, eval_gradient=True)
+    want = np.tensordot(G, dK, axes=([0, 1], [0, 1]))
+    np.testing.assert_allclose(kernel._gradient_dot(X, G), want, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("fit_noise", [False, True])
+def test_model_gradient_without_tensor_equals_tensor_gradient(fit_noise):
+    rng = np.random.default_rng(9)
+    X, pairs = rng.uniform(0, 3, (16, 2)), _random_pairs(rng, 16, 35)
+    model = GPPreference(
+        kernel=additive_se(2), noise=0.8, fit_noise=fit_noise, optimize=False, jitter=1e-4, newton_tol=1e-13
+    ).fit(X, pairs)
+    _, grad = model.log_evidence(eval_gradient=True)
+    K, dK = model.kernel_(model.transform(X), eval_gradient=True)
+    K[np.diag_indices_from(K)] += 1e-4
+    want = laplace_evidence_gradient(K, dK, model.state_, noise_gradient=fit_noise)
+    np.testing.assert_allclose(grad, want, rtol=1e-8, atol=1e-10)
+
+
+def test_block_cholesky_extension_equals_direct_factor():
+    rng = np.random.default_rng(0)
+    F = rng.normal(size=(9, 9))
+    B = F @ F.T + np.eye(9)
+    L11 = np.linalg.cholesky(B[:6, :6])
+    L = _extend_cholesky(np.asfortranarray(L11), B[:6, 6:], B[6:, 6:])
+    np.testing.assert_allclose(L, np.linalg.cholesky(B), atol=1e-12)
+    assert L.flags.f_contiguous
+
+
+@pytest.mark.parametrize("n_before", [0, 25])
+def test_adding_pairs_equals_solving_from_scratch(n_before):
+    _, K, pairs = _small_problem(seed=4, m=30)
+    before = laplace_posterior(K, pairs[:n_before], 0.8, tol=1e-12)
+    new = np.array([[3, 7], [1, 2]])
+    after = laplace_add_pairs(K, before, new, tol=1e-12)
+    fresh = laplace_posterior(K, np.vstack([pairs[:n_before], new]), 0.8, tol=1e-12)
+    assert after.converged
+    np.testing.assert_array_equal(after.pairs, fresh.pairs)
+    np.testing.assert_allclose(after.f, fresh.f, atol=1e-9)
+    np.testing.assert_allclose(after.gram, fresh.gram, atol=1e-12)
+    assert after.logdet_B == pytest.approx(fresh.logdet_B, abs=1e-9)
+    assert after.log_evidence == pytest.approx(fresh.log_evidence, abs=1e-9)
+    from_a = laplace_posterior(K, fresh.pairs, 0.8, tol=1e-12, a_init=before.a)
+    assert after.n_factor == from_a.n_factor - 1  # the first factor was extended, not recomputed
+    assert laplace_add_pairs(K, after, np.zeros((0, 2), dtype=int)) is after
+
+
+def test_chord_steps_converge_to_the_newton_map_with_fewer_factorisations():
+    _, K, pairs = _small_problem(seed=5, n=30, m=80)
+    cold = laplace_posterior(K, pairs, 1.0, tol=1e-12)
+    K2 = K * 1.05  # a nearby covariance, as between two evidence evaluations
+    ref = laplace_posterior(K2, pairs, 1.0, tol=1e-12)
+    warm = laplace_posterior(K2, pairs, 1.0, tol=1e-12, f_init=cold.f)
+    np.testing.assert_allclose(warm.f, ref.f, atol=1e-8)
+    grad = _dense_laplace(K2, pairs, 1.0, warm.f)[3]
+    assert np.max(np.abs(grad)) < 1e-7
+    assert warm.n_factor < ref.n_factor
+    assert warm.n_iter > warm.n_factor - 1  # chord steps were taken between factorisations
+
+
+def test_B_inverse_is_the_symmetric_inverse():
+    _, K, pairs = _small_problem(seed=6)
+    st = laplace_posterior(K, pairs, 1.0)
+    B = np.eye(st.n_pairs) + st.sqrt_w[:, None] * st.gram * st.sqrt_w[None, :]
+    np.testing.assert_allclose(st.B_inverse(), np.linalg.inv(B), atol=1e-12)
+    rhs = np.arange(st.n_pairs, dtype=float)
+    np.testing.assert_allclose(st.B_solve(rhs), np.linalg.solve(B, rhs), atol=1e-10)
+    np.testing.assert_array_equal(np.triu(st.chol_B, 1), 0.0)
+
+
+def test_bounded_quasi_newton_finds_the_constrained_minimum():
+    H = np.array([[4.0, 1.0, -1.0], [1.0, 3.0, 0.5], [-1.0, 0.5, 2.0]])
+    c = np.array([3.0, -1.0, 0.5])
+
+    def objective(x):
+        return 0.5 * x @ H @ x - c @ x, H @ x - c
+
+    bounds = np.array([[-5.0, 0.5], [-5.0, 5.0], [-5.0, 5.0]])  # the unconstrained x_0 ~ 1.1 is cut at 0.5
+    res = _bounded_quasi_newton(objective, np.zeros(3), np.eye(3), bounds, decrease_tol=1e-14)
+    # KKT: x_0 at its upper bound, the free block stationary, and the gradient pushing outwards
+    x_free = np.linalg.solve(H[1:, 1:], c[1:] - H[1:, 0] * 0.5)
+    np.testing.assert_allclose(res.x, [0.5, *x_free], atol=1e-7)
+    assert objective(res.x)[1][0] < 0.0
+
+
+def test_subset_levels_are_nested_and_shrink():
+    rng = np.random.default_rng(0)
+    pairs = _random_pairs(rng, 900, 5000)
+    levels = _subset_levels(pairs, 900)
+    sizes = [lv[0].shape[0] for lv in levels]
+    assert sizes[0] == pairs.shape[0] and sizes[-1] <= 2 * preference._SUBSET_PAIRS
+    assert all(b <= max(a // 4 + 1, preference._SUBSET_PAIRS) and b < a for a, b in zip(sizes, sizes[1:]))
+    global_rows = {tuple(r) for r in pairs.tolist()}
+    for level_pairs, points in levels[1:]:
+        assert np.all(np.diff(points) > 0)
+        assert {tuple(r) for r in points[level_pairs].tolist()} <= global_rows
+    assert len(_subset_levels(pairs[: 2 * preference._SUBSET_PAIRS], 900)) == 1
+
+
+def test_coarse_to_fine_search_reaches_an_optimum_of_the_full_evidence(monkeypatch):
+    X, pairs = _oracle_data(np.random.default_rng(12), n=500, m=600)
+    fast = GPPreference().fit(X, pairs)
+    assert fast.fit_info_["n_evals_subset"] > 0 and fast.fit_info_["n_evals"] <= 10
+    _, grad = fast.log_evidence(eval_gradient=True)
+    lo, hi = fast.kernel_.bounds.T
+    interior = (fast.kernel_.theta > lo + 1e-3) & (fast.kernel_.theta < hi - 1e-3)
+    assert interior.any() and np.all(np.abs(grad[interior]) < 0.05)
+    monkeypatch.setattr(preference, "_SUBSET_PAIRS", 10_000)  # one level: optimise on all pairs
+    plain = GPPreference().fit(X, pairs)
+    assert plain.fit_info_["n_evals_subset"] == 0
+    # (this evidence has two local optima; the coarse-to-fine search found the better one)
+    assert fast.fit_info_["log_evidence"] >= plain.fit_info_["log_evidence"] - 1e-3
+    theta, logz = fast.kernel_.theta, fast.fit_info_["log_evidence"]
+    fast.fit(X, pairs)  # a plain refit from the coarse-to-fine optimum stays there
+    np.testing.assert_allclose(fast.kernel_.theta, theta, atol=0.05)
+    assert fast.fit_info_["log_evidence"] == pytest.approx(logz, abs=1e-3)
+
+
+def test_hyperprior_density_gradient_and_map_fit():
+    names = ["variance", "lengthscale_0", "lengthscale_1"]
+    prior = {"lengthscale": (2.4, 2.7), "variance": (1.5, 0.1)}
+    x = np.array([0.3, -0.4, 0.9])
+    log_p, grad = preference.hyperprior_log_density(prior, names, np.append(x, 0.2))  # + log noise: no prior
+    h = 1e-6
+    fd = [
+        (preference.hyperprior_log_density(prior, names, np.append(x + h * e, 0.2))[0]
+         - preference.hyperprior_log_density(prior, names, np.append(x - h * e, 0.2))[0]) / (2 * h)
+        for e in np.eye(3)
+    ]
+    np.testing.assert_allclose(grad[:3], fd, rtol=1e-7)
+    assert grad[3] == 0.0
+    # Gamma(alpha, beta) on l = e^x has the log-space density alpha x - beta e^x: its mode is log(alpha / beta)
+    want = 1.5 * 0.3 - 0.1 * math.exp(0.3) + 2.4 * (-0.4 + 0.9) - 2.7 * (math.exp(-0.4) + math.exp(0.9))
+    assert log_p == pytest.approx(want)
+
+    X, pairs = _oracle_data(np.random.default_rng(3), n=40, m=50)
+    plain = GPPreference().fit(X, pairs)
+    strong = GPPreference(hyperprior={"lengthscale": (400.0, 400.0)}).fit(X, pairs)  # mode ~1, sd ~5%
+    np.testing.assert_allclose(np.exp(strong.kernel_.theta[1:]), 1.0, atol=0.15)
+    assert np.max(np.abs(plain.kernel_.theta[1:])) > 0.5  # the evidence alone goes elsewhere
+    assert strong.fit_info_["log_evidence"] < plain.fit_info_["log_evidence"]
+    clone = GPPreference.from_dict(json.loads(json.dumps(strong.to_dict())))
+    assert clone.hyperprior == strong.hyperprior
+    for bad in [{"noise": (1.0, 1.0)}, {"lengthscale": (1.0, -1.0)}, {"lengthscale": 3.0}, {}]:
+        with pytest.raises(ConfigError):
+            GPPreference(hyperprior=bad)
