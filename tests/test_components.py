@@ -12,7 +12,7 @@ from prefgrasp_core.components.reward_models import (
 from prefgrasp_core.components.upper import GPUCB, GPUCBConfig, ucb_beta
 from prefgrasp_core.interfaces import GlobalContext, LocalContext, Query, Rollout
 from prefgrasp_core.testing import (
-    LowerPolicyChecks, PreferenceModelChecks, QuerySchemeChecks, RegressionModelChecks, UpperPolicyChecks,
+    CandidateGeneratorChecks, LowerPolicyChecks, OracleChecks, PreferenceModelChecks, QuerySchemeChecks, RegressionModelChecks, UpperPolicyChecks,
 )
 
 
@@ -112,3 +112,37 @@ def test_synthetic_oracle_is_noisy_but_seeded_per_query():
     assert answers == again
     noiseless = SyntheticOracle(_Task(), SyntheticOracleConfig(noise=0.0), seed=1)
     assert noiseless.ask(Query(id=0, first=a, second=b)) == "second"
+
+
+class _ToyTask:
+    """Just enough of a task for the candidate-generator and oracle checks."""
+
+    n_options = 2
+    context_dim = 1
+
+    def sample_global_context(self, rng):
+        return GlobalContext(key="c", features=np.array([float(rng.uniform(0, 1))]))
+
+    def candidates(self, context, option, n, rng):
+        return [LocalContext(s=context.features + 0.1 * rng.standard_normal(1)) for _ in range(n)]
+
+    def true_reward(self, r):
+        return float(r.outcome[0])
+
+
+class TestTaskCandidates(CandidateGeneratorChecks):
+    def make_generator(self):
+        from prefgrasp_core.components.candidates import TaskCandidates
+
+        return TaskCandidates()
+
+    def make_task(self):
+        return _ToyTask()
+
+
+class TestSyntheticOracle(OracleChecks):
+    def make_oracle(self):
+        return SyntheticOracle(_ToyTask(), SyntheticOracleConfig(noise=1.0), seed=3)
+
+    def make_query(self, query_id):
+        return Query(id=query_id, first=_rollout(0, 0.2 * query_id), second=_rollout(1, 0.5))

@@ -14,7 +14,9 @@ Expected failures are declared in ``expected_failures = {"test_name": "reason"}`
 """
 
 from .conformance import (
+    CandidateGeneratorChecks,
     ConformanceBase,
+    OracleChecks,
     LowerPolicyChecks,
     PreferenceModelChecks,
     QuerySchemeChecks,
@@ -26,6 +28,6 @@ from .conformance import (
 from .registries import isolated_registry
 
 __all__ = [
-    "ConformanceBase", "LowerPolicyChecks", "PreferenceModelChecks", "QuerySchemeChecks", "RegressionModelChecks",
+    "CandidateGeneratorChecks", "OracleChecks", "ConformanceBase", "LowerPolicyChecks", "PreferenceModelChecks", "QuerySchemeChecks", "RegressionModelChecks",
     "SimulatorChecks", "TaskChecks", "UpperPolicyChecks", "isolated_registry",
 ]

@@ -291,3 +291,50 @@ class QuerySchemeChecks(ConformanceBase):
 
     def test_no_candidates(self):
         assert self.make_scheme().partner(0, [], self._Learner(), np.random.default_rng(0)) is None
+
+
+class CandidateGeneratorChecks(ConformanceBase):
+    """Needs ``make_generator()`` and ``make_task()`` (a task whose contexts the generator understands)."""
+
+    def make_generator(self):
+        raise NotImplementedError
+
+    def make_task(self):
+        raise NotImplementedError
+
+    def test_candidates_are_valid_and_seeded(self):
+        gen, task = self.make_generator(), self.make_task()
+        ctx = task.sample_global_context(np.random.default_rng(0))
+        for k in range(task.n_options):
+            a = gen.generate(task, ctx, k, 4, np.random.default_rng(5))
+            b = gen.generate(task, ctx, k, 4, np.random.default_rng(5))
+            assert a and all(isinstance(c, LocalContext) and c.s.shape == (task.context_dim,) for c in a)
+            assert all(np.isfinite(c.matching_error) and c.matching_error >= 0 for c in a)
+            assert [c.s.tolist() for c in a] == [c.s.tolist() for c in b]
+
+    def test_zero_candidates_refused(self):
+        gen, task = self.make_generator(), self.make_task()
+        ctx = task.sample_global_context(np.random.default_rng(0))
+        with pytest.raises(InvalidData):
+            gen.generate(task, ctx, 0, 0, np.random.default_rng(0))
+
+
+class OracleChecks(ConformanceBase):
+    """Needs ``make_oracle()`` and ``make_query(id)`` returning a Query the oracle can answer without blocking."""
+
+    def make_oracle(self):
+        raise NotImplementedError
+
+    def make_query(self, query_id):
+        raise NotImplementedError
+
+    def test_answers_are_valid(self):
+        oracle = self.make_oracle()
+        for q in range(5):
+            assert oracle.ask(self.make_query(q)) in ANSWERS
+
+    def test_same_question_same_answer(self):
+        """A seeded oracle answers a replayed question as before (resume relies on it for synthetic oracles)."""
+        a = [self.make_oracle().ask(self.make_query(q)) for q in range(5)]
+        b = [self.make_oracle().ask(self.make_query(q)) for q in range(5)]
+        assert a == b
