@@ -146,3 +146,19 @@ class TestSyntheticOracle(OracleChecks):
 
     def make_query(self, query_id):
         return Query(id=query_id, first=_rollout(0, 0.2 * query_id), second=_rollout(1, 0.5))
+
+
+def test_information_gain_cache_gives_identical_values():
+    rng = np.random.default_rng(0)
+    X = rng.uniform(0, 1, (60, 2))
+    u = -((X - 0.3) ** 2).sum(1)
+    pairs = np.array([(i + 1, i) if u[i + 1] > u[i] else (i, i + 1) for i in range(40)])
+    m = GPPreferenceModel(2, GPPreferenceConfig(n_restarts=0)).fit(X[:50], pairs)
+    cached = [m.information_gain(X[:55], pairs, (52, j)) for j in range(30, 50)]
+    fresh = []
+    for j in range(30, 50):
+        m._before = None
+        fresh.append(m.information_gain(X[:55], pairs, (52, j)))
+    assert cached == fresh and all(g >= 0 for g in cached)
+    m.fit(X[:50], pairs[:-1])  # a refit invalidates the cache
+    assert m._before is None

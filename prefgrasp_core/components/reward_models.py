@@ -56,6 +56,7 @@ class GPPreferenceModel(PreferenceRewardModel):
         )
         self._X = np.zeros((0, input_dim))
         self._pairs = np.zeros((0, 2), dtype=np.int64)
+        self._before = None  # (X, pairs, K, state) of the last information-gain call: a query scheme asks many
 
     def _kernel(self) -> Kernel:
         if not self.option_dim:
@@ -79,6 +80,7 @@ class GPPreferenceModel(PreferenceRewardModel):
                 f_init = old
         self.model.fit(X, pairs, rng=rng, f_init=f_init, optimize=optimize and pairs.shape[0] > 0)
         self._X, self._pairs = X.copy(), pairs.copy()
+        self._before = None
 
     def _kernel_now(self) -> Kernel:
         return self.model.kernel_ if self.model.kernel_ is not None else self.model.kernel
@@ -108,13 +110,18 @@ class GPPreferenceModel(PreferenceRewardModel):
             else:
                 mean, cov = self.model.predict(Z, full_cov=True)
             return float(bald_information_gain(mean, cov, self.model.noise_))
-        K = self._gram(X)
-        state = None
-        n = self.n_train
-        if n and X.shape[0] >= n and np.array_equal(X[:n], self._X) and np.array_equal(pairs, self._pairs):
-            # the fitted MAP extended to new, not yet compared points (their a = K^-1 f is exactly 0)
-            a0 = np.concatenate([self.model.state_.a, np.zeros(X.shape[0] - n)])
-            state = laplace_posterior(K, pairs, self.model.noise_, a_init=a0)
+        cached = self._before
+        if cached is not None and np.array_equal(cached[0], X) and np.array_equal(cached[1], pairs):
+            K, state = cached[2], cached[3]
+        else:
+            K = self._gram(X)
+            state = None
+            n = self.n_train
+            if n and X.shape[0] >= n and np.array_equal(X[:n], self._X) and np.array_equal(pairs, self._pairs):
+                # the fitted MAP extended to new, not yet compared points (their a = K^-1 f is exactly 0)
+                a0 = np.concatenate([self.model.state_.a, np.zeros(X.shape[0] - n)])
+                state = laplace_posterior(K, pairs, self.model.noise_, a_init=a0)
+            self._before = (X.copy(), pairs.copy(), K, state)
         return float(expected_information_gain(K, pairs, self.model.noise_, tuple(candidate), state=state).value)
 
     def to_dict(self) -> dict[str, Any]:
