@@ -1,0 +1,179 @@
+"""Algorithm 2: candidates from synthetic contact databases on the grasping task's objects (no simulator needed)."""
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+import prefgrasp_candidates_icp.generator as generator_module
+import prefgrasp_candidates_icp.plugin as icp_plugin
+from prefgrasp_candidates_icp.generator import ICPCandidates, ICPConfig, templates_from_database
+from prefgrasp_core.errors import InvalidData
+from prefgrasp_core.scene.contact_db import ContactDatabase
+from prefgrasp_core.scene.contacts import GraspContacts
+from prefgrasp_core.testing import isolated_registry
+
+pytest.importorskip("prefgrasp_grasping")
+from prefgrasp_grasping.task import GraspingConfig, GraspingTask  # noqa: E402
+
+POWER = 1
+POS, YAW = (0.1, -0.05, 0.0), 0.6
+
+
+@pytest.fixture(scope="module")
+def task():
+    return GraspingTask(GraspingConfig(include_extras=False), simulator=object())
+
+
+@pytest.fixture(scope="module")
+def moved_task():
+    return GraspingTask(GraspingConfig(include_extras=False, object_pos=POS, object_yaw=YAW), simulator=object())
+
+
+def _side_grasp(obj, height, angle=0.0):
+    """Thumb and index on opposite sides of a cylinder-like object at ``height``, radial outward normals."""
+    r = obj.extents[0] / 2
+    u = np.array([np.cos(angle), np.sin(angle), 0.0])
+    return GraspContacts(("thumb_distal", "index_distal"), np.array([r * u + [0, 0, height], -r * u + [0, 0, height]]),
+                         np.array([u, -u]))
+
+
+@pytest.fixture(scope="module")
+def power_db(task):
+    db = ContactDatabase("power")
+    can, bottle = task.library.get("can"), task.library.get("bottle")
+    db.add(can, _side_grasp(can, 0.06))
+    db.add(can, _side_grasp(can, 0.08, 0.7))
+    db.add(bottle, _side_grasp(bottle, 0.07))
+    return db
+
+
+def _generator(db, **cfg):
+    return ICPCandidates(ICPConfig(n_patches=4, **cfg), databases={"power": db})
+
+
+def _object_frame(s, pos=(0, 0, 0), yaw=0.0):
+    c, si = np.cos(yaw), np.sin(yaw)
+    R = np.array([[c, -si, 0], [si, c, 0], [0, 0, 1.0]])
+    out = []
+    for p, n in ((s[0:3], s[3:6]), (s[6:9], s[9:12])):
+        out.append(((p - np.asarray(pos)) @ R, n @ R))
+    return out
+
+
+def _check_on_surface_outward(obj, cands, pos=(0, 0, 0), yaw=0.0):
+    """Largest distance of a candidate contact to the surface of the (single, convex) object, checking on the way
+    that each normal is outward: for a convex piece {x: n_f . x <= c_f}, max_f (n_f . x - c_f) is the signed
+    distance of a surface point to the boundary, and the face attaining it holds the point."""
+    (piece,) = obj.shapes
+    mesh = piece.to_trimesh()
+    normals = mesh.face_normals
+    offsets = np.einsum("ij,ij->i", normals, mesh.triangles[:, 0])
+    worst = 0.0
+    for c in cands:
+        for p, n in _object_frame(c.s, pos, yaw):
+            signed = normals @ p - offsets
+            worst = max(worst, abs(float(signed.max())))
+            assert abs(np.linalg.norm(n) - 1) < 1e-9
+            assert normals[np.argmax(signed)] @ n > 0.5  # outward, like the face the point lies on
+            assert np.max(normals @ (p + 0.003 * n) - offsets) > 0.002  # moving along n leaves the object
+    return worst
+
+
+def test_templates_from_database(power_db):
+    tpl = templates_from_database(power_db)
+    assert len(tpl) == 3
+    for t in tpl:
+        assert set(np.unique(t.finger)) == {0, 1} and t.contacts.shape == (2, 3)
+        assert t.inset > 0.02  # centroid between the opposite contacts, inside the object
+
+
+def test_candidates_on_surface_with_outward_normals(task, power_db):
+    jar = task.library.get("jar")
+    cands = _generator(power_db).generate(task, task.context_for(jar), POWER, 3, np.random.default_rng(0))
+    assert len(cands) == 3
+    worst = _check_on_surface_outward(jar, cands)
+    print(f"largest distance of a candidate contact to the jar's mesh: {worst * 1000:.4f} mm")
+    assert worst < 1e-4
+    assert [c.matching_error for c in cands] == sorted(c.matching_error for c in cands)
+
+
+def test_world_frame_follows_object_pose(moved_task, power_db):
+    can = moved_task.library.get("can")
+    cands = _generator(power_db).generate(moved_task, moved_task.context_for(can), POWER, 2, np.random.default_rng(1))
+    assert _check_on_surface_outward(can, cands, POS, YAW) < 1e-4
+
+
+def test_matching_the_demonstration_object_recovers_the_template(task, power_db):
+    """On the can itself the best match is near perfect and thumb/index sit on opposite sides (width = diameter)."""
+    can = task.library.get("can")
+    cands = ICPCandidates(ICPConfig(n_patches=6), databases={"power": power_db}).generate(
+        task, task.context_for(can), POWER, 1, np.random.default_rng(2))
+    best = cands[0]
+    width = np.linalg.norm(best.s[0:3] - best.s[6:9])
+    print(f"can: best d = {best.matching_error * 1000:.3f} mm, overlap {best.info['overlap']:.2f}, "
+          f"thumb-index width {width * 1000:.1f} mm (diameter 66 mm)")
+    # the can is symmetric: the template may slide around and along it, onto other samples of the same cloud, so d
+    # is at the level of the mean nearest-neighbour distance of a uniform sample, 0.5 / sqrt(density)
+    assert best.matching_error < 0.5 / np.sqrt(power_db.density) and best.info["overlap"] > 0.9
+    assert abs(width - 0.066) < 0.004
+    assert best.s[3:6] @ best.s[9:12] < -0.9  # opposing normals
+
+
+def test_wrong_object_matches_worse_than_right_one(task, power_db):
+    gen = _generator(power_db)
+    can, box = task.library.get("can"), task.library.get("matchbox")
+    d_can = gen.generate(task, task.context_for(can), POWER, 1, np.random.default_rng(4))[0].matching_error
+    d_box = gen.generate(task, task.context_for(box), POWER, 1, np.random.default_rng(4))[0].matching_error
+    print(f"best d: can {d_can * 1000:.3f} mm, matchbox {d_box * 1000:.3f} mm")
+    assert d_can < d_box
+
+
+def test_same_seed_same_candidates(task, power_db):
+    ctx = task.context_for(task.library.get("jar"))
+    a = _generator(power_db).generate(task, ctx, POWER, 3, np.random.default_rng(7))
+    b = _generator(power_db).generate(task, ctx, POWER, 3, np.random.default_rng(7))
+    c = _generator(power_db).generate(task, ctx, POWER, 3, np.random.default_rng(8))
+    assert all(np.array_equal(x.s, y.s) and x.matching_error == y.matching_error for x, y in zip(a, b))
+    assert not all(np.array_equal(x.s, y.s) for x, y in zip(a, c))
+
+
+def test_database_seeded_lazily_once_per_task(task, power_db, monkeypatch):
+    calls = []
+
+    def fake_seed(t, **kw):
+        calls.append(kw)
+        return {"pinch": ContactDatabase("pinch"), "power": power_db, "medium_wrap": ContactDatabase("medium_wrap")}
+
+    monkeypatch.setattr(generator_module.contact_db, "seed_from_demonstrations", fake_seed)
+    gen = ICPCandidates({"n_patches": 1, "seed": 5})
+    assert calls == []
+    ctx = task.context_for(task.library.get("can"))
+    gen.generate(task, ctx, POWER, 1, np.random.default_rng(0))
+    gen.generate(task, ctx, POWER, 1, np.random.default_rng(1))
+    assert calls == [{"seed": 5}]
+    with pytest.raises(InvalidData, match="no template"):
+        gen.generate(task, ctx, 0, 1, np.random.default_rng(0))  # the pinch database is empty
+
+
+def test_databases_loaded_from_directory(task, power_db, tmp_path):
+    power_db.save(tmp_path / "contacts_power")
+    gen = ICPCandidates({"n_patches": 1, "databases": str(tmp_path)})
+    c = gen.generate(task, task.context_for(task.library.get("can")), POWER, 1, np.random.default_rng(0))
+    assert len(c) == 1 and np.all(np.isfinite(c[0].s))
+
+
+def test_config_is_strict():
+    with pytest.raises(ValidationError):
+        ICPConfig(voxel_sise=0.002)
+    with pytest.raises(ValidationError):
+        ICPConfig(voxel_size=float("nan"))
+    with pytest.raises(ValidationError):
+        ICPConfig(n_patches=0)
+    with pytest.raises(ValidationError):
+        ICPConfig(patch_radius=-0.01)
+
+
+def test_plugin_registers_icp():
+    reg = isolated_registry([icp_plugin])
+    entry = reg["candidate_generators"].get("icp")
+    assert entry.load() is ICPCandidates and entry.config_model() is ICPConfig
