@@ -1,6 +1,6 @@
 """The MuJoCo backend through the core's simulator conformance checks."""
 
-from mujoco_grasp_helpers import side_omega
+from prefgrasp_core.testing.grasps import side_omega
 
 from prefgrasp_core.scene.grasp import GraspSetup
 from prefgrasp_core.scene.objects import default_library

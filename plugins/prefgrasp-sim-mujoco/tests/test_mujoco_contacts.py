@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from mujoco_grasp_helpers import grasp, side_omega, top_omega
+from prefgrasp_core.testing.grasps import grasp, side_omega, top_omega
 
 from prefgrasp_core.errors import InvalidRollout
 from prefgrasp_core.scene.contacts import CONTACT_KEYS, MAX_PER_LINK, MAX_POINTS, contacts_from_trajectory

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from mujoco_grasp_helpers import grasp, side_omega, top_omega
+from prefgrasp_core.testing.grasps import grasp, side_omega, top_omega
 
 from prefgrasp_core.errors import InvalidData, InvalidRollout
 from prefgrasp_core.scene.grasp import GraspSetup

@@ -7,7 +7,7 @@ import textwrap
 
 import numpy as np
 import pytest
-from mujoco_grasp_helpers import side_omega
+from prefgrasp_core.testing.grasps import side_omega
 
 from prefgrasp_core.scene.grasp import GraspSetup
 
@@ -35,7 +35,7 @@ def test_offscreen_rendering_does_not_change_physics(tmp_path):
     code = textwrap.dedent(f"""
         import sys, numpy as np
         sys.path.insert(0, {here!r})
-        from mujoco_grasp_helpers import side_omega
+        from prefgrasp_core.testing.grasps import side_omega
         from prefgrasp_core.scene.grasp import GraspSetup
         from prefgrasp_core.scene.objects import default_library
         from prefgrasp_sim_mujoco.backend import MujocoConfig, MujocoGraspSimulator

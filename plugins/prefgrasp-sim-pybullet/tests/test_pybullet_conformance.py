@@ -1,6 +1,6 @@
 """The PyBullet backend through the core's simulator conformance checks."""
 
-from pybullet_grasp_helpers import side_omega
+from prefgrasp_core.testing.grasps import side_omega
 
 from prefgrasp_core.scene.grasp import GraspSetup
 from prefgrasp_core.scene.objects import default_library

@@ -1,7 +1,7 @@
 """Contact points reported at the end of closing: on the touching links' surfaces and on the object's."""
 
 import numpy as np
-from pybullet_grasp_helpers import grasp, side_omega, top_omega
+from prefgrasp_core.testing.grasps import grasp, side_omega, top_omega
 
 from prefgrasp_core.scene.contacts import CONTACT_KEYS, MAX_PER_LINK, MAX_POINTS, contacts_from_trajectory
 from prefgrasp_core.scene.grasp import GraspSetup, Timings

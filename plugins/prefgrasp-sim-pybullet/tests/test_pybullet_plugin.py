@@ -3,7 +3,7 @@
 import numpy as np
 import pybullet
 import pytest
-from pybullet_grasp_helpers import top_omega
+from prefgrasp_core.testing.grasps import top_omega
 
 import prefgrasp_sim_pybullet.plugin as plugin
 from prefgrasp_core.errors import BackendError

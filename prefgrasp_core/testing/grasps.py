@@ -1,10 +1,16 @@
-"""Hand-fixed grasps on library objects (the same canonical grasps the grasping task scripts)."""
+"""Hand-fixed grasps on library objects for backend tests: every grasp backend is checked with the same grasps.
+
+Import it explicitly (``from prefgrasp_core.testing.grasps import side_omega``); it is not imported by
+``prefgrasp_core.testing`` itself, so the test kit stays free of the grasp scene for tasks that do not need it.
+"""
 
 import numpy as np
 
-from prefgrasp_core.scene.grasp import GraspSetup, make_omega, palm_quat_from_axes
-from prefgrasp_core.scene.hand import FINGER_Y, PALM_HALF
-from prefgrasp_core.scene.outcome import GraspSummary, lift_flag
+from ..scene.grasp import GraspSetup, make_omega, palm_quat_from_axes
+from ..scene.hand import FINGER_Y, PALM_HALF
+from ..scene.outcome import GraspSummary, lift_flag
+
+__all__ = ["side_omega", "top_omega", "grasp"]
 
 
 def side_omega(obj, height_frac=0.45, offset=0.015, gap=0.005, back=0.08, shift=(0.0, 0.0, 0.0)):
