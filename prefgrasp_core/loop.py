@@ -85,8 +85,7 @@ class HierarchicalLearner:
         self.upper = make("upper_policy", params("upper_policy"))
         self.query_scheme = make("query", params("query"))
         self.oracle = make("oracle", task=self.task, config=params("oracle"), seed=self.streams.oracle_seed,
-                           run_dir=run_dir) if _accepts_run_dir(components["oracle"][0]) else make(
-            "oracle", task=self.task, config=params("oracle"), seed=self.streams.oracle_seed)
+                           run_dir=run_dir)
         self._components = components
         self._params = params
         self._make = make
@@ -325,9 +324,6 @@ class HierarchicalLearner:
         pairs = np.asarray(self.pairs, dtype=np.int64).reshape(-1, 2)
         self.pref_model.fit(self._item_matrix(), pairs, rng=self.streams.fit, optimize=optimize)
 
-    def _rewards(self, k: int, items: list[int]) -> np.ndarray:
-        return self.outcome_reward(items)
-
     def _option_items(self, k: int) -> list[int]:
         return [i for i, it in enumerate(self.items) if it.option == k]
 
@@ -343,7 +339,7 @@ class HierarchicalLearner:
                 continue
             X = np.stack([np.concatenate([self.rollouts[self.items[i].rollout].local.s,
                                           self.rollouts[self.items[i].rollout].omega]) for i in items])
-            self.param_models[k].fit(X, self._rewards(k, items), rng=self.streams.fit)
+            self.param_models[k].fit(X, self.outcome_reward(items), rng=self.streams.fit)
         self.log.append("model_update", pairs=len(self.pairs), items=len(self.items),
                         fit=_plain_info(getattr(self.pref_model.model, "fit_info_", {})))
 
@@ -355,7 +351,7 @@ class HierarchicalLearner:
         S = np.stack([self.rollouts[self.items[i].rollout].local.s for i in items])
         W = np.stack([self.rollouts[self.items[i].rollout].omega for i in items])
         try:
-            info = self.policies[k].update(S, W, self._rewards(k, items))
+            info = self.policies[k].update(S, W, self.outcome_reward(items))
         except ModelFittingError as exc:
             info = {"error": str(exc)}
         self.log.append("policy_update", option=k, samples=len(items), info=_plain_info(info))
@@ -429,12 +425,3 @@ def _plain_info(info: Any) -> Any:
         return info.item()
     return info
 
-
-def _accepts_run_dir(entry) -> bool:
-    import inspect
-
-    try:
-        sig = inspect.signature(entry.load())
-    except (TypeError, ValueError):
-        return False
-    return "run_dir" in sig.parameters or any(p.kind == p.VAR_KEYWORD for p in sig.parameters.values())

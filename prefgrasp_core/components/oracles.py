@@ -25,7 +25,7 @@ class SyntheticOracleConfig(StrictModel):
 class SyntheticOracle(PreferenceOracle):
     durable_answers = False  # recomputed exactly from (seed, query number); flushed, not fsynced
 
-    def __init__(self, task, config: SyntheticOracleConfig | None = None, seed: int = 0):
+    def __init__(self, task, config: SyntheticOracleConfig | None = None, seed: int = 0, run_dir=None):
         self.task = task
         self.config = config or SyntheticOracleConfig()
         self.seed = int(seed)
