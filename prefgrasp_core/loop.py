@@ -248,6 +248,7 @@ class HierarchicalLearner:
         self.counts[k] += 1
         if not rollout.valid:
             return rollout
+        self.generator.observe(self.task, rollout)
         self.valid_since_update[k] += 1
         if not self.use_orm and self._z_scale is None:
             self._fix_z_scale()

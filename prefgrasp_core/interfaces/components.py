@@ -83,6 +83,11 @@ class CandidateGenerator(ABC):
     def _generate(self, task, context: GlobalContext, option: int, n: int, rng: np.random.Generator) -> list[LocalContext]:
         ...
 
+    def observe(self, task, rollout) -> None:
+        """Called by the learner after every executed, valid rollout (demonstrations and initial rollouts included,
+        and again for each rollout replayed on resume, in the same order), so a generator can learn from outcomes
+        (e.g. add the contacts of a successful grasp to a template database). Default: nothing."""
+
 
 class RewardModel(ABC):
     """A probabilistic reward model with a Gaussian predictive distribution."""

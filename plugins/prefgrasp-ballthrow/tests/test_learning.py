@@ -132,3 +132,16 @@ def test_infeasible_motions_are_resampled_and_never_executed(tmp_path, registry,
     assert right and all(not e["valid"] and "not executed" in e["info"]["error"] for e in right)
     assert not {e["index"] for e in right} & set(executed)
     assert any(e["type"] == "infeasible" for e in events)
+
+
+def test_candidate_generator_observes_every_valid_rollout_in_order(tmp_path, registry, monkeypatch):
+    from prefgrasp_core.components.candidates import TaskCandidates
+
+    seen = []
+    monkeypatch.setattr(TaskCandidates, "observe", lambda self, task, rollout: seen.append(rollout.index),
+                        raising=False)
+    cfg = dict(SHORT, rollouts=8, init={"type": "random", "rollouts": 4}, evaluation={"every": 8, "contexts": 4})
+    run_experiment(cfg, out=tmp_path / "r", progress=False)
+    events = read_events(tmp_path / "r" / "events.jsonl")
+    valid = [e["index"] for e in events if e["type"] == "rollout" and e["valid"]]
+    assert seen == valid and len(valid) == 16
