@@ -1,25 +1,11 @@
-"""Recording per-frame poses, and optional off-screen rendering that must not change the physics."""
+"""Optional off-screen rendering, which must not change the physics (recorded frames: the conformance checks)."""
 
 import os
 import subprocess
 import sys
 import textwrap
 
-import numpy as np
 import pytest
-from prefgrasp_core.testing.grasps import side_omega
-
-from prefgrasp_core.scene.grasp import GraspSetup
-
-
-def test_recorded_frames_follow_the_object(sim, library):
-    bottle = library.get("bottle")
-    traj = sim.execute(GraspSetup(bottle, "power"), side_omega(bottle), record=True)
-    f = traj.frames
-    assert f["bodies"][-1] == "object" and f["bodies"][0] == "palm" and len(f["bodies"]) == 17
-    assert f["poses"].shape == (len(f["times"]), 17, 7)
-    assert np.allclose(f["poses"][-1, -1, :3], traj["object_pos_lift"], atol=1e-6)
-    assert np.allclose(np.linalg.norm(f["poses"][:, :, 3:], axis=2), 1.0)
 
 
 def _osmesa_available() -> bool:
