@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from .errors import PrefGraspError
+from .errors import DependencyNotInstalled, PrefGraspError
 
 __all__ = ["main"]
 
@@ -51,24 +51,46 @@ def _cmd_plot(args) -> int:
     return 0
 
 
+def _requirement_status(entry) -> str:
+    """The DependencyNotInstalled message of a component whose requirements are missing, else "ok"."""
+    try:
+        entry.check_requirements()
+    except DependencyNotInstalled as exc:
+        return str(exc)
+    return "ok"
+
+
 def _cmd_plugins(args) -> int:
     from .known_plugins import load_known_plugins
     from .plugins import get_plugin_manager, get_registry
 
     registry = get_registry()
-    rows = [(e.kind, e.name, e.distribution, e.version or "-") for e in registry.all_entries()]
+    entries = registry.all_entries()
+    status = [_requirement_status(e) for e in entries]
+    header = ("kind", "name", "distribution", "version", "status")
+    rows = [(e.kind, e.name, e.distribution, e.version or "-", "ok" if st == "ok" else "missing dependency")
+            for e, st in zip(entries, status)]
+    installed = {e.distribution for e in entries}
+    missing = [p for p in load_known_plugins() if p.distribution not in installed]
     if args.json:
-        print(json.dumps([dict(zip(("kind", "name", "distribution", "version"), r)) for r in rows], indent=2))
+        out = [dict(zip(header, r), error=None if st == "ok" else st) for r, st in zip(rows, status)]
+        out += [{"kind": k, "name": n, "distribution": p.distribution, "version": None, "status": "not installed",
+                 "error": f"{p.distribution} is not installed. Install it with: {p.install}"}
+                for p in missing for k, names in p.provides.items() for n in names]
+        print(json.dumps(out, indent=2))
         return 0
-    width = [max(len(r[i]) for r in rows + [("kind", "name", "distribution", "version")]) for i in range(4)]
+    width = [max(len(r[i]) for r in rows + [header]) for i in range(len(header))]
     print("Installed components:")
-    for r in [("kind", "name", "distribution", "version")] + rows:
-        print("  " + "  ".join(c.ljust(w) for c, w in zip(r, width)))
+    for r in [header] + rows:
+        print("  " + "  ".join(c.ljust(w) for c, w in zip(r, width)).rstrip())
+    broken = [(e, st) for e, st in zip(entries, status) if st != "ok"]
+    if broken:
+        print("\nInstalled but not usable (DependencyNotInstalled):")
+        for e, st in broken:
+            print(f"  {e.kind}/{e.name}: {st}")
     failed = get_plugin_manager().failed
     for name, why in failed.items():
         print(f"  plugin {name!r} failed to load: {why}")
-    installed = {e.distribution for e in registry.all_entries()}
-    missing = [p for p in load_known_plugins() if p.distribution not in installed]
     if missing:
         print("\nKnown but not installed (registry.toml):")
         for p in missing:

@@ -243,7 +243,7 @@ def resolve_components(cfg: ExperimentConfig, registry) -> dict[str, tuple[Any, 
         try:
             entry = registry[kind].get(comp.type)
         except PluginNotFound as exc:
-            raise PluginNotFound(f"{field_name}.type: {exc}") from None
+            raise type(exc)(f"{field_name}.type: {exc}") from None  # keeps PluginNotInstalled
         model = entry.config_model()
         params = comp.params
         if model is not None:

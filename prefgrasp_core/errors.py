@@ -32,6 +32,11 @@ class DependencyNotInstalled(PrefGraspError, ImportError):
     """A registered component whose third-party requirement is missing."""
 
 
+class PluginNotInstalled(PluginNotFound, DependencyNotInstalled):
+    """A component that a known plugin (registry.toml) provides, whose distribution is not installed: both a name
+    that no installed plugin registers and a missing dependency, with the pip command that installs it."""
+
+
 class ConfigError(PrefGraspError, ValueError):
     """An experiment configuration that does not validate."""
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from importlib import metadata
 from typing import Any, Callable, Iterable
 
-from .errors import DependencyNotInstalled, PluginNotFound, PrefGraspError
+from .errors import DependencyNotInstalled, PluginNotFound, PluginNotInstalled, PrefGraspError
 
 __all__ = ["Entry", "Registry", "ComponentRegistry", "resolve_object"]
 
@@ -117,8 +117,10 @@ class Registry:
             msg += f" Did you mean {close[0]!r}?"
         known = self._known.get(name)
         if known:
-            msg += f" {name!r} is provided by {known['distribution']}: install it with `{known['install']}`."
-        elif self._known:
+            raise PluginNotInstalled(f"{self.kind[:-1]} {name!r} is provided by {known['distribution']}, which is not "
+                                     f"installed. Install it with: {known['install']}. Installed {self.kind}: "
+                                     f"{installed}.")
+        if self._known:
             msg += " Run `prefgrasp plugins --available` to see plugins that can be installed."
         raise PluginNotFound(msg)
 

@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 
 from prefgrasp_core import hookimpl
-from prefgrasp_core.errors import DependencyNotInstalled, PluginNotFound, PrefGraspError
+from prefgrasp_core.errors import DependencyNotInstalled, PluginNotFound, PluginNotInstalled, PrefGraspError
 from prefgrasp_core.known_plugins import load_known_plugins
 from prefgrasp_core.plugins import PluginManager
 from prefgrasp_core.testing import isolated_registry
@@ -38,9 +38,34 @@ def test_unknown_name_lists_installed_and_suggests(prefgrasp_registry):
 
 
 def test_known_but_uninstalled_plugin_says_how_to_install(prefgrasp_registry):
-    with pytest.raises(PluginNotFound) as exc:
+    with pytest.raises(PluginNotInstalled) as exc:
         prefgrasp_registry["tasks"].get("ballthrow")
+    assert isinstance(exc.value, DependencyNotInstalled) and isinstance(exc.value, PluginNotFound)
     assert "pip install plugins/prefgrasp-ballthrow" in str(exc.value)
+
+
+def test_uninstalled_backend_from_an_experiment_config(prefgrasp_use_registry, tmp_path):
+    """A config naming a backend whose plugin is known but not installed fails before anything runs."""
+    from prefgrasp_core.experiment import run_experiment
+
+    prefgrasp_use_registry()
+    cfg = {"name": "x", "rollouts": 1, "task": {"type": "grasping", "simulator": {"type": "sapien"}}}
+    with pytest.raises(DependencyNotInstalled, match="task.type: .*pip install plugins/prefgrasp-grasping"):
+        run_experiment(cfg, out=tmp_path / "run", progress=False)
+    assert not (tmp_path / "run" / "events.jsonl").exists()
+
+
+def test_plugins_command_reports_missing_dependencies_with_the_pip_command(prefgrasp_use_registry, capsys):
+    from prefgrasp_core.cli import main
+
+    prefgrasp_use_registry(_Plugin)
+    assert main(["plugins"]) == 0
+    out = capsys.readouterr().out
+    row = next(line for line in out.splitlines() if "needs-missing" in line and "(in-process)" in line)
+    assert "missing dependency" in row
+    assert "tasks/needs-missing: task 'needs-missing' (from (in-process)) needs 'definitely-not-installed-dist>=1'" in out
+    assert "Install it with: pip install definitely-not-installed-dist" in out
+    assert "always-first" in out and "ok" in next(line for line in out.splitlines() if "always-first" in line)
 
 
 def test_missing_dependency_gives_pip_command(prefgrasp_plugin_registry):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from grasping_test_helpers import REGISTRY, make_task
 
-from prefgrasp_core.errors import ConfigError, InvalidData, InvalidRollout, PluginNotFound
+from prefgrasp_core.errors import ConfigError, DependencyNotInstalled, InvalidData, InvalidRollout, PluginNotFound
 from prefgrasp_core.scene.grasp import GRASP_TYPES
 from prefgrasp_core.testing import TaskChecks
 from prefgrasp_grasping.task import KNOWN_OBJECTS, GraspingConfig, GraspingTask
@@ -139,6 +139,12 @@ def test_unknown_object_in_config_is_a_config_error():
 def test_unknown_simulator_names_the_installed_ones():
     with pytest.raises(PluginNotFound, match="mujoco"):
         GraspingTask(GraspingConfig(simulator={"type": "mujocoo"}), REGISTRY)
+
+
+def test_a_known_backend_that_is_not_installed_gives_the_pip_command():
+    """REGISTRY holds only mujoco: pybullet is a known plugin (registry.toml) that this registry lacks."""
+    with pytest.raises(DependencyNotInstalled, match=r"task.simulator.type: .*pip install plugins/prefgrasp-sim-pybullet"):
+        GraspingTask(GraspingConfig(simulator={"type": "pybullet"}), REGISTRY)
 
 
 def test_simulator_params_are_validated_by_the_backend_model():

@@ -31,7 +31,7 @@ import numpy as np
 from pydantic import Field, field_validator
 
 from prefgrasp_core.config import Component, StrictModel
-from prefgrasp_core.errors import ConfigError, InvalidData
+from prefgrasp_core.errors import ConfigError, InvalidData, PluginNotFound
 from prefgrasp_core.interfaces import GlobalContext, LocalContext, Rollout, Task
 from prefgrasp_core.scene.contacts import contacts_from_trajectory
 from prefgrasp_core.scene.grasp import (FINGER_TARGETS, GRASP_TYPES, START_PENETRATION_TOLERANCE, GraspSetup, Timings,
@@ -102,7 +102,10 @@ class GraspingTask(Task):
 
             registry = get_registry()
         spec = self.config.simulator
-        entry = registry["simulators"].get(spec.type)
+        try:
+            entry = registry["simulators"].get(spec.type)
+        except PluginNotFound as exc:  # PluginNotInstalled (a DependencyNotInstalled) for a known backend
+            raise type(exc)(f"task.simulator.type: {exc}") from None
         model = entry.config_model()
         params = spec.params
         if model is not None:
