@@ -131,6 +131,36 @@ def test_contexts_cover_the_configured_objects(task):
     assert {c.key for c in pinch} <= {"small_box", "small_cylinder"}
 
 
+FAMILIAR = ["dice", "marker_cap", "spool", "mug", "ball", "jar", "vase", "large_can", "book", "candle", "tube"]
+
+
+def test_random_demonstration_objects_are_configured_objects_of_the_type_and_seeded():
+    a = make_task(objects=FAMILIAR, demo_objects="random", demo_seed=1)
+    b = GraspingTask(GraspingConfig(objects=FAMILIAR, demo_objects="random", demo_seed=1), REGISTRY)
+    seen = set()
+    for k, gtype in enumerate(GRASP_TYPES):
+        objs = [o.name for o in a.demo_objects(gtype)]
+        assert len(set(objs)) == 2 and all(a.library.get(n).grasp_type == gtype and n in FAMILIAR for n in objs)
+        assert objs == [o.name for o in b.demo_objects(gtype)]
+        assert len(a.demonstrations(k)) == 12
+        seen |= {tuple(sorted(o.name for o in GraspingTask(GraspingConfig(
+            objects=FAMILIAR, demo_objects="random", demo_seed=seed), REGISTRY).demo_objects("power")))
+            for seed in range(6)}
+    assert len(seen) > 1  # the seed changes the assignment
+    assert "mug" not in {o.name for s in range(6) for o in GraspingTask(GraspingConfig(
+        objects=FAMILIAR, demo_objects="random", demo_seed=s), REGISTRY).demo_objects("power")}  # handle in the way
+
+
+def test_demonstration_objects_by_name_are_checked():
+    with pytest.raises(ConfigError, match="two objects of each grasp type"):
+        GraspingTask(GraspingConfig(objects=FAMILIAR, demo_objects=["dice", "jar"]), REGISTRY).demonstrations(0)
+    named = ["dice", "spool", "jar", "ball", "book", "tube"]
+    t = GraspingTask(GraspingConfig(objects=FAMILIAR, demo_objects=named), REGISTRY)
+    assert [o.name for o in t.demo_objects("pinch")] == ["dice", "spool"]
+    with pytest.raises(ConfigError, match="cannot be shown"):
+        t.demo_objects("power")  # two of the ball's side-grasp variants start inside it
+
+
 def test_unknown_object_in_config_is_a_config_error():
     with pytest.raises(ConfigError, match="Did you mean 'bottle'"):
         GraspingTask(GraspingConfig(objects=["botle"]), REGISTRY)

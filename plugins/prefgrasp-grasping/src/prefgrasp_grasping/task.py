@@ -10,8 +10,10 @@ change] is what preferences are about.
 * candidates: a geometric placeholder (contacts on the object's surface along the canonical approach of the type,
   at a random height and a small random yaw); ``matching_error`` is the relative mismatch of the contact width with
   the type's nominal aperture. ICP candidates (Algorithm 2) are a separate generator.
-* demonstrations: 12 per type, hand-fixed omega on the two known objects of that type (§4.2.2); the initial policy
-  of a type is the Gaussian of its demonstrations' omegas (mean, covariance + a diagonal floor).
+* demonstrations: 12 per type, six hand-fixed variants of omega on each of two objects of that type: the known ones
+  (§4.2.2) or, for familiar objects, two drawn at random from the configured objects of the type (§4.2.3), among
+  those on which all six variants can be shown (none starts inside the object); the initial policy of a type is the
+  Gaussian of its demonstrations' omegas (mean, covariance + a diagonal floor).
 * feasibility (§3.3.2): a cheap geometric check of the approach path (palm above the table, hand not inside the
   object or the table along pre-grasp -> grasp -> lift). A rollout whose hand would *start* inside the object or
   the table is not simulated (the protocol forbids it, see :mod:`prefgrasp_core.scene.grasp`): it comes back
@@ -25,7 +27,7 @@ change] is what preferences are about.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Any, Literal, Sequence
 
 import numpy as np
 from pydantic import Field, field_validator
@@ -63,6 +65,11 @@ class GraspingConfig(StrictModel):
     position_std_floor: float = Field(0.005, gt=0, description="m, added to the demos' position std")
     quat_std_floor: float = Field(0.03, gt=0, description="added to the demos' quaternion std")
     penetration_tolerance: float = Field(0.004, ge=0, description="m, hand-object/table overlap still feasible")
+    demo_objects: Literal["known", "random"] | list[str] = Field(
+        "known", description='objects the demonstrations are given on, two per grasp type: "known" (the library\'s '
+                             'known objects, §4.2.2), "random" (drawn from the configured objects of each type with '
+                             '`demo_seed`, §4.2.3: "assign objects used for initialization randomly") or a list of names')
+    demo_seed: int = Field(0, description='seed of demo_objects = "random"')
 
     @field_validator("objects")
     @classmethod
@@ -165,19 +172,56 @@ class GraspingTask(Task):
 
     # -- initialisation --------------------------------------------------------------------------------------------
     def demonstrations(self, option):
-        """12 hand-fixed grasps: six variants on each of the two known objects of the type (§4.2.2)."""
+        """12 hand-fixed grasps: six variants on each of the two demonstration objects of the type (§4.2.2)."""
         if option not in self._demos:
             gtype = GRASP_TYPES[option]
             base = np.asarray(self.config.object_pos, float)
             demos = []
-            for obj in self.library.known(gtype):
-                for params in DEMO_VARIANTS[gtype]:
-                    omega, s = scripted_grasp(gtype, **params).plan(self.placed(obj), base)
-                    demos.append((self.context_for(obj), LocalContext(s=s, info={"demo": params}), omega))
+            for obj in self.demo_objects(gtype):
+                demos += [(self.context_for(obj), LocalContext(s=s, info={"demo": params}), omega)
+                          for params, omega, s in self._demo_plans(obj)]
             if len(demos) != 12:
                 raise InvalidData(f"grasp type {gtype!r} has {len(demos)} demonstrations instead of 12")
             self._demos[option] = demos
         return list(self._demos[option])
+
+    def _demo_plans(self, obj: ObjectSpec) -> list[tuple[dict, np.ndarray, np.ndarray]] | None:
+        """The type's six scripted variants on ``obj`` (params, omega, s), or None if a demonstrator could not show
+        them all: a variant has no surface to aim at or would start inside the object."""
+        gtype, base, out = obj.grasp_type, np.asarray(self.config.object_pos, float), []
+        k = GRASP_TYPES.index(gtype)
+        for params in DEMO_VARIANTS[gtype]:
+            try:
+                omega, s = scripted_grasp(gtype, **params).plan(self.placed(obj), base)
+            except InvalidData:
+                return None
+            if self.starts_inside(self.context_for(obj), k, omega):
+                return None
+            out.append((params, omega, s))
+        return out
+
+    def demo_objects(self, grasp_type: str) -> list[ObjectSpec]:
+        """The two objects the type's demonstrations are given on (see ``demo_objects`` in the config)."""
+        choice = self.config.demo_objects
+        if choice == "known":
+            return self.library.known(grasp_type)
+        if choice != "random":
+            objs = [self.library.get(n) for n in choice]
+            mine = [o for o in objs if o.grasp_type == grasp_type]
+            if len(mine) != 2:
+                raise ConfigError(f"demo_objects must name two objects of each grasp type; {grasp_type!r} has "
+                                  f"{[o.name for o in mine]}")
+            if any(self._demo_plans(o) is None for o in mine):
+                raise ConfigError(f"demo_objects: the scripted demonstrations cannot be shown on {mine[0].name!r} or "
+                                  f"{mine[1].name!r} (a variant starts inside the object)")
+            return mine
+        rng = np.random.default_rng([self.config.demo_seed, GRASP_TYPES.index(grasp_type)])
+        pool = [o for o in self.objects if o.grasp_type == grasp_type]
+        picked = [o for o in (pool[i] for i in rng.permutation(len(pool))) if self._demo_plans(o) is not None][:2]
+        if len(picked) != 2:
+            raise ConfigError(f'demo_objects = "random" needs two configured {grasp_type} objects the scripted '
+                              f"demonstrations can be shown on; the configured ones are {[o.name for o in pool]}")
+        return picked
 
     def initial_policy(self, option):
         """Mean and covariance of the type's demonstration omegas, plus a diagonal floor (std floors of the config)."""
