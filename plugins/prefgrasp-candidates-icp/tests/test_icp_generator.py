@@ -7,44 +7,10 @@ from pydantic import ValidationError
 import prefgrasp_candidates_icp.generator as generator_module
 import prefgrasp_candidates_icp.plugin as icp_plugin
 from prefgrasp_candidates_icp.generator import ICPCandidates, ICPConfig, templates_from_database
+from icp_fixtures import POS, POWER, YAW
 from prefgrasp_core.errors import InvalidData
 from prefgrasp_core.scene.contact_db import ContactDatabase
-from prefgrasp_core.scene.contacts import GraspContacts
 from prefgrasp_core.testing import isolated_registry
-
-pytest.importorskip("prefgrasp_grasping")
-from prefgrasp_grasping.task import GraspingConfig, GraspingTask  # noqa: E402
-
-POWER = 1
-POS, YAW = (0.1, -0.05, 0.0), 0.6
-
-
-@pytest.fixture(scope="module")
-def task():
-    return GraspingTask(GraspingConfig(include_extras=False), simulator=object())
-
-
-@pytest.fixture(scope="module")
-def moved_task():
-    return GraspingTask(GraspingConfig(include_extras=False, object_pos=POS, object_yaw=YAW), simulator=object())
-
-
-def _side_grasp(obj, height, angle=0.0):
-    """Thumb and index on opposite sides of a cylinder-like object at ``height``, radial outward normals."""
-    r = obj.extents[0] / 2
-    u = np.array([np.cos(angle), np.sin(angle), 0.0])
-    return GraspContacts(("thumb_distal", "index_distal"), np.array([r * u + [0, 0, height], -r * u + [0, 0, height]]),
-                         np.array([u, -u]))
-
-
-@pytest.fixture(scope="module")
-def power_db(task):
-    db = ContactDatabase("power")
-    can, bottle = task.library.get("can"), task.library.get("bottle")
-    db.add(can, _side_grasp(can, 0.06))
-    db.add(can, _side_grasp(can, 0.08, 0.7))
-    db.add(bottle, _side_grasp(bottle, 0.07))
-    return db
 
 
 def _generator(db, **cfg):
@@ -177,3 +143,34 @@ def test_plugin_registers_icp():
     reg = isolated_registry([icp_plugin])
     entry = reg["candidate_generators"].get("icp")
     assert entry.load() is ICPCandidates and entry.config_model() is ICPConfig
+
+
+def test_a_wrap_without_the_thumb_gives_a_palm_index_template(task):
+    """Medium wraps hold with the palm and the curled fingertips, the thumb adducted: the palm takes the thumb's slot."""
+    from prefgrasp_core.scene.contacts import GraspContacts
+
+    rod = task.library.get("rod")
+    r = rod.extents[0] / 2
+    pts = np.array([[-r, 0, 0.06], [r, 0, 0.06], [0.7 * r, 0.7 * r, 0.06]])
+    nrm = pts / np.linalg.norm(pts, axis=1, keepdims=True) * [1, 1, 0]
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    wrap = GraspContacts(("palm", "index_distal", "middle_distal"), pts, nrm)
+    db = ContactDatabase("medium_wrap")
+    db.add(rod, wrap)
+    (tpl,) = templates_from_database(db)
+    assert np.allclose(tpl.contacts, pts[:2]) and np.allclose(tpl.normals, nrm[:2])
+    db_no_palm = ContactDatabase("medium_wrap")
+    db_no_palm.add(rod, GraspContacts(("index_distal", "middle_distal"), pts[1:], nrm[1:]))
+    assert templates_from_database(db_no_palm) == []
+
+
+def test_trimesh_engine_by_config_gives_candidates_like_kiss_icp(task, power_db):
+    from prefgrasp_candidates_icp.trimesh_engine import TrimeshRegistrar
+
+    can = task.context_for(task.library.get("can"))
+    gen = _generator(power_db, engine="trimesh")
+    assert isinstance(gen.registrar, TrimeshRegistrar)
+    a = gen.generate(task, can, POWER, 2, np.random.default_rng(0))
+    b = _generator(power_db).generate(task, can, POWER, 2, np.random.default_rng(0))
+    assert all(c.matching_error < 0.004 for c in a + b)
+    assert np.allclose(np.linalg.norm(a[0].s[0:3] - a[0].s[6:9]), np.linalg.norm(b[0].s[0:3] - b[0].s[6:9]), atol=0.01)

@@ -1,60 +1,71 @@
 """Candidate generator ``icp``: Algorithm 2 of the thesis (§3.3.1), estimation of grasp location candidates.
 
-For option k (grasp type), with the object's point cloud P (outer surface samples, object frame; the same cloud the
-contact database uses) and the type's contact templates C_1..C_M (contact parts of successful grasps that touched
-with thumb and index):
+For option k (grasp type) and the presented object, partial clouds p_i of the object's cloud P are matched by ICP
+against the type's contact templates C_1..C_M; the best template's mapped finger contacts give the local context
+s_i = [x_thumb, n_thumb, x_index, n_index] and its matching error d (:mod:`.matching`). s is returned in the world
+frame (the global context's features [x, y, z, yaw, ...] place the object); the n candidates of lowest d among
+max(n, ``n_patches``) patches are returned (ties: drawing order). ``info`` holds the match in the world frame
+(``mapped_contacts``, ``mapped_normals``, ``patch_centre``), the template-to-object ``pose`` (object frame), the
+pool entry ``patch`` and the ``template`` index.
 
-1. sample a partial cloud p_i ⊂ P: a random surface point c with outward normal n is moved ``patch_inset`` into
-   the object (c − h·n) and p_i holds the points of P within ``patch_radius`` of it. A two-finger template's
-   centroid lies inside the object, so the default inset and radius come from the templates themselves (median
-   depth of a template's centroid below its nearest point; largest template radius + 2 inlier radii);
-2. [d_ij, H_ij] = ICP(p_i, C_j) for every template (:class:`~.registration.Registrar`); j* = argmin_j d_ij;
-3. grasp part p̂_i = the points of P within the inlier radius of H_ij* C_j*, split by finger (each template point is
-   labelled with its nearest finger contact);
-4. s_i = [x_thumb, n_thumb, x_index, n_index]: the template's finger contact mapped by H_ij*, moved onto the finger's
-   grasp part (its nearest point there) and the normalised mean outward normal of P within the inlier radius of
-   that point. Deviation: the thesis takes the grasp part's centre; a centre of a curved part lies inside the object,
-   so the mapped contact is snapped to the surface instead. The mapped template normal is kept in ``info``.
+Templates (:mod:`.library`): the base databases -- loaded from ``databases`` (a directory
+:func:`~prefgrasp_core.scene.contact_db.save_databases` wrote), given to the constructor, or, on first use, seeded
+from the task's demonstrations (:func:`~prefgrasp_core.scene.contact_db.seed_from_demonstrations`, which executes
+them on the task's simulator), once per task -- plus, with ``learn_from_rollouts``, the contacts of successful
+rollouts the learner reports through :meth:`ICPCandidates.observe` (thesis Fig. 3.1: C^k is updated from successful
+grasps), refreshed every ``template_update_every`` successes of the type and capped at ``max_templates``.
+Demonstrations enter through the base databases only: an observed rollout that is one of the task's demonstrations
+(phase "init", same option, object and omega) is not added again -- loaded or given databases are assumed to hold
+them already too. Evaluation rollouts (phase "eval") are never learned from.
 
-s is returned in the world frame (the global context's features [x, y, z, yaw, ...] place the object); d = d_ij*.
-With ``n_patches`` > n, the n candidates of lowest d are returned (ties: sampling order).
+Caching (:mod:`.pool`): per (grasp type, object, template version) a pool of ``pool_size`` patches, matched lazily
+and each at most once; a call draws from it with the rng passed in. Equal in distribution to uncached Algorithm 2
+for one call (see :mod:`.pool`); a template refresh of a type drops that type's pools.
 
-Databases: loaded from ``databases`` (a directory :func:`~prefgrasp_core.scene.contact_db.save_databases` wrote)
-or, on first use, seeded from the task's demonstrations
-(:func:`~prefgrasp_core.scene.contact_db.seed_from_demonstrations`, which executes them on the task's simulator),
-once per task.
+Point clouds (``cloud``): "surface" -- P is the contact database's cloud of the object (uniform on its outer
+surface, the cloud the templates were cut from); "depth" -- P is the partial cloud a simulated depth camera sees of
+the object standing on the table (``prefgrasp_sim_mujoco.depth``, configured by ``depth_camera``), rendered once
+per object and pose; patch centres are then uniform over the seen points, and the grasp part and s come from the
+seen points too (a finger on an unseen side keeps its mapped template contact, see :mod:`.matching`). The
+templates stay cut from the surface clouds, so their matching error includes the template's unseen share.
 """
 
 from __future__ import annotations
 
 import weakref
-from dataclasses import dataclass
-from typing import Mapping
+import zlib
+from typing import Any, Literal, Mapping
 
 import numpy as np
-from pydantic import Field
-from scipy.spatial import cKDTree
+from pydantic import Field, model_validator
 
 from prefgrasp_core.config import StrictModel
 from prefgrasp_core.errors import InvalidData
-from prefgrasp_core.interfaces import CandidateGenerator, LocalContext
+from prefgrasp_core.interfaces import CandidateGenerator
 from prefgrasp_core.scene import contact_db
-from prefgrasp_core.scene.contact_db import ContactDatabase, ContactEntry
+from prefgrasp_core.scene.contact_db import ContactDatabase
 
-from .registration import MIN_POINTS, Registrar, transform
+from .clouds import depth_cloud_source, surface_cloud
+from .library import TemplateLibrary
+from .matching import ObjectCloud, match_patch, patch_geometry
+from .pool import CandidatePool, to_world
+from .registration import Registrar
+from .templates import FINGERS_OF_S, Template, templates_from_database
 
-__all__ = ["ICPConfig", "ICPCandidates", "Template", "templates_from_database"]
-
-FINGERS_OF_S = ("thumb", "index")
+__all__ = ["ICPConfig", "ICPCandidates", "Template", "templates_from_database", "FINGERS_OF_S"]
 
 
 class ICPConfig(StrictModel):
-    n_patches: int | None = Field(None, ge=1, description="partial clouds sampled per call (default: n; "
+    n_patches: int | None = Field(None, ge=1, description="partial clouds drawn per call (default: n; "
                                                           "more: the n of lowest matching error are kept)")
     patch_radius: float | None = Field(None, gt=0, description="m, radius of a partial cloud (default: from the "
                                                               "templates)")
     patch_inset: float | None = Field(None, ge=0, description="m, depth of the patch centre below the surface "
                                                              "(default: from the templates)")
+    engine: Literal["kiss-icp", "trimesh"] = Field("kiss-icp", description="registration engine: kiss-icp "
+                                                   "(coarse-to-fine voxel maps, robust kernel) or trimesh.registration.icp "
+                                                   "(plain point-to-point; voxel_size, levels and "
+                                                   "max_correspondence_distance do not apply)")
     voxel_size: float = Field(0.002, gt=0, description="m, finest kiss-icp voxel")
     levels: int = Field(3, ge=1, le=6, description="coarse-to-fine registration levels (voxel doubles each)")
     max_correspondence_distance: float | None = Field(None, gt=0, description="m, finest level (default 3 voxels)")
@@ -62,55 +73,40 @@ class ICPConfig(StrictModel):
     n_yaw_starts: int = Field(4, ge=1, description="starting poses rotated about the vertical")
     principal_starts: bool = Field(True, description="also start from the 4 principal-axis alignments")
     max_iterations: int = Field(100, ge=1)
-    max_templates: int | None = Field(None, ge=1, description="use at most this many templates (the first ones)")
+    max_templates: int | None = Field(24, ge=1, description="templates matched at most per grasp type: the base "
+                                                            "database's first, then the most recent learned ones "
+                                                            "(None: all)")
+    learn_from_rollouts: bool = Field(True, description="add the contacts of observed successful rollouts to "
+                                                        "their grasp type's templates")
+    template_update_every: int = Field(12, ge=1, description="successful rollouts of a type buffered before its "
+                                                             "templates (and candidate pools) are refreshed")
+    pool_size: int = Field(30, ge=1, description="patches cached per (grasp type, object, template version); "
+                                                 "should exceed max(n, n_patches)")
+    cloud: Literal["surface", "depth"] = Field("surface", description="object cloud the patches come from: the "
+                                                                       "whole outer surface, or a depth camera's view")
+    depth_camera: dict[str, Any] = Field(default_factory=dict, description="DepthCameraConfig fields of "
+                                                                           "prefgrasp_sim_mujoco.depth (cloud = depth)")
     databases: str | None = Field(None, description="directory of saved contact databases; default: seed from "
                                                     "the task's demonstrations on first use")
-    seed: int = Field(0, description="seed of the object point clouds of seeded databases (the candidates' "
-                                     "randomness is the rng passed in)")
+    seed: int = Field(0, ge=0, description="seed of the object point clouds of seeded databases and of the "
+                                           "candidate pools (each call's draw uses the rng passed in)")
+
+    @model_validator(mode="after")
+    def _camera_only_for_depth(self):
+        if self.depth_camera and self.cloud != "depth":
+            raise ValueError("depth_camera is set but cloud is 'surface': set cloud = 'depth' or drop depth_camera")
+        return self
 
 
-@dataclass(frozen=True)
-class Template:
-    """A contact template C_j: ``points`` (m, 3) object frame, ``finger`` (m,) index into FINGERS_OF_S (nearest
-    of thumb/index contact), and those fingers' contact points (2, 3) and outward normals (2, 3)."""
+class _TaskState:
+    """What the generator keeps per task: base databases, template libraries, pools, clouds, demonstrations."""
 
-    points: np.ndarray
-    finger: np.ndarray
-    contacts: np.ndarray
-    normals: np.ndarray
-    source: str
-
-    @property
-    def radius(self) -> float:
-        return float(np.linalg.norm(self.points - self.points.mean(axis=0), axis=1).max())
-
-    @property
-    def inset(self) -> float:
-        """Depth of the centroid below the template's nearest point (0 for a one-sided part)."""
-        return float(np.linalg.norm(self.points - self.points.mean(axis=0), axis=1).min())
-
-
-def templates_from_database(db: ContactDatabase) -> list[Template]:
-    """Templates of the entries where thumb and index touch and the part has at least MIN_POINTS points."""
-    out = []
-    for e in db:
-        t = _template(e)
-        if t is not None:
-            out.append(t)
-    return out
-
-
-def _template(e: ContactEntry) -> Template | None:
-    fc = [e.contacts.finger_contact(f) for f in FINGERS_OF_S]
-    if any(c is None for c in fc) or len(e.part_points) < MIN_POINTS:
-        return None
-    contacts = np.stack([c.point for c in fc])
-    normals = np.stack([c.normal for c in fc])
-    finger = np.argmin(np.linalg.norm(e.part_points[:, None, :] - contacts[None], axis=2), axis=1)
-    spread = np.linalg.svd(e.part_points - e.part_points.mean(axis=0), compute_uv=False)
-    if spread[1] < 1e-3 * spread[0]:
-        return None
-    return Template(e.part_points.copy(), finger, contacts, normals, e.object)
+    def __init__(self, dbs: Mapping[str, ContactDatabase]):
+        self.dbs = dbs
+        self.libraries: dict[str, TemplateLibrary] = {}
+        self.pools: dict[tuple[str, str], tuple[int, CandidatePool]] = {}
+        self.clouds: dict[tuple, ObjectCloud] = {}
+        self.demos: dict[int, list[tuple[str, np.ndarray]]] = {}
 
 
 def _world(features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -120,38 +116,91 @@ def _world(features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 class ICPCandidates(CandidateGenerator):
-    """Algorithm 2 (see the module docstring). ``databases`` {grasp type: ContactDatabase} may be given directly."""
+    """Algorithm 2 (see the module docstring). ``databases`` {grasp type: ContactDatabase} may be given directly;
+    they are never modified (learned contacts are kept apart, see :meth:`learned_databases`)."""
 
     def __init__(self, config: ICPConfig | dict | None = None, databases: Mapping[str, ContactDatabase] | None = None):
         if isinstance(config, dict):
             config = ICPConfig(**config)
         self.config = config or ICPConfig()
         c = self.config
-        self.registrar = Registrar(c.voxel_size, levels=c.levels,
-                                   max_correspondence_distance=c.max_correspondence_distance,
-                                   inlier_radius=c.inlier_radius, n_yaw=c.n_yaw_starts, principal=c.principal_starts,
-                                   max_iterations=c.max_iterations)
+        if c.engine == "trimesh":
+            from .trimesh_engine import TrimeshRegistrar
+
+            self.registrar = TrimeshRegistrar(c.inlier_radius or 2.0 * c.voxel_size, n_yaw=c.n_yaw_starts,
+                                              principal=c.principal_starts, max_iterations=c.max_iterations)
+        else:
+            self.registrar = Registrar(c.voxel_size, levels=c.levels,
+                                       max_correspondence_distance=c.max_correspondence_distance,
+                                       inlier_radius=c.inlier_radius, n_yaw=c.n_yaw_starts,
+                                       principal=c.principal_starts, max_iterations=c.max_iterations)
+        self._depth = depth_cloud_source(c.depth_camera) if c.cloud == "depth" else None
         self._given = dict(databases) if databases is not None else None
-        self._seeded: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-        self._templates: dict[int, list[Template]] = {}
-        self._trees: dict[tuple[int, str], cKDTree] = {}
+        self._states: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
-    # -- databases -----------------------------------------------------------------------------------------------
+    # -- databases and templates ---------------------------------------------------------------------------------
     def databases(self, task) -> Mapping[str, ContactDatabase]:
-        if self._given is not None:
-            return self._given
-        if self.config.databases is not None:
-            self._given = contact_db.load_databases(self.config.databases)
-            return self._given
-        if task not in self._seeded:
-            self._seeded[task] = contact_db.seed_from_demonstrations(task, seed=self.config.seed)
-        return self._seeded[task]
+        """The base databases {grasp type: ContactDatabase} (given, loaded, or seeded once per task)."""
+        return self._state(task).dbs
 
-    def templates(self, db: ContactDatabase) -> list[Template]:
-        if id(db) not in self._templates:
-            t = templates_from_database(db)
-            self._templates[id(db)] = t[: self.config.max_templates] if self.config.max_templates else t
-        return self._templates[id(db)]
+    def _state(self, task) -> _TaskState:
+        if task not in self._states:
+            if self._given is not None:
+                dbs = self._given
+            elif self.config.databases is not None:
+                dbs = self._given = contact_db.load_databases(self.config.databases)
+            else:
+                dbs = contact_db.seed_from_demonstrations(task, seed=self.config.seed)
+            self._states[task] = _TaskState(dbs)
+        return self._states[task]
+
+    def _library(self, task, gtype: str) -> TemplateLibrary:
+        state = self._state(task)
+        if gtype not in state.libraries:
+            c = self.config
+            state.libraries[gtype] = TemplateLibrary(gtype, state.dbs.get(gtype), max_templates=c.max_templates,
+                                                     update_every=c.template_update_every, seed=c.seed)
+        return state.libraries[gtype]
+
+    def templates(self, task, grasp_type: str) -> list[Template]:
+        """The templates of ``grasp_type`` in use now (base, then learned)."""
+        return self._library(task, grasp_type).templates
+
+    def learned_databases(self, task) -> dict[str, ContactDatabase]:
+        """{grasp type: database of the learned entries whose templates are in use} (for saving or inspection)."""
+        return {g: lib.learned for g, lib in self._state(task).libraries.items()}
+
+    # -- learning ------------------------------------------------------------------------------------------------
+    def observe(self, task, rollout) -> None:
+        """Buffer the contacts of a successful, valid, non-demonstration, non-evaluation rollout for its grasp
+        type's templates (see the module docstring); anything else is ignored."""
+        if not (self.config.learn_from_rollouts and rollout.valid and rollout.success):
+            return
+        if rollout.phase == "eval" or self._is_demonstration(task, rollout):
+            return
+        names = tuple(task.option_names)
+        if not 0 <= rollout.option < len(names):
+            raise InvalidData(f"rollout {rollout.index} has option {rollout.option}, not one of the task's grasp "
+                              f"types {names}")
+        gtype = names[rollout.option]
+        if self._library(task, gtype).add_rollout(rollout, task.object_for(rollout.context)):
+            state = self._state(task)
+            for key in [k for k in state.pools if k[0] == gtype]:
+                del state.pools[key]
+
+    def _is_demonstration(self, task, rollout) -> bool:
+        if rollout.phase != "init":
+            return False
+        state = self._state(task)
+        if rollout.option not in state.demos:
+            try:
+                demos = task.demonstrations(rollout.option)
+            except InvalidData:  # a task without demonstrations
+                demos = []
+            state.demos[rollout.option] = [(ctx.key, np.asarray(w, float)) for ctx, _, w in demos]
+        omega = np.asarray(rollout.omega, float)
+        return any(key == rollout.context.key and w.shape == omega.shape and np.array_equal(w, omega)
+                   for key, w in state.demos[rollout.option])
 
     # -- Algorithm 2 ---------------------------------------------------------------------------------------------
     def _generate(self, task, context, option, n, rng):
@@ -159,76 +208,58 @@ class ICPCandidates(CandidateGenerator):
         if not 0 <= option < len(names):
             raise InvalidData(f"option {option} is not one of the task's {len(names)} grasp types {names}")
         gtype = names[option]
-        dbs = self.databases(task)
-        if gtype not in dbs:
-            raise InvalidData(f"no contact database for grasp type {gtype!r} (have {sorted(dbs)})")
-        db = dbs[gtype]
-        templates = self.templates(db)
-        if not templates:
-            raise InvalidData(f"the contact database of grasp type {gtype!r} holds no template with thumb and index "
-                              "contacts: no successful demonstration of that type to match against")
+        state = self._state(task)
+        lib = self._library(task, gtype)
+        if lib.base is None and not lib.templates:
+            raise InvalidData(f"no contact database for grasp type {gtype!r} (have {sorted(state.dbs)}) and no "
+                              "template learned yet")
+        if not lib.templates:
+            raise InvalidData(f"the contact database of grasp type {gtype!r} holds no template with thumb (or palm) and index "
+                              "contacts: no successful demonstration of that type to match against"
+                              + (f" ({lib.pending} learned successes wait for the next refresh)" if lib.pending
+                                 else ""))
         obj = task.object_for(context)
-        P, N = db.object_cloud(obj)
-        key = (id(db), obj.name)
-        if key not in self._trees:
-            self._trees[key] = cKDTree(P)
-        tree = self._trees[key]
-        r = self.registrar.inlier_radius
-        radius = self.config.patch_radius or max(t.radius for t in templates) + 2 * r
-        inset = self.config.patch_inset
-        if inset is None:
-            inset = float(np.median([t.inset for t in templates]))
-        R_w, t_w = _world(context.features)
-
-        found = []
-        for i in range(max(n, self.config.n_patches or n)):
-            k = int(rng.integers(len(P)))
-            centre = P[k] - inset * N[k]
-            idx = tree.query_ball_point(centre, radius)
-            if len(idx) < MIN_POINTS:
-                continue
-            patch = P[np.sort(idx)]
-            try:
-                target = self.registrar.target(patch, f"patch {i} of {obj.name!r}")
-            except InvalidData:
-                continue
-            matches = [self.registrar.register(t.points, target) for t in templates]
-            j = int(np.argmin([m.error for m in matches]))
-            cand = self._candidate(templates[j], matches[j], P, N, tree, R_w, t_w)
-            if cand is not None:
-                cand.info.update({"patch": i, "patch_centre": centre.tolist(), "template": j})
-                found.append((cand.matching_error, i, cand))
-        if not found:
+        pool = self._pool(state, option, gtype, lib, obj, context)
+        drawn = pool.draw(max(n, self.config.n_patches or n), rng)
+        if not drawn:
+            radius, _ = self._patch_geometry(lib)
             raise InvalidData(f"no partial cloud of {obj.name!r} was large enough to match (patch radius "
-                              f"{radius:.3f} m): increase patch_radius or the database's point density")
-        found.sort(key=lambda x: (x[0], x[1]))
-        return [c for _, _, c in found[:n]]
+                              f"{radius:.3f} m, {len(pool)} patches tried): increase patch_radius or the cloud's "
+                              "point density")
+        best = sorted(range(len(drawn)), key=lambda r: (drawn[r][1].error, r))[:n]
+        R_w, t_w = _world(context.features)
+        return [to_world(drawn[r][1], drawn[r][0], R_w, t_w) for r in best]
 
-    def _candidate(self, tpl: Template, match, P, N, tree, R_w, t_w) -> LocalContext | None:
-        r = self.registrar.inlier_radius
-        H = match.pose
-        moved = transform(H, tpl.points)
-        mapped_contacts = transform(H, tpl.contacts)
-        mapped_normals = tpl.normals @ H[:3, :3].T
-        s = []
-        for f in range(len(FINGERS_OF_S)):
-            near = tree.query_ball_point(moved[tpl.finger == f], r)
-            part = np.unique(np.concatenate([np.asarray(a, int) for a in near])) if len(near) else np.zeros(0, int)
-            if part.size == 0:  # the finger's template points found no surface: fall back to the nearest point
-                _, nearest = tree.query(mapped_contacts[f])
+    def _patch_geometry(self, lib: TemplateLibrary) -> tuple[float, float]:
+        return patch_geometry(lib.templates, self.registrar.inlier_radius, self.config.patch_radius,
+                              self.config.patch_inset)
+
+    def _cloud_key(self, lib: TemplateLibrary, obj, context) -> tuple:
+        if self._depth is not None:
+            return ("depth", obj.name, tuple(float(v) for v in context.features[:4]))
+        db = lib.base if lib.base is not None else lib.learned
+        return ("surface", obj.name, db.density, db.seed)
+
+    def _cloud(self, state: _TaskState, key: tuple, lib: TemplateLibrary, obj) -> ObjectCloud:
+        if key not in state.clouds:
+            if self._depth is not None:
+                pose = key[2]
+                state.clouds[key] = self._depth(obj, pose[:3], pose[3])
             else:
-                nearest = part[np.argmin(np.linalg.norm(P[part] - mapped_contacts[f], axis=1))]
-            x = P[nearest]
-            around = tree.query_ball_point(x, r)
-            nrm = N[around].sum(axis=0) if around else N[nearest]
-            norm = np.linalg.norm(nrm)
-            nrm = nrm / norm if norm > 1e-9 else N[nearest]
-            s += [R_w @ x + t_w, R_w @ nrm]
-        s = np.concatenate(s)
-        if not np.all(np.isfinite(s)):
-            return None
-        info = {"overlap": match.overlap, "mean_distance": match.mean_distance,
-                "template_object": tpl.source, "pose": H.tolist(),
-                "mapped_contacts": (mapped_contacts @ R_w.T + t_w).tolist(),
-                "mapped_normals": (mapped_normals @ R_w.T).tolist()}
-        return LocalContext(s=s, matching_error=float(match.error), info=info)
+                state.clouds[key] = surface_cloud(lib.base if lib.base is not None else lib.learned, obj)
+        return state.clouds[key]
+
+    def _pool(self, state: _TaskState, option: int, gtype: str, lib: TemplateLibrary, obj, context) -> CandidatePool:
+        cloud_key = self._cloud_key(lib, obj, context)
+        key = (gtype,) + cloud_key
+        cached = state.pools.get(key)
+        if cached is not None and cached[0] == lib.version:
+            return cached[1]
+        cloud = self._cloud(state, cloud_key, lib, obj)
+        templates = list(lib.templates)
+        radius, inset = self._patch_geometry(lib)
+        stream = np.random.default_rng([self.config.seed, zlib.crc32(obj.name.encode()), option, lib.version])
+        centres = stream.integers(len(cloud.points), size=self.config.pool_size)
+        pool = CandidatePool(centres, lambda c: match_patch(cloud, c, templates, self.registrar, radius, inset))
+        state.pools[key] = (lib.version, pool)
+        return pool

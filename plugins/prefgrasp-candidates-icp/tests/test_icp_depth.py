@@ -1,0 +1,90 @@
+"""cloud = "depth": patches from a simulated depth camera's partial cloud (the MuJoCo plugin), templates from the
+surface clouds; a finger on an unseen side keeps the mapped template contact."""
+
+import ctypes.util
+import sys
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+from icp_fixtures import POWER, side_grasp
+from prefgrasp_candidates_icp.generator import ICPCandidates, ICPConfig
+from prefgrasp_candidates_icp.matching import ObjectCloud, match_patch
+from prefgrasp_candidates_icp.registration import Match
+from prefgrasp_candidates_icp.templates import templates_from_database
+from prefgrasp_core.errors import ConfigError, DependencyNotInstalled
+from prefgrasp_core.scene.contact_db import ContactDatabase
+
+CAMERA = {"views": 2, "width": 96, "height": 72, "distance": 0.3}
+
+
+def _has_depth_camera() -> bool:
+    try:
+        import prefgrasp_sim_mujoco.depth  # noqa: F401
+    except ImportError:
+        return False
+    return ctypes.util.find_library("OSMesa") is not None
+
+
+def test_depth_needs_the_mujoco_plugin(monkeypatch):
+    monkeypatch.setitem(sys.modules, "prefgrasp_sim_mujoco.depth", None)  # import fails as if not installed
+    with pytest.raises(DependencyNotInstalled, match="pip install prefgrasp-sim-mujoco"):
+        ICPCandidates({"cloud": "depth"})
+
+
+def test_depth_camera_config_is_checked():
+    with pytest.raises(ValidationError, match="cloud = 'depth'"):
+        ICPConfig(depth_camera={"views": 2})
+    if _has_depth_camera():
+        with pytest.raises(ConfigError, match="depth_camera"):
+            ICPCandidates({"cloud": "depth", "depth_camera": {"viewz": 2}})
+
+
+class _FixedMatch:
+    """A registrar stand-in that reports the identity pose (the template exactly where it was recorded)."""
+
+    inlier_radius = 0.004
+
+    def target(self, points, name):
+        return points
+
+    def register(self, source, target):
+        return Match(np.eye(4), 0.001, 0.001, 0.5)
+
+
+def test_a_finger_on_an_unseen_side_keeps_the_mapped_contact(task):
+    can = task.library.get("can")
+    db = ContactDatabase("power")
+    db.add(can, side_grasp(can, 0.06))  # thumb at +x, index at -x
+    (tpl,) = templates_from_database(db)
+    P, N = db.object_cloud(can)
+    seen = np.linalg.norm(P - tpl.contacts[0], axis=1) > 0.025  # the thumb's side is not in the cloud
+    centre = int(np.argmin(np.linalg.norm(P[seen] - tpl.contacts[1], axis=1)))
+    partial = match_patch(ObjectCloud("can", P[seen], N[seen], partial=True), centre, [tpl], _FixedMatch(), 0.05, 0.03)
+    assert partial.info["unseen"] == ["thumb"]
+    assert np.allclose(partial.s[0:3], tpl.contacts[0]) and np.allclose(partial.s[3:6], tpl.normals[0])
+    assert np.linalg.norm(partial.s[6:9] - tpl.contacts[1]) < 0.004  # the index is snapped onto the cloud
+    whole = match_patch(ObjectCloud("can", P[seen], N[seen]), centre, [tpl], _FixedMatch(), 0.05, 0.03)
+    assert "unseen" not in whole.info and np.linalg.norm(whole.s[0:3] - tpl.contacts[0]) > 0.02  # nearest point
+
+
+@pytest.mark.skipif(not _has_depth_camera(), reason="needs the MuJoCo plugin and libOSMesa")
+def test_depth_candidates_match_like_surface_ones(task, power_db):
+    from prefgrasp_sim_mujoco.depth import depth_cloud
+
+    can = task.library.get("can")
+    ctx = task.context_for(can)
+    found = {}
+    for cloud, camera in (("surface", {}), ("depth", CAMERA)):
+        gen = ICPCandidates(ICPConfig(n_patches=4, cloud=cloud, depth_camera=camera), databases={"power": power_db})
+        found[cloud] = gen.generate(task, ctx, POWER, 1, np.random.default_rng(0))[0]
+    surface, depth = found["surface"], found["depth"]
+    width = np.linalg.norm(depth.s[0:3] - depth.s[6:9])
+    print(f"can: best d {surface.matching_error * 1000:.3f} mm (surface cloud), {depth.matching_error * 1000:.3f} mm "
+          f"(depth camera, 2 views), overlap {depth.info['overlap']:.2f}, width {width * 1000:.1f} mm")
+    assert depth.matching_error < max(1.5 * surface.matching_error, 0.5 / np.sqrt(power_db.density))
+    assert abs(width - 0.066) < 0.004 and depth.s[3:6] @ depth.s[9:12] < -0.9
+    points, _ = depth_cloud(can, CAMERA)  # the cloud the patches came from: the contacts are its points
+    for x in (depth.s[0:3], depth.s[6:9]):
+        assert np.min(np.linalg.norm(points - x, axis=1)) < 1e-9
