@@ -22,6 +22,9 @@ class CREPSConfig(StrictModel):
     bandwidth: float = Field(1.0, gt=0, description="RBF bandwidth in units of the context's standard deviation")
     variance: float = Field(1.0, gt=0)
     ridge: float = Field(1e-6, ge=0)
+    free_bias: bool = Field(False, description="leave the bias weight out of the ridge, so that far from the RBF "
+                                               "centres the mean tends to the fitted intercept, not towards 0")
+    mean_prior: float = Field(0.0, ge=0)
     init_cov_scale: float = Field(1.0, gt=0, description="multiplies the task's initial policy covariance")
 
 
@@ -39,7 +42,8 @@ class CREPSPolicy(LowerPolicy):
         )
         self.reps = ContextualREPS(
             mean, cov * config.init_cov_scale, features, epsilon=config.epsilon,
-            cecer_alpha=config.cecer_alpha, ridge=config.ridge,
+            cecer_alpha=config.cecer_alpha, ridge=config.ridge, mean_prior=config.mean_prior,
+            free_bias=config.free_bias,
         )
 
     def _sample(self, S, rng):

@@ -237,13 +237,14 @@ def solve_reps_dual(R: Any, Phi_V: Any, epsilon: float) -> DualSolution:
 
 
 def weighted_linear_gaussian_fit(
-    Phi: Any, Omega: Any, d: Any, ridge: float = 0.0
+    Phi: Any, Omega: Any, d: Any, ridge: float = 0.0, w_prior: Any = None, *, free_columns: int = 0
 ) -> tuple[np.ndarray, np.ndarray]:
     """Weighted ML fit of the linear-Gaussian policy (Eq. 3.14 and Eq. 3.12b).
 
     Args:
         Phi: (N, M') features; Omega: (N, d_omega) parameters; d: (N,) weights, normalised here.
         ridge: ridge >= 0 added to Phi^T D Phi (deviation from Eq. 3.14 for rank-deficient Phi).
+        free_columns: the first ``free_columns`` weights are not penalised by the ridge (an intercept).
 
     Returns:
         ``(w, Sigma_omega)``: w (M', d_omega) = (Phi^T D Phi + ridge I)^-1 Phi^T D Omega and
@@ -266,8 +267,11 @@ def weighted_linear_gaussian_fit(
     # the (often poor) condition number of the RBF features.
     k = Phi.shape[1]
     sqrt_d = np.sqrt(d)[:, None]
-    A = np.vstack([sqrt_d * Phi, math.sqrt(ridge) * np.eye(k)])
-    B = np.vstack([sqrt_d * Omega, np.zeros((k, Omega.shape[1]))])
+    penalty = np.full(k, math.sqrt(ridge))
+    penalty[:free_columns] = 0.0  # e.g. the bias: an unpenalised intercept (see ContextualREPS, free_bias)
+    A = np.vstack([sqrt_d * Phi, np.diag(penalty)])
+    prior = np.zeros((k, Omega.shape[1])) if w_prior is None else np.asarray(w_prior, float)
+    B = np.vstack([sqrt_d * Omega, math.sqrt(ridge) * prior])
     w = np.linalg.lstsq(A, B, rcond=None)[0]
     resid = Omega - Phi @ w
     denom = max(1.0 - float(np.sum(d**2)), 1e-12)
@@ -367,6 +371,10 @@ class ContextualREPS:
         epsilon: KL bound of the REPS update (Eq. 2.18).
         cecer_alpha: alpha of CECER, Delta H = alpha * N_eff (Eq. 3.16); None disables CECER.
         ridge: ridge of the weighted mean fit (Eq. 3.14 deviation).
+        free_bias: leave the bias weight out of the ridge. With the ridge on every weight, the fit of a
+            context-independent mean spreads it over the bias and the (nearly collinear) RBF features
+            of the centres, so far from the centres, where the RBF features vanish, the mean shrinks
+            towards 0 (measured: half of the demonstrations' palm positions on familiar objects).
         min_eigenvalue: floor of the covariance eigenvalues after an update.
         bounds: optional (d_omega, 2) [low, high] parameter ranges, kept as ``param_bounds`` for
             documentation only; samples are never clipped (clipping would bias the update).
@@ -386,6 +394,8 @@ class ContextualREPS:
         min_eigenvalue: float = 1e-10,
         bounds: Any = None,
         value_features: RBFContextFeatures | None = None,
+        mean_prior: float = 0.0,
+        free_bias: bool = False,
     ) -> None:
         mean = check_finite_1d(mean, "mean")
         dim = mean.shape[0]
@@ -437,6 +447,8 @@ class ContextualREPS:
         self.epsilon = epsilon
         self.cecer_alpha = cecer_alpha
         self.ridge = ridge
+        self.mean_prior = float(mean_prior)
+        self.free_bias = bool(free_bias) and features.bias
         self.min_eigenvalue = min_eigenvalue
         self.param_bounds = param_bounds
         self.cov = cov
@@ -542,7 +554,12 @@ class ContextualREPS:
         dual = solve_reps_dual(R1, self.value_features(S2), self.epsilon)
         d = dual.weights
         n_eff = 1.0 / float(np.sum(d**2))
-        w_new, Sigma_omega = weighted_linear_gaussian_fit(self.features(S2), W2, d, self.ridge)
+        free = int(self.free_bias)
+        if self.mean_prior > 0:
+            w_new, Sigma_omega = weighted_linear_gaussian_fit(self.features(S2), W2, d, self.mean_prior / n_eff, self.w,
+                                                              free_columns=free)
+        else:
+            w_new, Sigma_omega = weighted_linear_gaussian_fit(self.features(S2), W2, d, self.ridge, free_columns=free)
 
         Sigma_q = self.cov
         entropy_before = gaussian_entropy(Sigma_q)
@@ -582,6 +599,7 @@ class ContextualREPS:
             "epsilon": self.epsilon,
             "cecer_alpha": self.cecer_alpha,
             "ridge": self.ridge,
+            "free_bias": self.free_bias,
             "min_eigenvalue": self.min_eigenvalue,
             "param_bounds": None if self.param_bounds is None else self.param_bounds.tolist(),
         }
@@ -604,6 +622,7 @@ class ContextualREPS:
                 epsilon=d["epsilon"],
                 cecer_alpha=d.get("cecer_alpha"),
                 ridge=d.get("ridge", 1e-6),
+                free_bias=d.get("free_bias", False),
                 min_eigenvalue=d.get("min_eigenvalue", 1e-10),
                 bounds=d.get("param_bounds"),
                 value_features=None if vf is None else RBFContextFeatures.from_dict(vf),

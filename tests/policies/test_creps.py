@@ -291,3 +291,23 @@ def test_initial_mean_is_constant_with_bias_and_fitted_at_centres_without():
     feats = RBFContextFeatures(np.linspace(-1.0, 1.0, 5)[:, None], bandwidth=0.3, bias=False)
     no_bias = ContextualREPS(np.array([0.5, -1.0]), np.eye(2), feats)
     np.testing.assert_allclose(no_bias.mean_action(feats.centres), [[0.5, -1.0]] * 5, atol=1e-4)
+
+
+def test_free_bias_keeps_a_constant_mean_far_from_the_centres():
+    """A context-independent mean is fitted by the intercept alone when the bias is not penalised; with the ridge on
+    every weight it is shared with the RBF features of the centres and shrinks towards 0 away from them."""
+    rng = np.random.default_rng(0)
+    # demonstrations on two objects: two tight clusters of contexts, two RBF centres in each
+    S = np.vstack([np.zeros((6, 3)), np.full((6, 3), 10.0)]) + 1e-4 * rng.normal(size=(12, 3))
+    W = np.tile([0.2, -0.1], (12, 1))
+    feats = RBFContextFeatures(S[[0, 1, 6, 7]], bandwidth=1.0, bias=True)
+    far = np.full((1, 3), 5.0)  # a third object, between the two
+    w_pen, _ = weighted_linear_gaussian_fit(feats(S), W, np.ones(12), ridge=1e-6)
+    w_free, _ = weighted_linear_gaussian_fit(feats(S), W, np.ones(12), ridge=1e-6, free_columns=1)
+    assert np.allclose(feats(S) @ w_free, W, atol=1e-6) and np.allclose(feats(far) @ w_free, W[:1], atol=1e-6)
+    assert np.allclose(feats(S) @ w_pen, W, atol=1e-4)  # both fit the demonstrations...
+    assert np.allclose(feats(far) @ w_pen, 0.5 * W[:1], atol=0.01)  # ...but the penalised one halves the mean
+    policy = ContextualREPS(np.zeros(2), 0.1 * np.eye(2), feats, free_bias=True)
+    policy.update(S, W + 0.01 * rng.normal(size=W.shape), rng.normal(size=12))
+    assert np.allclose(policy.mean_action(far), [[0.2, -0.1]], atol=0.02)
+    assert ContextualREPS.from_dict(policy.to_dict()).free_bias
