@@ -65,6 +65,10 @@ class ScheduleConfig(StrictModel):
     model_update_every: int = Field(50, ge=1, description="m: refit reward-model hyperparameters every m rollouts")
     policy_window: int = Field(100, ge=2, description="most recent samples of an option used by a policy update")
     max_resample: int = Field(50, ge=1, description="§3.3.2: attempts to draw a feasible omega before giving up")
+    screen_candidates: bool = Field(True, description="§3.3.2 before the upper-level choice: leave out candidates "
+                                                      "for which the option's policy has no feasible motion (its "
+                                                      "mean, or while learning one of screen_samples samples)")
+    screen_samples: int = Field(5, ge=0, description="policy samples tried per candidate when its mean is infeasible")
 
 
 class ActiveConfig(StrictModel):

@@ -159,6 +159,7 @@ class HierarchicalLearner:
         rng = self.streams.plan
         ctx = self.task.sample_global_context(rng)
         cands = {k: self.generator.generate(self.task, ctx, k, self.cfg.candidates_per_option, rng) for k in self.options}
+        cands = self._screen(ctx, cands, rng)
         sel = self.upper.select(cands, self.predict_reward, self._sample_omegas, self.counts, rng, explore=True)
         local = cands[sel.option][sel.candidate]
         omega = self._feasible_omega(sel.option, ctx, local, rng)
@@ -213,6 +214,27 @@ class HierarchicalLearner:
         return self.policies[k].sample(S, rng)
 
     # ------------------------------------------------------------------------------------------ rollouts --
+    def _screen(self, ctx, cands: dict[int, list[LocalContext]], rng) -> dict[int, list[LocalContext]]:
+        """§3.3.2 at the upper level: the candidates for which option k's policy has a feasible motion -- its mean
+        action, or (``rng`` given, while learning) one of ``screen_samples`` samples. Options left with none are
+        dropped; if no candidate of any option passes, all are kept (the rollout is then logged as infeasible)."""
+        if not self.cfg.schedule.screen_candidates:
+            return cands
+        out = {}
+        for k, cs in cands.items():
+            keep = [c for c in cs if self._has_feasible_motion(k, ctx, c, rng)]
+            if keep:
+                out[k] = keep
+        return out or cands
+
+    def _has_feasible_motion(self, k: int, ctx, local, rng) -> bool:
+        if self.task.is_feasible(ctx, local, k, self.policies[k].mean_action(local.s[None])[0]):
+            return True  # no random draw: tasks without infeasible motions keep their random streams
+        if rng is None:
+            return False
+        return any(self.task.is_feasible(ctx, local, k, self.policies[k].sample(local.s[None], rng)[0])
+                   for _ in range(self.cfg.schedule.screen_samples))
+
     def _feasible_omega(self, k: int, ctx, local, rng) -> np.ndarray | None:
         """§3.3.2: draw omega ~ pi^k(.|s) until the task accepts it; then the policy mean; None if neither is."""
         for _ in range(self.cfg.schedule.max_resample):
@@ -365,6 +387,7 @@ class HierarchicalLearner:
         for j, ctx in enumerate(self._eval_contexts):
             cands = {k: self.generator.generate(self.task, ctx, k, self.cfg.candidates_per_option, rng)
                      for k in self.options}
+            cands = self._screen(ctx, cands, None)
             sel = self.upper.select(cands, self.predict_reward, self._sample_omegas, self.counts, rng, explore=False)
             local = cands[sel.option][sel.candidate]
             omega = self.policies[sel.option].mean_action(local.s[None])[0]

@@ -145,3 +145,22 @@ def test_candidate_generator_observes_every_valid_rollout_in_order(tmp_path, reg
     events = read_events(tmp_path / "r" / "events.jsonl")
     valid = [e["index"] for e in events if e["type"] == "rollout" and e["valid"]]
     assert seen == valid and len(valid) == 16
+
+
+def test_candidates_without_a_feasible_motion_are_not_chosen(tmp_path, registry, monkeypatch):
+    """§3.3.2 at the upper level: an option whose policy has no feasible motion for a context is left out of the choice
+    (its initial rollouts, which are not chosen, still come back infeasible and invalid)."""
+    from prefgrasp_ballthrow import task as task_module
+
+    monkeypatch.setattr(task_module.BallThrowTask, "is_feasible", lambda self, ctx, local, k, omega: k == 0)
+    cfg = dict(SHORT, rollouts=10, init={"type": "random", "rollouts": 4}, evaluation={"every": 10, "contexts": 6})
+    agg = run_experiment(cfg, out=tmp_path / "r", progress=False)["default"]
+    events = read_events(tmp_path / "r" / "events.jsonl")
+    learn = [e for e in events if e["type"] == "rollout" and e["phase"] == "learn"]
+    assert len(learn) == 10 and all(e["option"] == 0 and e["valid"] for e in learn)
+    assert all(set(e["chosen_options"]) == {0} for e in events if e["type"] == "evaluation")
+    assert agg["final"]["correct_option_rate"] < 1.0  # the goals behind the right base are now missed
+    unscreened = dict(cfg, schedule=dict(cfg["schedule"], screen_candidates=False))
+    run_experiment(unscreened, out=tmp_path / "u", progress=False)
+    learn_u = [e for e in read_events(tmp_path / "u" / "events.jsonl") if e["type"] == "rollout" and e["phase"] == "learn"]
+    assert any(e["option"] == 1 and not e["valid"] for e in learn_u)
