@@ -1,30 +1,41 @@
-"""Smoke run of the shipped grasping example (thesis §4.2.2, known objects), shortened to seconds."""
+"""Smoke runs of the shipped grasping examples (thesis §4.2.2 known objects, §4.2.3 familiar objects), every variant,
+shortened to seconds."""
 
 from pathlib import Path
 
+import pytest
+
+import prefgrasp_candidates_antipodal.plugin as antipodal_plugin
 import prefgrasp_grasping.plugin as grasping_plugin
 import prefgrasp_sim_mujoco.plugin as mujoco_plugin
+import prefgrasp_sim_pybullet.plugin as pybullet_plugin
+import prefgrasp_sim_sapien.plugin as sapien_plugin
 from prefgrasp_core.config import load_config
 from prefgrasp_core.experiment import expand_variants, run_experiment
 
 EXAMPLES = Path(__file__).resolve().parents[3] / "examples"
-SHORTEN = ["rollouts=6", "trials=1", "evaluation.every=3", "evaluation.contexts=3", "candidates_per_option=2",
-           "schedule.policy_update_every=3", "schedule.model_update_every=6", "upper_policy.samples=5"]
+SHORTEN = ["rollouts=4", "trials=1", "evaluation.every=2", "evaluation.contexts=3", "candidates_per_option=2",
+           "schedule.policy_update_every=3", "schedule.model_update_every=4", "upper_policy.samples=5"]
+SETUP = {"grasp_known.toml": ((12, 36, 250, 3), "(thesis: 0.58)", "demonstrations"),
+         "grasp_familiar.toml": ((12, 36, 500, 3), "(thesis: 0.53)", "demonstrations")}
 
 
-def test_grasp_known_runs_shortened(tmp_path, prefgrasp_use_registry):
-    prefgrasp_use_registry(grasping_plugin, mujoco_plugin)
-    path = EXAMPLES / "grasp_known.toml"
+@pytest.mark.parametrize("name", sorted(SETUP))
+def test_grasp_example_runs_shortened(name, tmp_path, prefgrasp_use_registry):
+    prefgrasp_use_registry(grasping_plugin, mujoco_plugin, pybullet_plugin, sapien_plugin, antipodal_plugin)
+    path = EXAMPLES / name
     cfg, raw = load_config(path)
-    assert cfg.init.type == "demonstrations" and cfg.task.type == "grasping"
-    assert (cfg.schedule.policy_update_every, cfg.schedule.model_update_every, cfg.rollouts, cfg.trials) == (
-        12, 36, 250, 3)
+    schedule, reference, init = SETUP[name]
+    assert cfg.init.type == init and cfg.task.type == "grasping"
+    assert (cfg.schedule.policy_update_every, cfg.schedule.model_update_every, cfg.rollouts, cfg.trials) == schedule
+    variants = expand_variants(raw)
     out = tmp_path / "run"
     agg = run_experiment(path, out=out, overrides=SHORTEN, workers=1, progress=False)
-    assert set(agg) == set(expand_variants(raw))
+    assert set(agg) == set(variants) and len(variants) >= 5
     for summary in agg.values():
         curve = summary["curve"]
-        assert [row["rollouts"] for row in curve] == [0, 3, 6] and summary["queries"] > 0
+        assert [row["rollouts"] for row in curve] == [0, 2, 4] and summary["queries"] > 0
         assert all(0.0 <= row["success_rate"] <= 1.0 and 0.0 <= row["correct_option_rate"] <= 1.0 for row in curve)
     table = (out / "figures" / "table.md").read_text()
-    assert "success_rate @ 0" in table and "(thesis: 0.58)" in table and "(thesis: 0.94)" in table
+    assert "success_rate @ 0" in table and reference in table and all(v in table for v in variants)
+    assert (out / "figures" / "learning_curves.png").exists()
