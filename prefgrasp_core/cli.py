@@ -16,7 +16,7 @@ def _cmd_run(args) -> int:
     from .experiment import run_experiment
 
     agg = run_experiment(args.config, out=args.out, overrides=args.set, workers=args.workers,
-                         progress=not args.quiet)
+                         progress=not args.quiet, variants=args.variant or None)
     _print_result(agg)
     return 0
 
@@ -114,6 +114,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", help="run directory (default runs/<name>-<time>)")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config value")
     r.add_argument("--workers", type=int, help="parallel trial processes")
+    r.add_argument("--variant", action="append", default=[], metavar="NAME",
+                   help="run only this [variants.NAME] (repeatable)")
     r.add_argument("--quiet", action="store_true")
     r.set_defaults(func=_cmd_run)
     s = sub.add_parser("resume", help="continue a run that was interrupted")

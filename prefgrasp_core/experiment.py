@@ -185,16 +185,28 @@ def _prepare(raw: dict[str, Any], out: Path, resume: bool):
     return variants, cfg0, flat, jobs
 
 
+def select_variants(raw: dict[str, Any], names: list[str]) -> dict[str, Any]:
+    """The config with only the named ``[variants.*]`` tables (in the given order)."""
+    have = list(raw.get("variants") or {})
+    unknown = [n for n in names if n not in have]
+    if unknown:
+        raise ConfigError(f"variants {unknown} are not in the config; it has {have or 'no variants'}")
+    return {**raw, "variants": {n: raw["variants"][n] for n in names}}
+
+
 def run_experiment(config: str | Path | dict, out: str | Path | None = None, overrides: list[str] | None = None,
-                   workers: int | None = None, progress: bool = True, resume: bool = False) -> dict:
-    """Run every variant and trial of a config; returns {variant: aggregated summary}."""
+                   workers: int | None = None, progress: bool = True, resume: bool = False,
+                   variants: list[str] | None = None) -> dict:
+    """Run every variant (or the named ``variants``) and trial of a config; returns {variant: aggregated summary}."""
     from .plugins import get_registry
 
     if isinstance(config, dict):
         raw = apply_overrides(config, overrides or [])
-        cfg = parse_config(raw)
     else:
-        cfg, raw = load_config(config, overrides)
+        _, raw = load_config(config, overrides)
+    if variants:
+        raw = select_variants(raw, variants)
+    cfg = parse_config(raw)
     out = Path(out) if out is not None else Path("runs") / f"{cfg.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     registry = get_registry()
     variants, cfg0, flat, jobs = _prepare(raw, out, resume)

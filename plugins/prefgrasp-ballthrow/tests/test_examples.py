@@ -30,3 +30,17 @@ def test_example_runs_shortened(name, tmp_path, prefgrasp_use_registry):
         assert variant in table
     if len(variants) > 1:
         assert json.loads((out / "summary.json").read_text())["variants"].keys() == agg.keys()
+
+
+def test_run_only_named_variants(tmp_path, prefgrasp_use_registry):
+    from prefgrasp_core.cli import main
+    from prefgrasp_core.errors import ConfigError
+
+    prefgrasp_use_registry(ballthrow_plugin)
+    args = ["run", str(EXAMPLES / "ball_throw_baselines.toml"), "--out", str(tmp_path / "r"), "--quiet",
+            "--variant", "k1", "--variant", "ours"] + [a for s in SHORTEN for a in ("--set", s)]
+    assert main(args) == 0
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert list(summary["variants"]) == ["k1", "ours"]
+    with pytest.raises(ConfigError, match="not in the config"):
+        run_experiment(EXAMPLES / "ball_throw_baselines.toml", out=tmp_path / "x", variants=["nope"], progress=False)

@@ -6,6 +6,7 @@ from pathlib import Path
 import pytest
 
 import prefgrasp_candidates_antipodal.plugin as antipodal_plugin
+import prefgrasp_candidates_icp.plugin as icp_plugin
 import prefgrasp_grasping.plugin as grasping_plugin
 import prefgrasp_sim_mujoco.plugin as mujoco_plugin
 import prefgrasp_sim_pybullet.plugin as pybullet_plugin
@@ -20,22 +21,35 @@ SETUP = {"grasp_known.toml": ((12, 36, 250, 3), "(thesis: 0.58)", "demonstration
          "grasp_familiar.toml": ((12, 36, 500, 3), "(thesis: 0.53)", "demonstrations")}
 
 
-@pytest.mark.parametrize("name", sorted(SETUP))
-def test_grasp_example_runs_shortened(name, tmp_path, prefgrasp_use_registry):
-    prefgrasp_use_registry(grasping_plugin, mujoco_plugin, pybullet_plugin, sapien_plugin, antipodal_plugin)
+SLOW_VARIANTS = {"icp"}  # cold ICP pools cost a minute or two even for a shortened run: the slow CI step runs them
+
+
+def _smoke(name, tmp_path, registry, only):
+    registry(grasping_plugin, mujoco_plugin, pybullet_plugin, sapien_plugin, antipodal_plugin, icp_plugin)
     path = EXAMPLES / name
     cfg, raw = load_config(path)
     schedule, reference, init = SETUP[name]
     assert cfg.init.type == init and cfg.task.type == "grasping"
     assert (cfg.schedule.policy_update_every, cfg.schedule.model_update_every, cfg.rollouts, cfg.trials) == schedule
-    variants = expand_variants(raw)
+    variants = [v for v in expand_variants(raw) if only(v)]
     out = tmp_path / "run"
-    agg = run_experiment(path, out=out, overrides=SHORTEN, workers=1, progress=False)
-    assert set(agg) == set(variants) and len(variants) >= 5
+    agg = run_experiment(path, out=out, overrides=SHORTEN, workers=1, progress=False, variants=variants)
+    assert list(agg) == variants and variants
     for summary in agg.values():
         curve = summary["curve"]
         assert [row["rollouts"] for row in curve] == [0, 2, 4] and summary["queries"] > 0
         assert all(0.0 <= row["success_rate"] <= 1.0 and 0.0 <= row["correct_option_rate"] <= 1.0 for row in curve)
     table = (out / "figures" / "table.md").read_text()
-    assert "success_rate @ 0" in table and reference in table and all(v in table for v in variants)
+    assert "success_rate @ 0" in table and all(v in table for v in variants)
+    assert (reference in table) == ("ours" in variants)  # the thesis's figures sit next to our variant
     assert (out / "figures" / "learning_curves.png").exists()
+
+
+@pytest.mark.parametrize("name", sorted(SETUP))
+def test_grasp_example_runs_shortened(name, tmp_path, prefgrasp_use_registry):
+    _smoke(name, tmp_path, prefgrasp_use_registry, lambda v: v not in SLOW_VARIANTS)
+
+
+@pytest.mark.slow
+def test_grasp_known_icp_variant_runs_shortened(tmp_path, prefgrasp_use_registry):
+    _smoke("grasp_known.toml", tmp_path, prefgrasp_use_registry, lambda v: v in SLOW_VARIANTS)
