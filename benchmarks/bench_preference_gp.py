@@ -6,9 +6,11 @@ models see the outcomes scaled to the unit square. ``N`` points and ``M = N`` no
 random pairs of points or between consecutive points ``(i, i + 1)`` (cyclic). Both models fit
 their hyperparameters by maximising their Laplace evidence: ``GPPreference.fit`` (defaults, one
 deterministic start) and ``fit_gpytorch_mll`` on ``PairwiseLaplaceMarginalLogLikelihood``
-(BoTorch's default, which adds its hyperparameter priors). Because those priors matter for small
-``N``, GPPreference is also run with the same prior ("ours+prior": BoTorch's Gamma(2.4, 2.7) on
-the unit-square lengthscales, its outputscale box, MAP-II). Reported per ``N`` (median over the
+(BoTorch's default, which adds its hyperparameter priors). Because priors matter for small ``N``,
+GPPreference is also run MAP-II with two lengthscale priors: "+weak" is our optional weak prior
+(``WEAK_LENGTHSCALE_PRIOR``, Gamma(2, 0.5) on the standardised lengthscales, the outcome model's
+``lengthscale_prior = [2.0, 0.5]``), "+PGP" BoTorch's own (Gamma(2.4, 2.7) on the unit-square
+lengthscales, its outputscale box). Reported per ``N`` (median over the
 seeds): fit time, time to predict mean and variance at 2000 held-out points (PairwiseGP is asked
 for one joint posterior over all of them), accuracy on 2000 held-out pairs (the ordering of the
 noise-free utility) and Kendall's tau between the predicted mean and the utility. Also reports
@@ -48,7 +50,7 @@ from scipy.stats import kendalltau  # noqa: E402
 
 from prefgrasp_core.active import expected_information_gain  # noqa: E402
 from prefgrasp_core.gp.kernels import SquaredExponential  # noqa: E402
-from prefgrasp_core.gp.preference import GPPreference  # noqa: E402
+from prefgrasp_core.gp.preference import WEAK_LENGTHSCALE_PRIOR, GPPreference  # noqa: E402
 
 try:
     from threadpoolctl import threadpool_limits
@@ -125,6 +127,14 @@ def with_pairwise_gp_prior() -> GPPreference:
     return GPPreference(kernel=kernel, standardize_x=False, hyperprior={"lengthscale": (2.4, 2.7)})
 
 
+def with_weak_prior() -> GPPreference:
+    """GPPreference (standardised inputs) maximising evidence + the weak lengthscale prior (MAP-II)."""
+    return GPPreference(hyperprior={"lengthscale": WEAK_LENGTHSCALE_PRIOR})
+
+
+OURS = (("ours", GPPreference), ("weak", with_weak_prior), ("prior", with_pairwise_gp_prior))
+
+
 def run_ours(X, pairs, X_test, make=GPPreference):
     t0 = time.perf_counter()
     model = make().fit(X, pairs)
@@ -188,11 +198,11 @@ def run_scheme(scheme: str, sizes, seeds: int, cap: float, use_botorch: bool) ->
     rows, botorch_stopped = [], None
     keys = ("fit", "pred", "acc", "tau")
     for n in sizes:
-        runs = {name: {k: [] for k in keys} for name in ("ours", "prior", "ref")}
+        runs = {name: {k: [] for k in keys} for name in [n for n, _ in OURS] + ["ref"]}
         note = ""
         for seed in range(seeds):
             X, pairs, X_test, truth, ia, ib = make_problem(n, seed, scheme)
-            for name, make in (("ours", GPPreference), ("prior", with_pairwise_gp_prior)):
+            for name, make in OURS:
                 fit_s, pred_s, mean = run_ours(X, pairs, X_test, make)
                 for key, v in zip(keys, (fit_s, pred_s, *scores(mean, truth, ia, ib))):
                     runs[name][key].append(v)
@@ -211,6 +221,8 @@ def run_scheme(scheme: str, sizes, seeds: int, cap: float, use_botorch: bool) ->
             if fit_s > cap:
                 botorch_stopped = (n, fit_s)
         row = {name: {k: _median(v) for k, v in run.items()} for name, run in runs.items()}
+        for name, run in runs.items():
+            row[name]["acc_seeds"] = list(run["acc"])
         row["n"], row["note"] = n, note
         rows.append(row)
         print_row(row, use_botorch)
@@ -219,30 +231,50 @@ def run_scheme(scheme: str, sizes, seeds: int, cap: float, use_botorch: bool) ->
 
 def print_header(scheme: str, seeds: int, use_botorch: bool) -> None:
     print(f"\n{scheme} pairs (M = N comparisons), median over {seeds} seed(s); times in seconds")
-    head = f"{'N':>5} | {'ours fit':>8} {'pred':>6} {'acc':>6} {'tau':>6} | {'+prior fit':>10} {'acc':>6} {'tau':>6}"
+    head = f"{'N':>5} | {'ours fit':>8} {'pred':>6} {'acc':>6} {'tau':>6} | {'+weak fit':>9} {'acc':>6} {'tau':>6}"
+    head += f" | {'+PGP fit':>8} {'acc':>6} {'tau':>6}"
     if use_botorch:
-        head += f" | {'PairwiseGP fit':>14} {'pred':>6} {'acc':>6} {'tau':>6} | {'speed-up':>8} {'+prior':>7}"
+        head += f" | {'PairwiseGP fit':>14} {'pred':>6} {'acc':>6} {'tau':>6}"
+        head += f" | {'speed-up':>8} {'+weak':>7} {'+PGP':>7}"
     print(head)
     print("-" * len(head))
 
 
 def print_row(row: dict, use_botorch: bool) -> None:
-    o, p, r = row["ours"], row["prior"], row["ref"]
+    o, w, p, r = row["ours"], row["weak"], row["prior"], row["ref"]
     line = (
         f"{row['n']:>5} | {_fmt(o['fit'], '8.3f')} {_fmt(o['pred'], '6.3f')} "
         f"{_fmt(o['acc'], '6.3f')} {_fmt(o['tau'], '6.3f')}"
-        f" | {_fmt(p['fit'], '10.3f')} {_fmt(p['acc'], '6.3f')} {_fmt(p['tau'], '6.3f')}"
+        f" | {_fmt(w['fit'], '9.3f')} {_fmt(w['acc'], '6.3f')} {_fmt(w['tau'], '6.3f')}"
+        f" | {_fmt(p['fit'], '8.3f')} {_fmt(p['acc'], '6.3f')} {_fmt(p['tau'], '6.3f')}"
     )
     if use_botorch:
         line += f" | {_fmt(r['fit'], '14.3f')} {_fmt(r['pred'], '6.3f')} {_fmt(r['acc'], '6.3f')} "
         line += f"{_fmt(r['tau'], '6.3f')} | "
         if math.isnan(r["fit"]):
-            line += f"{'-':>8} {'-':>7}"
+            line += f"{'-':>8} {'-':>7} {'-':>7}"
         else:
-            line += f"{r['fit'] / o['fit']:7.1f}x {r['fit'] / p['fit']:6.1f}x"
+            line += f"{r['fit'] / o['fit']:7.1f}x {r['fit'] / w['fit']:6.1f}x {r['fit'] / p['fit']:6.1f}x"
         if row["note"]:
             line += f"  ({row['note']})"
     print(line, flush=True)
+
+
+def print_mean_accuracy(rows: list[dict], use_botorch: bool) -> None:
+    """Held-out accuracy as mean +- standard error over the seeds (the table above shows medians, which with
+    few seeds follow a single seed)."""
+    names = [("ours", "ours"), ("weak", "+weak"), ("prior", "+PGP")] + ([("ref", "PairwiseGP")] if use_botorch else [])
+    print("accuracy, mean +- s.e. over seeds: " + ", ".join(label for _, label in names))
+    for row in rows:
+        cells = []
+        for name, label in names:
+            acc = row[name]["acc_seeds"]
+            if not acc:
+                cells.append(f"{label} -")
+                continue
+            se = statistics.stdev(acc) / math.sqrt(len(acc)) if len(acc) > 1 else math.nan
+            cells.append(f"{label} {statistics.fmean(acc):.4f} +- {se:.4f}")
+        print(f"{row['n']:>5} | " + " | ".join(cells), flush=True)
 
 
 def main(argv=None) -> int:
@@ -278,7 +310,8 @@ def main(argv=None) -> int:
 
     for scheme in SCHEMES:
         print_header(scheme, seeds, use_botorch)
-        run_scheme(scheme, sizes, seeds, args.cap, use_botorch)
+        rows = run_scheme(scheme, sizes, seeds, args.cap, use_botorch)
+        print_mean_accuracy(rows, use_botorch)
 
     if args.eig_n > 0:
         ms, fit_s, mean_eig = eig_cost(args.eig_n)

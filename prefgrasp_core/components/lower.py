@@ -24,7 +24,8 @@ class CREPSConfig(StrictModel):
     ridge: float = Field(1e-6, ge=0)
     free_bias: bool = Field(False, description="leave the bias weight out of the ridge, so that far from the RBF "
                                                "centres the mean tends to the fitted intercept, not towards 0")
-    mean_prior: float = Field(0.0, ge=0)
+    mean_prior: float = Field(0.0, ge=0, description="pseudo-samples of a prior on the new policy mean centred on "
+                                                     "the current one (0: Eq. 3.14 as printed)")
     init_cov_scale: float = Field(1.0, gt=0, description="multiplies the task's initial policy covariance")
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, PositiveFloat
 
 from ..active import bald_information_gain, expected_information_gain
 from ..config import StrictModel
@@ -29,6 +29,10 @@ class GPPreferenceConfig(StrictModel):
     fit_noise: bool = False
     n_restarts: int = Field(1, ge=0)
     criterion: Literal["laplace-kl", "bald"] = Field("laplace-kl", description="information gain used by queries")
+    lengthscale_prior: tuple[PositiveFloat, PositiveFloat] | None = Field(
+        None, description="Gamma(concentration, rate) prior on every kernel lengthscale (in the model's input units, "
+                          "standardised outcomes): the fit maximises evidence + log prior (MAP-II); None: the "
+                          "thesis's plain evidence (Eq. 2.12c)")
 
 
 class GPRegressionConfig(StrictModel):
@@ -53,6 +57,8 @@ class GPPreferenceModel(PreferenceRewardModel):
         self.model = GPPreference(
             kernel=self._kernel(), noise=self.config.noise, fit_noise=self.config.fit_noise,
             n_restarts=self.config.n_restarts, standardize_x=not option_dim,
+            hyperprior=None if self.config.lengthscale_prior is None else {
+                "lengthscale": tuple(self.config.lengthscale_prior)},
         )
         self._X = np.zeros((0, input_dim))
         self._pairs = np.zeros((0, 2), dtype=np.int64)

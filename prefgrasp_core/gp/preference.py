@@ -110,6 +110,7 @@ from prefgrasp_core.gp.linalg import Standardizer, check_finite_1d, check_finite
 __all__ = [
     "GPPreference",
     "LaplaceState",
+    "WEAK_LENGTHSCALE_PRIOR",
     "check_pairs",
     "hyperprior_log_density",
     "laplace_posterior",
@@ -1347,6 +1348,17 @@ def _subset_levels(pairs: np.ndarray, n: int) -> list[tuple[np.ndarray, np.ndarr
 
 
 _HYPERPRIOR_KEYS = ("lengthscale", "variance")
+
+#: Gamma(concentration 2, rate 0.5) on every lengthscale of standardised inputs (mode 2, mean 4), the optional
+#: weak prior of ``hyperprior={"lengthscale": WEAK_LENGTHSCALE_PRIOR}`` (``outcome_model.lengthscale_prior``).
+#: As a density of theta = log l it is ``2 theta - 0.5 e^theta``: highest at l = 4, 2 nats per e-fold below, and
+#: falling doubly exponentially above. The plain evidence of smooth utilities keeps rising along the ridge
+#: l, sigma_f^2 -> inf (the linear limit), which the fit follows until sigma_f^2 reaches its bound; the prior keeps
+#: the lengthscales from the far end of that ridge. Chosen on
+#: seeds 100-139 of ``benchmarks/bench_preference_gp.py``'s problem (whose reported seeds are 0-4): held-out pair
+#: accuracy +1.2-1.9 points at N = 25, +0.1-0.25 at N = 100-200, within +-0.02 points at N = 400-800 (random
+#: and consecutive pairs, 30-40 seeds each).
+WEAK_LENGTHSCALE_PRIOR = (2.0, 0.5)
 
 
 def _check_hyperprior(hyperprior: Any) -> dict | None:

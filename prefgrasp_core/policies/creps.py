@@ -16,7 +16,9 @@ N samples (s_i, omega_i, R_i) drawn from the current policy q does:
    gradient (:func:`reps_dual`). At the optimum the weights below have KL(d || uniform) = eps
    (or less, if the bound cannot be reached) and match the observed feature mean.
 2. Sample weights d_i proportional to exp((R_i - V(s_i)) / eta) (Eq. 2.23), normalised to sum 1.
-3. Weighted maximum likelihood mean weights (Eq. 3.14), w = (Phi^T D Phi + ridge I)^-1 Phi^T D Omega.
+3. Weighted maximum likelihood mean weights (Eq. 3.14), w = (Phi^T D Phi + ridge I)^-1 Phi^T D Omega;
+   with ``mean_prior = n0 > 0`` the MAP weights under a Gaussian prior centred on the current weights
+   w_q, w = (Phi^T D Phi + ridge I + (n0 / N_eff) I)^-1 (Phi^T D Omega + (n0 / N_eff) w_q).
 4. Weighted covariance of the residuals (Eq. 3.12b) with denominator 1 - sum_i d_i^2.
 5. CECER (Eq. 3.15-3.16): Sigma = lambda Sigma_q + (1 - lambda) Sigma_omega with lambda chosen so
    that the entropy (Eq. 2.14) drops by Delta H = alpha * N_eff, N_eff = 1 / sum_i d_i^2.
@@ -30,6 +32,15 @@ Deviations from the thesis, all deliberate:
   reward units.
 * The ridge term in step 3 (default 1e-6, on the normalised weights) keeps the solve defined
   when Phi is rank deficient (fewer effective samples than features, duplicate centres).
+* ``mean_prior`` (default 0: Eq. 3.14 as printed) shrinks the new mean weights towards the current
+  ones with the weight of n0 pseudo-samples. The sample weights of Eq. 2.23 keep the new *sample
+  distribution* within KL eps of the old one, but the weighted ML fit of the mean is unconstrained
+  wherever the effective samples say little: in context regions with few (or few heavily weighted)
+  samples, and beyond the sampled contexts, where the RBF features extrapolate. There a few weighted
+  samples can move the mean arbitrarily far (measured on the ball-throwing task: in some trials the
+  left arm's mean throw reached 30-45 m/s at goals beyond its sampled ones after its first
+  updates, and stayed there). With the prior, a region without evidence keeps the current policy, and where the data are
+  informative (N_eff >> n0) the fit is Eq. 3.14.
 * Eq. 3.12b corrects only for the estimated mean of the sample weights, not for the M' fitted
   regression parameters; it is kept as in the thesis.
 * If all rewards are identical, every eta gives uniform weights; the dual is then skipped and
@@ -237,22 +248,41 @@ def solve_reps_dual(R: Any, Phi_V: Any, epsilon: float) -> DualSolution:
 
 
 def weighted_linear_gaussian_fit(
-    Phi: Any, Omega: Any, d: Any, ridge: float = 0.0, w_prior: Any = None, *, free_columns: int = 0
+    Phi: Any,
+    Omega: Any,
+    d: Any,
+    ridge: float = 0.0,
+    w_prior: Any = None,
+    *,
+    prior_weight: float = 0.0,
+    free_columns: int = 0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Weighted ML fit of the linear-Gaussian policy (Eq. 3.14 and Eq. 3.12b).
+    """Weighted ML fit of the linear-Gaussian policy (Eq. 3.14 and Eq. 3.12b), optionally regularised.
+
+    The mean weights minimise
+
+        sum_i d_i ||omega_i - w^T phi_i||^2 + ridge sum_{j >= free_columns} ||w_j||^2
+                                            + prior_weight ||w - w_prior||_F^2,
+
+    i.e. w = (Phi^T D Phi + ridge P + prior_weight I)^-1 (Phi^T D Omega + prior_weight w_prior) with
+    P = diag(0, ..., 0, 1, ..., 1) (the first ``free_columns`` weights, e.g. an intercept, are not
+    shrunk towards 0). With ``ridge = prior_weight = 0`` this is Eq. 3.14.
 
     Args:
         Phi: (N, M') features; Omega: (N, d_omega) parameters; d: (N,) weights, normalised here.
-        ridge: ridge >= 0 added to Phi^T D Phi (deviation from Eq. 3.14 for rank-deficient Phi).
+        ridge: >= 0, shrinkage towards 0 (deviation from Eq. 3.14 for rank-deficient Phi).
+        w_prior: (M', d_omega) weights the fit is shrunk towards with ``prior_weight`` (e.g. the
+            current policy's; ignored when ``prior_weight == 0``).
+        prior_weight: >= 0, in the units of the normalised weights d (sum 1): ``n0 / N_eff``
+            makes ``w_prior`` count like ``n0`` samples at unit features.
         free_columns: the first ``free_columns`` weights are not penalised by the ridge (an intercept).
 
     Returns:
-        ``(w, Sigma_omega)``: w (M', d_omega) = (Phi^T D Phi + ridge I)^-1 Phi^T D Omega and
-        Sigma_omega (d_omega, d_omega) = sum_i d_i r_i r_i^T / (1 - sum_i d_i^2) with residuals
-        r_i = omega_i - w^T phi(s_i). If one sample carries (numerically) all the weight the
-        denominator is floored at 1e-12; the caller's eigenvalue floor keeps Sigma PD.
-        If ``ridge == 0`` and Phi^T D Phi is singular, the minimum-norm weighted least-squares
-        solution is returned.
+        ``(w, Sigma_omega)``: w (M', d_omega) as above and Sigma_omega (d_omega, d_omega)
+        = sum_i d_i r_i r_i^T / (1 - sum_i d_i^2) with residuals r_i = omega_i - w^T phi(s_i).
+        If one sample carries (numerically) all the weight the denominator is floored at 1e-12;
+        the caller's eigenvalue floor keeps Sigma PD. If the fit is not regularised and
+        Phi^T D Phi is singular, the minimum-norm weighted least-squares solution is returned.
     """
     Phi = check_finite_2d(Phi, "Phi")
     Omega = check_finite_2d(Omega, "Omega")
@@ -261,18 +291,28 @@ def weighted_linear_gaussian_fit(
         raise InvalidData(f"Omega has {Omega.shape[0]} rows but Phi has {Phi.shape[0]}.")
     if np.any(d < 0.0) or not np.sum(d) > 0.0:
         raise InvalidData("sample weights d must be non-negative with a positive sum.")
-    d = d / np.sum(d)
-    # Solve the ridge normal equations as the equivalent augmented least-squares problem
-    # [sqrt(D) Phi; sqrt(ridge) I] w = [sqrt(D) Omega; 0]: an SVD solve that avoids squaring
-    # the (often poor) condition number of the RBF features.
+    ridge, prior_weight = float(ridge), float(prior_weight)
+    if not (math.isfinite(ridge) and ridge >= 0.0 and math.isfinite(prior_weight) and prior_weight >= 0.0):
+        raise ConfigError(f"ridge and prior_weight must be finite and >= 0, got {ridge} and {prior_weight}.")
     k = Phi.shape[1]
+    if prior_weight > 0.0:
+        if w_prior is None:
+            raise InvalidData("prior_weight > 0 needs w_prior, the weights to shrink towards.")
+        w_prior = check_finite_2d(w_prior, "w_prior")
+        if w_prior.shape != (k, Omega.shape[1]):
+            raise InvalidData(f"w_prior must have shape ({k}, {Omega.shape[1]}), got {w_prior.shape}.")
+    d = d / np.sum(d)
+    # Solve the regularised normal equations as the equivalent augmented least-squares problem
+    # [sqrt(D) Phi; sqrt(ridge) P; sqrt(prior_weight) I] w = [sqrt(D) Omega; 0; sqrt(prior_weight) w_prior]:
+    # an SVD solve that avoids squaring the (often poor) condition number of the RBF features.
     sqrt_d = np.sqrt(d)[:, None]
     penalty = np.full(k, math.sqrt(ridge))
     penalty[:free_columns] = 0.0  # e.g. the bias: an unpenalised intercept (see ContextualREPS, free_bias)
-    A = np.vstack([sqrt_d * Phi, np.diag(penalty)])
-    prior = np.zeros((k, Omega.shape[1])) if w_prior is None else np.asarray(w_prior, float)
-    B = np.vstack([sqrt_d * Omega, math.sqrt(ridge) * prior])
-    w = np.linalg.lstsq(A, B, rcond=None)[0]
+    A_rows, B_rows = [sqrt_d * Phi, np.diag(penalty)], [sqrt_d * Omega, np.zeros((k, Omega.shape[1]))]
+    if prior_weight > 0.0:
+        A_rows.append(math.sqrt(prior_weight) * np.eye(k))
+        B_rows.append(math.sqrt(prior_weight) * w_prior)
+    w = np.linalg.lstsq(np.vstack(A_rows), np.vstack(B_rows), rcond=None)[0]
     resid = Omega - Phi @ w
     denom = max(1.0 - float(np.sum(d**2)), 1e-12)
     Sigma = (resid * d[:, None]).T @ resid / denom
@@ -375,6 +415,8 @@ class ContextualREPS:
             context-independent mean spreads it over the bias and the (nearly collinear) RBF features
             of the centres, so far from the centres, where the RBF features vanish, the mean shrinks
             towards 0 (measured: half of the demonstrations' palm positions on familiar objects).
+        mean_prior: n0 >= 0 pseudo-samples of a Gaussian prior on the new mean weights centred on
+            the current ones (see the module docstring); 0 is Eq. 3.14.
         min_eigenvalue: floor of the covariance eigenvalues after an update.
         bounds: optional (d_omega, 2) [low, high] parameter ranges, kept as ``param_bounds`` for
             documentation only; samples are never clipped (clipping would bias the update).
@@ -433,6 +475,9 @@ class ContextualREPS:
         ridge = float(ridge)
         if not (math.isfinite(ridge) and ridge >= 0.0):
             raise ConfigError(f"ridge must be a finite number >= 0, got {ridge}.")
+        mean_prior = float(mean_prior)
+        if not (math.isfinite(mean_prior) and mean_prior >= 0.0):
+            raise ConfigError(f"mean_prior counts pseudo-samples and must be a finite number >= 0, got {mean_prior}.")
         min_eigenvalue = float(min_eigenvalue)
         if not (math.isfinite(min_eigenvalue) and min_eigenvalue > 0.0):
             raise ConfigError(f"min_eigenvalue must be positive and finite, got {min_eigenvalue}.")
@@ -447,7 +492,7 @@ class ContextualREPS:
         self.epsilon = epsilon
         self.cecer_alpha = cecer_alpha
         self.ridge = ridge
-        self.mean_prior = float(mean_prior)
+        self.mean_prior = mean_prior
         self.free_bias = bool(free_bias) and features.bias
         self.min_eigenvalue = min_eigenvalue
         self.param_bounds = param_bounds
@@ -554,12 +599,10 @@ class ContextualREPS:
         dual = solve_reps_dual(R1, self.value_features(S2), self.epsilon)
         d = dual.weights
         n_eff = 1.0 / float(np.sum(d**2))
-        free = int(self.free_bias)
-        if self.mean_prior > 0:
-            w_new, Sigma_omega = weighted_linear_gaussian_fit(self.features(S2), W2, d, self.mean_prior / n_eff, self.w,
-                                                              free_columns=free)
-        else:
-            w_new, Sigma_omega = weighted_linear_gaussian_fit(self.features(S2), W2, d, self.ridge, free_columns=free)
+        w_new, Sigma_omega = weighted_linear_gaussian_fit(
+            self.features(S2), W2, d, self.ridge, self.w, prior_weight=self.mean_prior / n_eff,
+            free_columns=int(self.free_bias),
+        )
 
         Sigma_q = self.cov
         entropy_before = gaussian_entropy(Sigma_q)
@@ -600,6 +643,7 @@ class ContextualREPS:
             "cecer_alpha": self.cecer_alpha,
             "ridge": self.ridge,
             "free_bias": self.free_bias,
+            "mean_prior": self.mean_prior,
             "min_eigenvalue": self.min_eigenvalue,
             "param_bounds": None if self.param_bounds is None else self.param_bounds.tolist(),
         }
@@ -623,6 +667,7 @@ class ContextualREPS:
                 cecer_alpha=d.get("cecer_alpha"),
                 ridge=d.get("ridge", 1e-6),
                 free_bias=d.get("free_bias", False),
+                mean_prior=d.get("mean_prior", 0.0),
                 min_eigenvalue=d.get("min_eigenvalue", 1e-10),
                 bounds=d.get("param_bounds"),
                 value_features=None if vf is None else RBFContextFeatures.from_dict(vf),

@@ -485,3 +485,53 @@ def test_hyperprior_density_gradient_and_map_fit():
     for bad in [{"noise": (1.0, 1.0)}, {"lengthscale": (1.0, -1.0)}, {"lengthscale": 3.0}, {}]:
         with pytest.raises(ConfigError):
             GPPreference(hyperprior=bad)
+
+
+def _linear_preferences(seed=3, n=60, m=80):
+    rng = np.random.default_rng(seed)
+    X = rng.uniform(0.0, 1.0, (n, 2))
+    u = 6.0 * X[:, 0] + 3.0 * X[:, 1]
+    i = rng.integers(0, n, m)
+    j = (i + rng.integers(1, n, m)) % n
+    first = u[i] + rng.standard_normal(m) > u[j] + rng.standard_normal(m)
+    return X, np.where(first[:, None], np.column_stack([i, j]), np.column_stack([j, i]))
+
+
+def test_map_ii_objective_gradient_with_the_weak_prior_matches_finite_differences():
+    """-log Z - log p(theta) and its gradient, as the optimiser sees them, against central differences."""
+    X, pairs = _linear_preferences()
+    model = GPPreference(hyperprior={"lengthscale": preference.WEAK_LENGTHSCALE_PRIOR})
+    kernel = kernel_from_spec("se", 2)
+    Z = (X - X.mean(0)) / X.std(0)
+    x = np.array([1.2, 0.4, 0.9])
+
+    def objective(theta):  # a fresh objective each time: no warm start between the evaluations
+        return preference._Evidence(model, kernel, Z, pairs, None)(np.asarray(theta, float))
+
+    value, grad = objective(x)
+    h = 1e-5
+    fd = [(objective(x + h * e)[0] - objective(x - h * e)[0]) / (2 * h) for e in np.eye(3)]
+    np.testing.assert_allclose(grad, fd, rtol=1e-5, atol=1e-6)
+    plain_value, _ = preference._Evidence(GPPreference(), kernel, Z, pairs, None)(x)
+    log_p, _ = preference.hyperprior_log_density({"lengthscale": (2.0, 0.5)}, kernel.hyperparameter_names, x)
+    assert value == pytest.approx(plain_value - log_p, rel=1e-10)
+
+
+def test_weak_prior_shortens_the_lengthscales_of_a_linear_utility_and_is_set_by_config():
+    import pydantic
+
+    from prefgrasp_core.components.reward_models import GPPreferenceConfig, GPPreferenceModel
+
+    X, pairs = _linear_preferences()
+    plain = GPPreference().fit(X, pairs)
+    weak = GPPreference(hyperprior={"lengthscale": preference.WEAK_LENGTHSCALE_PRIOR}).fit(X, pairs)
+    # the plain evidence drifts towards the linear limit (long lengthscales); the prior pulls them back
+    assert np.max(weak.kernel_.theta[1:]) < np.max(plain.kernel_.theta[1:]) - 0.2
+    assert weak.fit_info_["log_evidence"] < plain.fit_info_["log_evidence"]  # MAP-II gives up some evidence
+    model = GPPreferenceModel(2, GPPreferenceConfig(lengthscale_prior=(2.0, 0.5), n_restarts=0))
+    assert model.model.hyperprior == {"lengthscale": (2.0, 0.5)}
+    model.fit(X, pairs)
+    np.testing.assert_allclose(model.model.kernel_.theta, weak.kernel_.theta, atol=1e-3)
+    assert GPPreferenceModel(2).model.hyperprior is None  # the default is the thesis's plain evidence
+    with pytest.raises(pydantic.ValidationError, match="greater than 0"):
+        GPPreferenceConfig(lengthscale_prior=(2.0, -0.5))

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import scipy.stats
 
-from prefgrasp_core.errors import InvalidData
+from prefgrasp_core.errors import ConfigError, InvalidData
 from prefgrasp_core.policies.creps import (
     ContextualREPS,
     cecer_lambda,
@@ -311,3 +311,67 @@ def test_free_bias_keeps_a_constant_mean_far_from_the_centres():
     policy.update(S, W + 0.01 * rng.normal(size=W.shape), rng.normal(size=12))
     assert np.allclose(policy.mean_action(far), [[0.2, -0.1]], atol=0.02)
     assert ContextualREPS.from_dict(policy.to_dict()).free_bias
+
+
+# ---------------------------------------------------------------------------- prior on the mean (mean_prior)
+def test_regularised_fit_matches_the_normal_equations():
+    rng = np.random.default_rng(4)
+    Phi = np.hstack([np.ones((30, 1)), rng.uniform(0.0, 1.0, (30, 3))])
+    W = rng.normal(size=(30, 2))
+    d = rng.uniform(0.1, 1.0, 30)
+    w_prior = rng.normal(size=(4, 2))
+    ridge, tau = 0.03, 0.2
+    w, Sigma = weighted_linear_gaussian_fit(Phi, W, d, ridge, w_prior, prior_weight=tau, free_columns=1)
+    D = np.diag(d / d.sum())
+    P = np.diag([0.0, 1.0, 1.0, 1.0])  # the intercept is not shrunk towards 0
+    want = np.linalg.solve(Phi.T @ D @ Phi + ridge * P + tau * np.eye(4), Phi.T @ D @ W + tau * w_prior)
+    np.testing.assert_allclose(w, want, rtol=1e-10, atol=1e-12)
+    resid = W - Phi @ want
+    dn = d / d.sum()
+    np.testing.assert_allclose(Sigma, (resid * dn[:, None]).T @ resid / (1 - np.sum(dn**2)), rtol=1e-10)
+    # no prior weight: the prior weights are ignored; a huge one returns them
+    np.testing.assert_array_equal(weighted_linear_gaussian_fit(Phi, W, d, ridge, w_prior)[0],
+                                  weighted_linear_gaussian_fit(Phi, W, d, ridge)[0])
+    np.testing.assert_allclose(weighted_linear_gaussian_fit(Phi, W, d, 0.0, w_prior, prior_weight=1e12)[0],
+                               w_prior, atol=1e-9)
+    with pytest.raises(InvalidData):
+        weighted_linear_gaussian_fit(Phi, W, d, 0.0, None, prior_weight=1.0)
+    with pytest.raises(InvalidData):
+        weighted_linear_gaussian_fit(Phi, W, d, 0.0, w_prior[:3], prior_weight=1.0)
+
+
+def test_mean_prior_keeps_the_policy_where_the_samples_say_nothing():
+    """Samples only in s in [-1, -0.5]: without the prior the fitted mean at s = 1 (RBF centres at -1, 0, 1) is an
+    extrapolation of those samples; with it the mean there stays near the current policy, while in the sampled
+    region both fits follow the samples."""
+    rng = np.random.default_rng(5)
+    feats = RBFContextFeatures(np.array([[-1.0], [0.0], [1.0]]), bandwidth=0.5, scale=[1.0])
+    S = rng.uniform(-1.0, -0.5, (40, 1))
+    target = np.hstack([3.0 + 4.0 * S, -S])  # the good motions change steeply with the context
+    W = target + 0.1 * rng.normal(size=(40, 2))
+    R = -np.sum((W - target) ** 2, axis=1)
+    plain = ContextualREPS(np.zeros(2), np.eye(2), feats, epsilon=1.0, cecer_alpha=None)
+    prior = ContextualREPS(np.zeros(2), np.eye(2), feats, epsilon=1.0, cecer_alpha=None, mean_prior=1.0)
+    info = plain.update(S, W, R)
+    prior.update(S, W, R)
+    inside, outside = np.array([[-0.75]]), np.array([[1.0]])
+    for policy in (plain, prior):
+        np.testing.assert_allclose(policy.mean_action(inside), np.hstack([3.0 + 4.0 * inside, -inside]), atol=0.3)
+    assert np.linalg.norm(plain.mean_action(outside)) > 3.0  # moved by the samples far away
+    assert np.linalg.norm(prior.mean_action(outside)) < 0.5  # stays at the initial mean 0
+    assert info.n_eff > 1.0
+    clone = ContextualREPS.from_dict(json.loads(json.dumps(prior.to_dict())))
+    assert clone.mean_prior == 1.0
+    np.testing.assert_array_equal(clone.mean_action(outside), prior.mean_action(outside))
+    with pytest.raises(ConfigError):
+        ContextualREPS(np.zeros(2), np.eye(2), feats, mean_prior=-1.0)
+
+
+def test_mean_prior_zero_is_the_thesis_update():
+    S, W, R = _batch(seed=6)
+    a = ContextualREPS(np.zeros(2), np.eye(2), _features(), epsilon=0.5)
+    b = ContextualREPS(np.zeros(2), np.eye(2), _features(), epsilon=0.5, mean_prior=0.0)
+    a.update(S, W, R)
+    b.update(S, W, R)
+    np.testing.assert_array_equal(a.w, b.w)
+    np.testing.assert_array_equal(a.cov, b.cov)

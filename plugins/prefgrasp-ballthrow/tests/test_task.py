@@ -37,3 +37,15 @@ def test_initial_contexts_split_the_range():
     right = [c.features[0] for c in task.initial_contexts(1, 50, rng, [0, 1])]
     alone = [c.features[0] for c in task.initial_contexts(0, 200, rng, [0])]
     assert max(left) <= 6 <= min(right) and min(alone) < 4 and max(alone) > 8
+
+
+def test_correct_options_count_a_tie_within_the_optimum_accuracy_as_both():
+    task = BallThrowTask(BallThrowConfig())
+    strict = BallThrowTask(BallThrowConfig(tie_tolerance=0.0))
+    best = {2.16: [3.654, -1.127], 6.32: [1.200, 1.192], 6.64: [0.682, 1.216]}
+    for t in (task, strict):
+        t._best = {s: np.array(b) for s, b in best.items()}  # the cached optimum at three test goals
+    ctx = {s: task._context(s) for s in best}
+    assert task.correct_options(ctx[2.16]) == {0} and task.correct_options(ctx[6.64]) == {1}
+    assert task.correct_options(ctx[6.32]) == {0, 1}  # 0.008 apart: below the optimum's accuracy
+    assert strict.correct_options(ctx[6.32]) == {0}

@@ -4,6 +4,12 @@ Global context: the goal's x, s ~ U(2, 10); the local context is the goal itself
 across all options" special case of the thesis). Options: throw from the left (0) or the right (1) base.
 omega in R^6: joint angles and velocities at release. Outcome o = [distance to goal, release speed v0].
 Physics and reward constants: :mod:`prefgrasp_ballthrow.physics`.
+
+Correct option (evaluation only): the option whose best reachable reward (:mod:`prefgrasp_ballthrow.optimum`) is
+higher; where the two differ by less than ``tie_tolerance`` both count as correct. The optimum search is a lower
+bound accurate to at worst 0.014 (its module docstring), so a smaller difference does not say which option is
+better: of the 25 test goals this concerns s = 6.32 (best rewards 1.200 and 1.192), the next smallest difference is
+0.53. ``tie_tolerance = 0`` gives the strict argmax.
 """
 
 from __future__ import annotations
@@ -27,6 +33,9 @@ class BallThrowConfig(StrictModel):
     init_angle_std: float = Field(0.25, gt=0, description="std (rad) of the initial policies' joint angles")
     init_velocity_std: float = Field(1.5, gt=0, description="std (rad/s) of the initial policies' joint velocities")
     cache_dir: str | None = Field(None, description="where best reachable rewards are cached")
+    tie_tolerance: float = Field(0.02, ge=0, description="options whose best reachable rewards differ by less "
+                                                         "count as equally correct (the optimum is accurate to "
+                                                         "0.014)")
 
 
 class BallThrowSimulator(Simulator):
@@ -103,6 +112,12 @@ class BallThrowTask(Task):
 
     def true_reward(self, rollout) -> float:
         return float(physics.true_reward(rollout.outcome[0], rollout.outcome[1]))
+
+    def correct_options(self, context) -> set[int]:
+        """Options within ``tie_tolerance`` of the best reachable reward at ``context`` (see the module docstring)."""
+        best = np.asarray(self.best_rewards(context), dtype=float)
+        top = float(np.max(best))
+        return {int(k) for k in np.flatnonzero(best >= top - self.config.tie_tolerance)} | {int(np.argmax(best))}
 
     def best_rewards(self, context):
         s = float(context.features[0])
