@@ -7,6 +7,7 @@ from scipy.spatial import cKDTree
 
 from prefgrasp_core.errors import InvalidData
 from prefgrasp_core.scene.objects import box, cylinder
+import prefgrasp_candidates_icp.registration as registration
 from prefgrasp_candidates_icp.registration import Match, matching_error, starting_poses, transform
 from prefgrasp_candidates_icp import trimesh_engine
 from prefgrasp_candidates_icp.trimesh_engine import PointTarget, TrimeshRegistrar
@@ -99,7 +100,7 @@ def test_uses_the_shared_starting_poses_and_matching_error(can_patch, monkeypatc
         calls.append((src.copy(), tgt.copy(), n_yaw, principal))
         return starting_poses(src, tgt, n_yaw, principal)
 
-    monkeypatch.setattr(trimesh_engine, "starting_poses", spy)
+    monkeypatch.setattr(registration, "starting_poses", spy)  # the search over starts is shared by the engines
     reg = TrimeshRegistrar(0.003, n_yaw=3, principal=False)
     default = reg.register(source, can_patch)
     (src, tgt, n_yaw, principal), = calls

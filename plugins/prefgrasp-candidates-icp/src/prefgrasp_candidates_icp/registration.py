@@ -25,7 +25,7 @@ from scipy.spatial import cKDTree
 
 from prefgrasp_core.errors import InvalidData
 
-__all__ = ["MIN_POINTS", "Match", "RegistrationTarget", "Registrar", "check_cloud", "matching_error",
+__all__ = ["MIN_POINTS", "Match", "RegistrationTarget", "Registrar", "best_over_starts", "check_cloud", "matching_error",
            "starting_poses", "transform"]
 
 MIN_POINTS = 10
@@ -128,6 +128,7 @@ class RegistrationTarget:
 
 
 class Registrar:
+    target_type = RegistrationTarget
     """kiss-icp registration at object scale (see the module docstring).
 
     ``voxel_size`` (m) of the finest map; ``levels`` maps, each twice as coarse as the next; the finest level's
@@ -167,21 +168,29 @@ class Registrar:
 
     def register(self, source, target: RegistrationTarget | np.ndarray, initial_poses=None) -> Match:
         """The best Match of ``source`` (n, 3) onto ``target`` over the starting poses (lowest error; ties: first)."""
-        src = check_cloud(source, "source cloud (contact template)")
-        if not isinstance(target, RegistrationTarget):
-            target = self.target(target)
-        starts = initial_poses if initial_poses is not None else starting_poses(src, target.points, self.n_yaw,
-                                                                              self.principal)
-        best = None
-        for T0 in starts:
-            T = self.align(src, target, T0)
-            if not np.all(np.isfinite(T)):
-                continue
-            d, mean, overlap = matching_error(transform(T, src), target.tree, self.inlier_radius)
-            if best is None or d < best.error:
-                best = Match(T, d, mean, overlap)
-            if best.error <= self.good_error:
-                break
-        if best is None:
-            return Match(np.eye(4), 2.0 * self.inlier_radius, self.inlier_radius, 0.0)
-        return best
+        return best_over_starts(self, source, target, initial_poses)
+
+
+def best_over_starts(engine, source, target, initial_poses=None) -> Match:
+    """Register ``source`` (n, 3) from each starting pose with ``engine.align`` and keep the lowest matching error
+    (ties: first; stops early at ``engine.good_error``). ``target``: the engine's prepared target
+    (``engine.target_type``) or raw points. Shared by every registration engine, so that they differ in the
+    alignment step only."""
+    src = check_cloud(source, "source cloud (contact template)")
+    if not isinstance(target, engine.target_type):
+        target = engine.target(target)
+    starts = initial_poses if initial_poses is not None else starting_poses(src, target.points, engine.n_yaw,
+                                                                          engine.principal)
+    best = None
+    for T0 in starts:
+        T = engine.align(src, target, T0)
+        if not np.all(np.isfinite(T)):
+            continue
+        d, mean, overlap = matching_error(transform(T, src), target.tree, engine.inlier_radius)
+        if best is None or d < best.error:
+            best = Match(T, d, mean, overlap)
+        if best.error <= engine.good_error:
+            break
+    if best is None:
+        return Match(np.eye(4), 2.0 * engine.inlier_radius, engine.inlier_radius, 0.0)
+    return best

@@ -23,7 +23,7 @@ from scipy.spatial import cKDTree
 
 from prefgrasp_core.errors import InvalidData
 
-from .registration import Match, check_cloud, matching_error, starting_poses, transform
+from .registration import Match, best_over_starts, check_cloud
 
 __all__ = ["PointTarget", "TrimeshRegistrar"]
 
@@ -44,6 +44,8 @@ class TrimeshRegistrar:
     once an iteration lowers the mean squared correspondence distance by less; the search over starts stops early
     once one reaches ``good_error`` (default r/4). Deterministic: no randomness, one thread.
     """
+
+    target_type = PointTarget
 
     def __init__(self, inlier_radius: float = 0.004, *, n_yaw: int = 4, principal: bool = True,
                  max_iterations: int = 100, convergence: float = 1e-12, good_error: float | None = None):
@@ -72,21 +74,4 @@ class TrimeshRegistrar:
 
     def register(self, source, target: PointTarget | np.ndarray, initial_poses=None) -> Match:
         """The best Match of ``source`` (m, 3) onto ``target`` over the starting poses (lowest error; ties: first)."""
-        src = check_cloud(source, "source cloud (contact template)")
-        if not isinstance(target, PointTarget):
-            target = self.target(target)
-        starts = initial_poses if initial_poses is not None else starting_poses(src, target.points, self.n_yaw,
-                                                                              self.principal)
-        best = None
-        for T0 in starts:
-            T = self.align(src, target, T0)
-            if not np.all(np.isfinite(T)):
-                continue
-            d, mean, overlap = matching_error(transform(T, src), target.tree, self.inlier_radius)
-            if best is None or d < best.error:
-                best = Match(T, d, mean, overlap)
-            if best.error <= self.good_error:
-                break
-        if best is None:
-            return Match(np.eye(4), 2.0 * self.inlier_radius, self.inlier_radius, 0.0)
-        return best
+        return best_over_starts(self, source, target, initial_poses)
