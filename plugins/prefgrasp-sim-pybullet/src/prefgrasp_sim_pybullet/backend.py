@@ -62,7 +62,7 @@ from pydantic import Field
 from prefgrasp_core.config import StrictModel
 from prefgrasp_core.errors import BackendError, InvalidData, InvalidRollout
 from prefgrasp_core.interfaces import Simulator, Trajectory
-from prefgrasp_core.scene.contacts import compact_contacts
+from prefgrasp_core.scene.stepping import run_protocol
 from prefgrasp_core.scene.grasp import START_PENETRATION_TOLERANCE, GraspProtocol, GraspSetup, parse_omega
 from prefgrasp_core.scene.hand import default_hand
 from prefgrasp_core.scene.mjcf import FLOOR_DEPTH, TIMESTEP, TORSIONAL
@@ -219,50 +219,9 @@ class PyBulletGraspSimulator(Simulator):
             raise InvalidData(f"the pybullet grasp backend needs a GraspSetup, got {type(setup).__name__}")
         pose = parse_omega(omega)
         protocol = GraspProtocol(pose, setup.grasp_type, setup.timings, open_fingers=setup.open_fingers)
-        dt = self.config.timestep
-        n_steps = int(round(protocol.duration / dt))
-        marks = {name: int(round(t / dt)) for name, t in protocol.ends.items()}
         sc = self._build(setup, pose, protocol.fingers(0.0))
-        sc.check_start()
-        g = self.hand.gains
-
-        out: dict[str, Any] = {}
-        frames: list[np.ndarray] = []
-        for step in range(n_steps + 1):
-            if step == marks["settle"]:
-                out["object_pos_start"], out["object_quat_start"] = sc.object_pose()
-            if step == marks["squeeze"]:
-                out["object_pos_grasp"], out["object_quat_grasp"] = sc.object_pose()
-                links, points, normals = sc.contact_points()
-                out["contacts_grasp"] = len(set(links.tolist()))
-                links, points, normals = compact_contacts(links, points, normals)
-                out["contact_links_grasp"] = links.astype(np.int64)
-                out["contact_points_grasp"], out["contact_normals_grasp"] = points, normals
-                out["palm_pos_grasp"] = sc.palm_pos()
-            if record and step % self.config.record_every == 0:
-                frames.append(sc.body_poses())
-            if step == n_steps:
-                break
-            t = (step + 1) * dt
-            pos, quat = protocol.palm(t)
-            q, qd = sc.finger_state()
-            tau = np.clip(g.kp * (protocol.fingers(t) - q) - g.kv * qd, -g.max_torque, g.max_torque)
-            sc.step(pos, quat, tau)
-            if step % _CHECK_EVERY == 0:
-                sc.check_divergence(step)
-        sc.check_divergence(n_steps)
-        out["object_pos_lift"], out["object_quat_lift"] = sc.object_pose()
-        touching = sc.touching()
-        out["contacts_lift"] = len(touching)
-        out["palm_pos_lift"] = sc.palm_pos()
-        out["lift_height"] = protocol.timings.lift_height
-        out["touching_links_lift"] = np.array(touching, dtype=np.int64)
-        traj = Trajectory({k: (np.asarray(v, float) if not isinstance(v, (int, float, np.ndarray)) else v)
-                           for k, v in out.items()})
-        if record:
-            traj.frames = {"times": np.arange(len(frames)) * self.config.record_every * dt,
-                           "bodies": list(self.hand.link_names) + ["object"], "poses": np.stack(frames)}
-        return traj
+        return run_protocol(sc, protocol, self.config.timestep, body_names=self.hand.link_names, record=record,
+                            record_every=self.config.record_every, check_start_at=0, check_every=_CHECK_EVERY)
 
     def close(self) -> None:
         if self._client is not None:
@@ -286,6 +245,7 @@ class _Scene:
 
     def __init__(self, p, hand, setup: GraspSetup, hand_id: int, obj_id: int, statics: tuple[int, int], q0, pose):
         self.p, self.hand_id, self.obj_id, self.statics = p, hand_id, obj_id, statics
+        self.hand = hand
         obj = setup.object
         self.weight = [0.0, 0.0, -obj.mass * GRAVITY]
         self.object_com = np.asarray(obj.bounds.mean(axis=0))  # URDF inertial origin (object frame)
@@ -330,6 +290,13 @@ class _Scene:
     def finger_state(self) -> tuple[np.ndarray, np.ndarray]:
         states = self.p.getJointStates(self.hand_id, self.joints)
         return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+
+    def advance(self, t: float, protocol) -> None:
+        """One step: the palm drive towards the protocol's target at t, the finger servos' explicit torques."""
+        g = self.hand.gains
+        q, qd = self.finger_state()
+        tau = np.clip(g.kp * (protocol.fingers(t) - q) - g.kv * qd, -g.max_torque, g.max_torque)
+        self.step(*protocol.palm(t), tau)
 
     def step(self, palm_pos, palm_quat, tau) -> None:
         p = self.p

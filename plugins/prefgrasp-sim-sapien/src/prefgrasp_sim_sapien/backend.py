@@ -63,7 +63,7 @@ from pydantic import Field
 from prefgrasp_core.config import StrictModel
 from prefgrasp_core.errors import BackendError, InvalidData, InvalidRollout
 from prefgrasp_core.interfaces import Simulator, Trajectory
-from prefgrasp_core.scene.contacts import compact_contacts
+from prefgrasp_core.scene.stepping import run_protocol
 from prefgrasp_core.scene.grasp import START_PENETRATION_TOLERANCE, GraspProtocol, GraspSetup, parse_omega
 from prefgrasp_core.scene.hand import default_hand
 from prefgrasp_core.scene.mjcf import FLOOR_DEPTH, TIMESTEP, WELD_SOLREF
@@ -134,47 +134,10 @@ class SapienGraspSimulator(Simulator):
             raise InvalidData(f"the sapien grasp backend needs a GraspSetup, got {type(setup).__name__}")
         pose = parse_omega(omega)
         protocol = GraspProtocol(pose, setup.grasp_type, setup.timings, open_fingers=setup.open_fingers)
-        dt = self.config.timestep
-        n_steps = int(round(protocol.duration / dt))
-        marks = {name: int(round(t / dt)) for name, t in protocol.ends.items()}
         sc = self._build(setup, pose, protocol.fingers(0.0))
-
-        out: dict[str, Any] = {}
-        frames: list[np.ndarray] = []
-        for step in range(n_steps + 1):
-            if step == 1:
-                sc.check_start()
-            if step == marks["settle"]:
-                out["object_pos_start"], out["object_quat_start"] = sc.object_pose()
-            if step == marks["squeeze"]:
-                out["object_pos_grasp"], out["object_quat_grasp"] = sc.object_pose()
-                links, points, normals = sc.contact_points()
-                out["contacts_grasp"] = len(set(links.tolist()))
-                links, points, normals = compact_contacts(links, points, normals)
-                out["contact_links_grasp"] = links.astype(np.int64)
-                out["contact_points_grasp"], out["contact_normals_grasp"] = points, normals
-                out["palm_pos_grasp"] = sc.palm_pos()
-            if record and step % self.config.record_every == 0:
-                frames.append(sc.body_poses())
-            if step == n_steps:
-                break
-            t = (step + 1) * dt
-            sc.step(*protocol.palm(t), protocol.fingers(t))
-            if step % _CHECK_EVERY == 0:
-                sc.check_divergence(step)
-        sc.check_divergence(n_steps)
-        out["object_pos_lift"], out["object_quat_lift"] = sc.object_pose()
-        touching = sc.touching()
-        out["contacts_lift"] = len(touching)
-        out["palm_pos_lift"] = sc.palm_pos()
-        out["lift_height"] = protocol.timings.lift_height
-        out["touching_links_lift"] = np.array(touching, dtype=np.int64)
-        traj = Trajectory({k: (np.asarray(v, float) if not isinstance(v, (int, float, np.ndarray)) else v)
-                           for k, v in out.items()})
-        if record:
-            traj.frames = {"times": np.arange(len(frames)) * self.config.record_every * dt,
-                           "bodies": list(self.hand.link_names) + ["object"], "poses": np.stack(frames)}
-        return traj
+        # check_start_at=1: the first step's collision detection still sees the initial poses
+        return run_protocol(sc, protocol, self.config.timestep, body_names=self.hand.link_names, record=record,
+                            record_every=self.config.record_every, check_start_at=1, check_every=_CHECK_EVERY)
 
     def close(self) -> None:
         """Refuse further rollouts (each rollout's scene is released when it ends)."""
@@ -204,6 +167,10 @@ class _Scene:
 
     def palm_pos(self) -> np.ndarray:
         return np.asarray(self.palm.entity_pose.p, float)
+
+    def advance(self, t: float, protocol) -> None:
+        """One step towards the protocol's palm and finger targets at t."""
+        self.step(*protocol.palm(t), protocol.fingers(t))
 
     def step(self, palm_pos, palm_quat, finger_targets) -> None:
         self.drive.set_drive_target(build.pose(palm_pos, palm_quat))
