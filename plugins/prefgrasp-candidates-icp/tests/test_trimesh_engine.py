@@ -6,43 +6,11 @@ import pytest
 from scipy.spatial import cKDTree
 
 from prefgrasp_core.errors import InvalidData
-from prefgrasp_core.scene.objects import box, cylinder
+from icp_fixtures import BOX, CAN, CENTRE
+from icp_fixtures import moved as _moved, patch as _patch, pose_errors as _pose_errors, rotation as _rotation
 import prefgrasp_candidates_icp.registration as registration
 from prefgrasp_candidates_icp.registration import Match, matching_error, starting_poses, transform
-from prefgrasp_candidates_icp import trimesh_engine
 from prefgrasp_candidates_icp.trimesh_engine import PointTarget, TrimeshRegistrar
-
-CAN = cylinder("t_can", "power", 0.033, 0.12, 0.25)
-BOX = box("t_box", "pinch", (0.035, 0.035, 0.04), 0.05)
-CENTRE = np.array([0.033, 0.0, 0.06])
-
-
-def _rotation(axis, degrees):
-    axis = np.asarray(axis, float) / np.linalg.norm(axis)
-    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    a = np.deg2rad(degrees)
-    return np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K
-
-
-def _patch(obj, n, seed, centre, radius=0.025):
-    P, _ = obj.sample_outer_surface(n, np.random.default_rng(seed))
-    return P[np.linalg.norm(P - centre, axis=1) < radius]
-
-
-def _moved(points, R, t):
-    """points mapped by x -> R (x - mu) + mu + t, and the transform (4, 4) that maps them back."""
-    mu = points.mean(axis=0)
-    back = np.eye(4)
-    back[:3, :3] = R.T
-    back[:3, 3] = mu - R.T @ (mu + t)
-    return (points - mu) @ R.T + mu + t, back
-
-
-def _pose_errors(T_est, T_true):
-    dR = T_est[:3, :3] @ T_true[:3, :3].T
-    rot = np.degrees(np.arccos(np.clip((np.trace(dR) - 1) / 2, -1, 1)))
-    return rot, 1000 * np.linalg.norm(T_est[:3, 3] - T_true[:3, 3])
-
 
 @pytest.fixture(scope="module")
 def can_patch():
