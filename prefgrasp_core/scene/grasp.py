@@ -44,7 +44,7 @@ from .shapes import normalise_quat
 __all__ = [
     "GRASP_TYPES", "FINGER_TARGETS", "GraspPose", "parse_omega", "make_omega", "LOCAL_CONTEXT_NAMES",
     "make_local_context", "split_local_context", "Timings", "GraspProtocol", "GraspSetup", "palm_quat_from_axes",
-    "START_PENETRATION_TOLERANCE",
+    "START_PENETRATION_TOLERANCE", "rollout_protocol",
 ]
 
 GRASP_TYPES = ("pinch", "power", "medium_wrap")
@@ -223,3 +223,12 @@ class GraspSetup:
 
     def object_quat(self) -> np.ndarray:
         return np.array([np.cos(self.object_yaw / 2), 0.0, 0.0, np.sin(self.object_yaw / 2)])
+
+
+def rollout_protocol(setup, omega, backend: str) -> tuple[GraspPose, GraspProtocol]:
+    """What every backend does first: refuse a setup that is not a :class:`GraspSetup`, parse omega (normalising the
+    quaternion, refusing non-finite values) and build the protocol of the rollout."""
+    if not isinstance(setup, GraspSetup):
+        raise InvalidData(f"the {backend} grasp backend needs a GraspSetup, got {type(setup).__name__}")
+    pose = parse_omega(omega)
+    return pose, GraspProtocol(pose, setup.grasp_type, setup.timings, open_fingers=setup.open_fingers)

@@ -31,10 +31,10 @@ import numpy as np
 from pydantic import Field
 
 from prefgrasp_core.config import StrictModel
-from prefgrasp_core.errors import BackendError, InvalidData, InvalidRollout
+from prefgrasp_core.errors import BackendError, InvalidRollout
 from prefgrasp_core.interfaces import Simulator, Trajectory
 from prefgrasp_core.scene.contacts import compact_contacts
-from prefgrasp_core.scene.grasp import START_PENETRATION_TOLERANCE, GraspProtocol, GraspSetup, parse_omega
+from prefgrasp_core.scene.grasp import START_PENETRATION_TOLERANCE, GraspSetup, rollout_protocol
 from prefgrasp_core.scene.hand import default_hand
 from prefgrasp_core.scene.mjcf import TIMESTEP, scene_mjcf
 
@@ -85,10 +85,7 @@ class MujocoGraspSimulator(Simulator):
 
     # -- rollout -----------------------------------------------------------------------------------------------
     def _execute(self, setup, omega, *, record, seed) -> Trajectory:
-        if not isinstance(setup, GraspSetup):
-            raise InvalidData(f"the mujoco grasp backend needs a GraspSetup, got {type(setup).__name__}")
-        pose = parse_omega(omega)
-        protocol = GraspProtocol(pose, setup.grasp_type, setup.timings, open_fingers=setup.open_fingers)
+        pose, protocol = rollout_protocol(setup, omega, "mujoco")
         cm = self.model_for(setup)
         model, data = cm.model, mujoco.MjData(cm.model)
         dt = model.opt.timestep

@@ -60,10 +60,10 @@ from pybullet_utils import bullet_client
 from pydantic import Field
 
 from prefgrasp_core.config import StrictModel
-from prefgrasp_core.errors import BackendError, InvalidData, InvalidRollout
+from prefgrasp_core.errors import BackendError, InvalidRollout
 from prefgrasp_core.interfaces import Simulator, Trajectory
 from prefgrasp_core.scene.stepping import run_protocol
-from prefgrasp_core.scene.grasp import START_PENETRATION_TOLERANCE, GraspProtocol, GraspSetup, parse_omega
+from prefgrasp_core.scene.grasp import START_PENETRATION_TOLERANCE, GraspSetup, rollout_protocol
 from prefgrasp_core.scene.hand import default_hand
 from prefgrasp_core.scene.mjcf import FLOOR_DEPTH, TIMESTEP, TORSIONAL
 from prefgrasp_core.scene.objects import Table
@@ -215,10 +215,7 @@ class PyBulletGraspSimulator(Simulator):
 
     # -- rollout -----------------------------------------------------------------------------------------------
     def _execute(self, setup, omega, *, record, seed) -> Trajectory:
-        if not isinstance(setup, GraspSetup):
-            raise InvalidData(f"the pybullet grasp backend needs a GraspSetup, got {type(setup).__name__}")
-        pose = parse_omega(omega)
-        protocol = GraspProtocol(pose, setup.grasp_type, setup.timings, open_fingers=setup.open_fingers)
+        pose, protocol = rollout_protocol(setup, omega, "pybullet")
         sc = self._build(setup, pose, protocol.fingers(0.0))
         return run_protocol(sc, protocol, self.config.timestep, body_names=self.hand.link_names, record=record,
                             record_every=self.config.record_every, check_start_at=0, check_every=_CHECK_EVERY)

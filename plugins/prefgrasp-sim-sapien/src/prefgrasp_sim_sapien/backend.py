@@ -61,10 +61,10 @@ import numpy as np
 from pydantic import Field
 
 from prefgrasp_core.config import StrictModel
-from prefgrasp_core.errors import BackendError, InvalidData, InvalidRollout
+from prefgrasp_core.errors import BackendError, InvalidRollout
 from prefgrasp_core.interfaces import Simulator, Trajectory
 from prefgrasp_core.scene.stepping import run_protocol
-from prefgrasp_core.scene.grasp import START_PENETRATION_TOLERANCE, GraspProtocol, GraspSetup, parse_omega
+from prefgrasp_core.scene.grasp import START_PENETRATION_TOLERANCE, GraspSetup, rollout_protocol
 from prefgrasp_core.scene.hand import default_hand
 from prefgrasp_core.scene.mjcf import FLOOR_DEPTH, TIMESTEP, WELD_SOLREF
 from prefgrasp_core.scene.objects import Table
@@ -130,10 +130,7 @@ class SapienGraspSimulator(Simulator):
 
     # -- rollout -----------------------------------------------------------------------------------------------
     def _execute(self, setup, omega, *, record, seed) -> Trajectory:
-        if not isinstance(setup, GraspSetup):
-            raise InvalidData(f"the sapien grasp backend needs a GraspSetup, got {type(setup).__name__}")
-        pose = parse_omega(omega)
-        protocol = GraspProtocol(pose, setup.grasp_type, setup.timings, open_fingers=setup.open_fingers)
+        pose, protocol = rollout_protocol(setup, omega, "sapien")
         sc = self._build(setup, pose, protocol.fingers(0.0))
         # check_start_at=1: the first step's collision detection still sees the initial poses
         return run_protocol(sc, protocol, self.config.timestep, body_names=self.hand.link_names, record=record,
