@@ -1,0 +1,106 @@
+"""Golden check: shortened runs of the two reference experiments must reproduce, bit for bit, the event sequence and
+``summary.json`` recorded in ``tests/golden/*.jsonl.gz`` (a behaviour-preserving change keeps them equal).
+
+    python tests/golden/golden_check.py                 # compare both cases, print the verdict per case
+    python tests/golden/golden_check.py --case ball_throw
+    python tests/golden/golden_check.py --update        # re-record (only for a change that is meant to alter results)
+
+Wall-clock fields (``time`` of every event, timings inside ``info``) are dropped before comparing; everything else —
+contexts, omegas, outcomes, questions, answers, model and policy updates, evaluations — is compared exactly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gzip
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
+
+#: case -> (config, --set overrides, variant or None)
+CASES = {
+    "ball_throw": ("examples/ball_throw.toml", ["rollouts=100", "evaluation.every=25"], None),
+    "ball_throw_no_orm": ("examples/ball_throw_baselines.toml", ["rollouts=60", "trials=1", "evaluation.every=30"],
+                          "no_orm"),
+    "ball_throw_informative": ("examples/ball_throw_active.toml", ["rollouts=60", "trials=1", "evaluation.every=30"],
+                               "informative_0_3"),
+    "grasp_known": ("examples/grasp_known.toml", ["rollouts=40", "trials=1", "workers=1", "evaluation.every=20"],
+                    "ours"),
+    "grasp_known_additive": ("examples/grasp_known.toml", ["rollouts=24", "trials=1", "workers=1",
+                                                            "evaluation.every=24"], "additive"),
+}
+
+_WALL_CLOCK = {"time", "query_wait_s", "wall_s", "elapsed_s", "seconds"}
+
+
+def _canonical(obj):
+    if isinstance(obj, dict):
+        return {k: _canonical(v) for k, v in obj.items() if k not in _WALL_CLOCK}
+    if isinstance(obj, list):
+        return [_canonical(v) for v in obj]
+    return obj
+
+
+def run_case(name: str, workdir: Path) -> list[dict]:
+    """Run one shortened case; its canonical record: every event, then the summary."""
+    from prefgrasp_core.experiment import run_experiment
+
+    config, overrides, variant = CASES[name]
+    out = workdir / name
+    kwargs = {"variants": [variant]} if variant else {}
+    run_experiment(ROOT / config, out=out, overrides=overrides, progress=False, **kwargs)
+    trial_dir = out / "variants" / variant / "trial-0" if variant else out
+    if not (trial_dir / "events.jsonl").exists():
+        trial_dir = next(p.parent for p in out.rglob("events.jsonl"))
+    events = [json.loads(line) for line in (trial_dir / "events.jsonl").read_text().splitlines() if line.strip()]
+    summary = json.loads((trial_dir / "summary.json").read_text())
+    return [_canonical(e) for e in events] + [{"type": "summary.json", "summary": _canonical(summary)}]
+
+
+def _path(name: str) -> Path:
+    return HERE / f"{name}.jsonl.gz"
+
+
+def _lines(record: list[dict]) -> list[str]:
+    return [json.dumps(e, sort_keys=True) for e in record]
+
+
+def compare(name: str, record: list[dict]) -> str | None:
+    """None if the record equals the stored one, else where they first differ."""
+    want = gzip.decompress(_path(name).read_bytes()).decode().splitlines()
+    got = _lines(record)
+    for i, (a, b) in enumerate(zip(want, got)):
+        if a != b:
+            return f"{name}: line {i} differs\n  golden: {a[:600]}\n  now:    {b[:600]}"
+    if len(want) != len(got):
+        return f"{name}: {len(got)} lines now, {len(want)} in the golden record"
+    return None
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--case", action="append", choices=sorted(CASES), help="default: every case")
+    ap.add_argument("--update", action="store_true", help="re-record the golden files")
+    args = ap.parse_args(argv)
+    failed = 0
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in args.case or list(CASES):
+            record = run_case(name, Path(tmp))
+            if args.update:
+                _path(name).write_bytes(gzip.compress(("\n".join(_lines(record)) + "\n").encode(), mtime=0))
+                print(f"{name}: recorded {len(record)} lines")
+                continue
+            diff = compare(name, record)
+            print(f"{name}: {'identical' if diff is None else 'DIFFERENT'} ({len(record)} lines)")
+            if diff:
+                print(diff)
+                failed += 1
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
