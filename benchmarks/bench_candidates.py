@@ -49,8 +49,8 @@ from importlib import metadata  # noqa: E402
 import numpy as np  # noqa: E402
 
 from prefgrasp_core.errors import InvalidData  # noqa: E402
-from prefgrasp_core.scene.contact_db import DEFAULT_DENSITY, ContactDatabase  # noqa: E402
-from prefgrasp_core.scene.grasp import GRASP_TYPES  # noqa: E402
+from prefgrasp_scene.contact_db import DEFAULT_DENSITY, ContactDatabase  # noqa: E402
+from prefgrasp_scene.grasp import GRASP_TYPES  # noqa: E402
 from prefgrasp_candidates_icp.registration import Registrar, transform  # noqa: E402
 from prefgrasp_candidates_icp.trimesh_engine import TrimeshRegistrar  # noqa: E402
 
@@ -284,7 +284,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     per_object = args.matches or (2 if args.quick else 10)
 
-    from prefgrasp_core.scene.objects import default_library
+    from prefgrasp_scene.objects import default_library
     from prefgrasp_grasping.task import KNOWN_OBJECTS
 
     library = default_library(False)

@@ -20,7 +20,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from prefgrasp_core.scene.grasp import GRASP_TYPES  # noqa: E402
+from prefgrasp_scene.grasp import GRASP_TYPES  # noqa: E402
 
 
 def main(argv=None) -> None:

@@ -4,7 +4,7 @@
     python benchmarks/compare_backends.py --table    # also print the per-case agreement table of each backend
 
 Every installed grasp backend (``mujoco`` is the reference; ``pybullet`` and ``sapien`` when their plugins are
-installed) runs the cross-backend grid of :mod:`prefgrasp_core.testing.differential` (scripted grasps on the six
+installed) runs the cross-backend grid of :mod:`prefgrasp_scene.testing.differential` (scripted grasps on the six
 known objects) and the grasping task's 36 demonstrations. Printed per backend: wall-clock rollouts per second on the
 grid (one process, one thread, simulator construction excluded, refused starts not counted as rollouts), real-time
 factor (simulated seconds per wall second), the number of grid cases and demonstrations lifted, and the lift
@@ -22,8 +22,8 @@ from threadpoolctl import threadpool_limits
 
 from prefgrasp_core.errors import PluginNotFound
 from prefgrasp_core.plugins import get_registry
-from prefgrasp_core.scene.grasp import Timings
-from prefgrasp_core.testing.differential import DIFFERENTIAL_CASES, compare, run_cases
+from prefgrasp_scene.grasp import Timings
+from prefgrasp_scene.testing.differential import DIFFERENTIAL_CASES, compare, run_cases
 
 BACKENDS = ("mujoco", "pybullet", "sapien")
 

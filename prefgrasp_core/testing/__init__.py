@@ -10,8 +10,8 @@ A plugin's conformance test is a few lines::
 
 The fixtures (``prefgrasp_registry``, ``prefgrasp_plugin_registry``) come from the pytest plugin
 :mod:`prefgrasp_core.testing.pytest_plugin`, installed with the core as a ``pytest11`` entry point.
-Grasp simulator backends subclass :class:`prefgrasp_core.testing.grasp_checks.GraspSimulatorChecks` (imported
-explicitly: it pulls in the grasp scene, which other tasks do not need).
+Grasp simulator backends subclass ``GraspSimulatorChecks`` of the grasp scene's own test kit
+(``prefgrasp_scene.testing.grasp_checks``, distribution ``prefgrasp-scene``): the core knows nothing about grasping.
 Expected failures are declared in ``expected_failures = {"test_name": "reason"}`` and become xfail, never skips.
 """
 

@@ -17,8 +17,8 @@ from prefgrasp_candidates_antipodal.generator import (DEFAULT_GRASP_TYPES, LABEL
 from prefgrasp_candidates_antipodal.geometry import thumb_first
 from prefgrasp_core.errors import ConfigError, InvalidData
 from prefgrasp_core.interfaces import GlobalContext
-from prefgrasp_core.scene.grasp import GRASP_TYPES
-from prefgrasp_core.scene.objects import revolved
+from prefgrasp_scene.grasp import GRASP_TYPES
+from prefgrasp_scene.objects import revolved
 from prefgrasp_core.testing import CandidateGeneratorChecks, isolated_registry
 
 pytest.importorskip("prefgrasp_grasping")

@@ -7,7 +7,7 @@ from scipy.spatial import cKDTree
 
 from prefgrasp_candidates_antipodal.geometry import (cone_angles, hand_opening, opposite_points, opposition_angle,
                                                      score_terms, thumb_first)
-from prefgrasp_core.scene.hand import FINGER_LENGTHS, PALM_HALF, THUMB_ROOT, FINGER_Y, PHALANX_RADII, default_hand
+from prefgrasp_scene.hand import FINGER_LENGTHS, PALM_HALF, THUMB_ROOT, FINGER_Y, PHALANX_RADII, default_hand
 
 X, Y, Z = np.eye(3)
 

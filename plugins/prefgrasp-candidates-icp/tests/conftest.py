@@ -3,7 +3,7 @@
 import pytest
 
 from icp_fixtures import POS, YAW, side_grasp
-from prefgrasp_core.scene.contact_db import ContactDatabase
+from prefgrasp_scene.contact_db import ContactDatabase
 
 pytest.importorskip("prefgrasp_grasping")
 from prefgrasp_grasping.task import GraspingConfig, GraspingTask  # noqa: E402

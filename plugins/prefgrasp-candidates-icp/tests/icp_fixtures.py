@@ -3,8 +3,8 @@
 import numpy as np
 
 from prefgrasp_core.interfaces import LocalContext, Rollout
-from prefgrasp_core.scene.contacts import GraspContacts
-from prefgrasp_core.scene.objects import box, cylinder
+from prefgrasp_scene.contacts import GraspContacts
+from prefgrasp_scene.objects import box, cylinder
 
 PINCH, POWER = 0, 1
 POS, YAW = (0.1, -0.05, 0.0), 0.6

@@ -14,7 +14,7 @@ from prefgrasp_candidates_icp.matching import ObjectCloud, match_patch
 from prefgrasp_candidates_icp.registration import Match
 from prefgrasp_candidates_icp.templates import templates_from_database
 from prefgrasp_core.errors import ConfigError, DependencyNotInstalled
-from prefgrasp_core.scene.contact_db import ContactDatabase
+from prefgrasp_scene.contact_db import ContactDatabase
 
 CAMERA = {"views": 2, "width": 96, "height": 72, "distance": 0.3}
 

@@ -9,7 +9,7 @@ import prefgrasp_candidates_icp.plugin as icp_plugin
 from prefgrasp_candidates_icp.generator import ICPCandidates, ICPConfig, templates_from_database
 from icp_fixtures import POS, POWER, YAW
 from prefgrasp_core.errors import InvalidData
-from prefgrasp_core.scene.contact_db import ContactDatabase
+from prefgrasp_scene.contact_db import ContactDatabase
 from prefgrasp_core.testing import isolated_registry
 
 
@@ -147,7 +147,7 @@ def test_plugin_registers_icp():
 
 def test_a_wrap_without_the_thumb_gives_a_palm_index_template(task):
     """Medium wraps hold with the palm and the curled fingertips, the thumb adducted: the palm takes the thumb's slot."""
-    from prefgrasp_core.scene.contacts import GraspContacts
+    from prefgrasp_scene.contacts import GraspContacts
 
     rod = task.library.get("rod")
     r = rod.extents[0] / 2

@@ -8,7 +8,7 @@ from icp_fixtures import PINCH, POWER, rollout, side_grasp
 from prefgrasp_candidates_icp.generator import ICPCandidates, ICPConfig
 from prefgrasp_candidates_icp.matching import PatchMatch
 from prefgrasp_candidates_icp.pool import CandidatePool
-from prefgrasp_core.scene.contact_db import ContactDatabase
+from prefgrasp_scene.contact_db import ContactDatabase
 
 
 def _counting(monkeypatch):

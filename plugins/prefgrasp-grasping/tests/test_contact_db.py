@@ -7,10 +7,10 @@ import pytest
 from grasping_test_helpers import make_task, point_triangle_distance
 
 from prefgrasp_core.errors import InvalidData
-from prefgrasp_core.scene.contact_db import (ContactDatabase, databases_from_rollouts, load_databases, save_databases,
+from prefgrasp_scene.contact_db import (ContactDatabase, databases_from_rollouts, load_databases, save_databases,
                                              seed_from_demonstrations)
-from prefgrasp_core.scene.contacts import MAX_POINTS, GraspContacts
-from prefgrasp_core.scene.grasp import GRASP_TYPES
+from prefgrasp_scene.contacts import MAX_POINTS, GraspContacts
+from prefgrasp_scene.grasp import GRASP_TYPES
 
 PINCH, POWER = GRASP_TYPES.index("pinch"), GRASP_TYPES.index("power")
 

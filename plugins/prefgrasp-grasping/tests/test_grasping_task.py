@@ -5,7 +5,7 @@ import pytest
 from grasping_test_helpers import REGISTRY, make_task
 
 from prefgrasp_core.errors import ConfigError, DependencyNotInstalled, InvalidData, InvalidRollout, PluginNotFound
-from prefgrasp_core.scene.grasp import GRASP_TYPES
+from prefgrasp_scene.grasp import GRASP_TYPES
 from prefgrasp_core.testing import TaskChecks
 from prefgrasp_grasping.task import KNOWN_OBJECTS, GraspingConfig, GraspingTask
 

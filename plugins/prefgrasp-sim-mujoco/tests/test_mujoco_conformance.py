@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from prefgrasp_core.testing.grasp_checks import GraspSimulatorChecks
+from prefgrasp_scene.testing.grasp_checks import GraspSimulatorChecks
 from prefgrasp_sim_mujoco.backend import MujocoGraspSimulator
 
 _SIM = MujocoGraspSimulator()  # shared: the compiled model is cached, rollouts start from a fresh MjData

@@ -6,7 +6,7 @@ import ctypes.util
 import numpy as np
 import pytest
 
-from prefgrasp_core.scene.objects import default_library
+from prefgrasp_scene.objects import default_library
 from prefgrasp_sim_mujoco import depth as D
 
 needs_osmesa = pytest.mark.skipif(ctypes.util.find_library("OSMesa") is None,

@@ -4,9 +4,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from prefgrasp_core.scene.hand import default_hand, forward_kinematics
-from prefgrasp_core.scene.mjcf import scene_mjcf
-from prefgrasp_core.scene.urdf import hand_urdf, write_scene_urdfs
+from prefgrasp_scene.hand import default_hand, forward_kinematics
+from prefgrasp_scene.mjcf import scene_mjcf
+from prefgrasp_scene.urdf import hand_urdf, write_scene_urdfs
 
 SAMPLE = ["bottle", "mug", "small_bowl", "pebble", "small_box", "rod", "book", "pb_duck"]
 

@@ -21,9 +21,9 @@ def test_offscreen_rendering_does_not_change_physics(tmp_path):
     code = textwrap.dedent(f"""
         import sys, numpy as np
         sys.path.insert(0, {here!r})
-        from prefgrasp_core.testing.grasps import side_omega
-        from prefgrasp_core.scene.grasp import GraspSetup
-        from prefgrasp_core.scene.objects import default_library
+        from prefgrasp_scene.testing.grasps import side_omega
+        from prefgrasp_scene.grasp import GraspSetup
+        from prefgrasp_scene.objects import default_library
         from prefgrasp_sim_mujoco.backend import MujocoConfig, MujocoGraspSimulator
         bottle = default_library(False).get("bottle")
         setup, w = GraspSetup(bottle, "power"), side_omega(bottle)

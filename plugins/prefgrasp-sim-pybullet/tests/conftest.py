@@ -2,7 +2,7 @@
 
 import pytest
 
-from prefgrasp_core.scene.objects import default_library
+from prefgrasp_scene.objects import default_library
 
 
 @pytest.fixture(scope="session")

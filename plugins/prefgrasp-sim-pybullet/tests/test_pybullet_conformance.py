@@ -3,7 +3,7 @@
 import numpy as np
 
 import prefgrasp_sim_pybullet.backend as backend
-from prefgrasp_core.testing.grasp_checks import GraspSimulatorChecks
+from prefgrasp_scene.testing.grasp_checks import GraspSimulatorChecks
 
 _SIM = backend.PyBulletGraspSimulator()  # shared: every rollout resets the simulation and reloads the scene
 

@@ -5,7 +5,7 @@ import os
 import pytest
 
 from prefgrasp_core.errors import BackendError
-from prefgrasp_core.scene.urdf import hand_urdf, object_urdf
+from prefgrasp_scene.urdf import hand_urdf, object_urdf
 from prefgrasp_sim_pybullet.backend import validate_urdf
 
 

@@ -4,7 +4,7 @@ import warnings
 
 import pytest
 
-from prefgrasp_core.scene.objects import default_library
+from prefgrasp_scene.objects import default_library
 
 # SAPIEN warns at import that it falls back to its own Vulkan loader; it renders nothing here, so that is harmless.
 # Imported once here, quietly: later imports are cached and do not warn again.

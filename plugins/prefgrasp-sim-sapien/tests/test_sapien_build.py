@@ -5,10 +5,10 @@ import pytest
 import sapien
 from sapien import physx
 
-from prefgrasp_core.scene.grasp import FINGER_TARGETS
-from prefgrasp_core.scene.hand import default_hand, forward_kinematics
-from prefgrasp_core.scene.objects import ObjectSpec, Table, box, cylinder
-from prefgrasp_core.scene.shapes import Shape, quat_from_axis_angle, quat_to_matrix
+from prefgrasp_scene.grasp import FINGER_TARGETS
+from prefgrasp_scene.hand import default_hand, forward_kinematics
+from prefgrasp_scene.objects import ObjectSpec, Table, box, cylinder
+from prefgrasp_scene.shapes import Shape, quat_from_axis_angle, quat_to_matrix
 from prefgrasp_sim_sapien import build
 from prefgrasp_sim_sapien.contacts import max_penetration, touching_contacts
 
@@ -75,7 +75,7 @@ def test_mass_properties_combine_pieces_by_the_parallel_axis_theorem():
 
 def test_mass_properties_match_mujoco(library):
     mujoco = pytest.importorskip("mujoco")
-    from prefgrasp_core.scene.mjcf import scene_mjcf
+    from prefgrasp_scene.mjcf import scene_mjcf
 
     for name in ("bottle", "mug", "pebble"):
         obj = library.get(name)

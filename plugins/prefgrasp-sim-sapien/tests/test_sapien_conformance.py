@@ -3,7 +3,7 @@
 import numpy as np
 
 import prefgrasp_sim_sapien.backend as backend
-from prefgrasp_core.testing.grasp_checks import GraspSimulatorChecks
+from prefgrasp_scene.testing.grasp_checks import GraspSimulatorChecks
 
 _SIM = backend.SapienGraspSimulator()  # shared: every rollout builds a fresh PhysX scene
 

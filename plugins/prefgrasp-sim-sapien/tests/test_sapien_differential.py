@@ -1,6 +1,6 @@
 """SAPIEN against MuJoCo on the cross-backend grid of scripted grasps (prints the agreement table)."""
 
-from prefgrasp_core.testing.differential import CrossBackendChecks
+from prefgrasp_scene.testing.differential import CrossBackendChecks
 from test_sapien_conformance import _SIM
 
 

@@ -9,9 +9,9 @@ from pydantic import ValidationError
 
 import prefgrasp_sim_sapien.plugin as plugin
 from prefgrasp_core.errors import BackendError
-from prefgrasp_core.scene.grasp import GraspSetup
+from prefgrasp_scene.grasp import GraspSetup
 from prefgrasp_core.testing import isolated_registry
-from prefgrasp_core.testing.grasps import top_omega
+from prefgrasp_scene.testing.grasps import top_omega
 from prefgrasp_sim_sapien.backend import SapienConfig, SapienGraspSimulator
 
 
@@ -64,7 +64,7 @@ def test_a_rollout_scene_holds_physics_components_only(library):
     """No render system and no visual or render component anywhere: nothing can ask for a render device."""
     from sapien import physx
 
-    from prefgrasp_core.scene.grasp import GraspProtocol, parse_omega
+    from prefgrasp_scene.grasp import GraspProtocol, parse_omega
 
     bottle = library.get("bottle")
     pose = parse_omega(top_omega(bottle, shift=(0.3, 0.0, 0.0)))

@@ -170,7 +170,7 @@ class AntipodalCandidates(CandidateGenerator):
         hand = getattr(task, "hand", None)
         if hand is None:
             if self._default_hand is None:
-                from prefgrasp_core.scene.hand import default_hand
+                from prefgrasp_scene.hand import default_hand
 
                 self._default_hand = default_hand()
             hand = self._default_hand
@@ -180,7 +180,7 @@ class AntipodalCandidates(CandidateGenerator):
 
     def width_range(self, task, grasp_type: str) -> tuple[float, float]:
         """(lo, hi) m: the aperture range of ``grasp_type`` (see the module docstring, step 3)."""
-        from prefgrasp_core.scene.grasp import FINGER_TARGETS
+        from prefgrasp_scene.grasp import FINGER_TARGETS
 
         spec = self.config.grasp_types[grasp_type]
         hand, limits = self._hand_limits(task)

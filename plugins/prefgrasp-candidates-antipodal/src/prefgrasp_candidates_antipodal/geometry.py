@@ -128,7 +128,7 @@ def score_terms(p_thumb, n_thumb, p_index, n_index, *, alpha: float, nominal_wid
 
 def _fingertip(hand, transforms, finger: str) -> tuple[np.ndarray, float]:
     """World position of the far end of ``finger``'s distal capsule axis and its radius."""
-    from prefgrasp_core.scene.shapes import quat_to_matrix
+    from prefgrasp_scene.shapes import quat_to_matrix
 
     link = hand.link(f"{finger}_distal")
     (capsule,) = link.shapes
@@ -143,7 +143,7 @@ def _fingertip(hand, transforms, finger: str) -> tuple[np.ndarray, float]:
 def hand_opening(hand, preshape) -> float:
     """Widest object (m) the pre-shaped thumb and index can straddle: the distance between the ends of their
     distal capsules' axes at joint angles ``preshape`` (n_joints,), less both capsule radii."""
-    from prefgrasp_core.scene.hand import forward_kinematics
+    from prefgrasp_scene.hand import forward_kinematics
 
     T = forward_kinematics(hand, preshape, np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]))
     (tip_t, r_t), (tip_i, r_i) = _fingertip(hand, T, "thumb"), _fingertip(hand, T, "index")

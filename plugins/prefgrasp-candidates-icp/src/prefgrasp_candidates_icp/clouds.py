@@ -8,7 +8,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from prefgrasp_core.errors import ConfigError, DependencyNotInstalled
-from prefgrasp_core.scene.contact_db import ContactDatabase
+from prefgrasp_scene.contact_db import ContactDatabase
 
 from .matching import ObjectCloud
 

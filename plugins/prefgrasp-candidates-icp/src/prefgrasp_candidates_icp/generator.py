@@ -9,8 +9,8 @@ max(n, ``n_patches``) patches are returned (ties: drawing order). ``info`` holds
 pool entry ``patch`` and the ``template`` index.
 
 Templates (:mod:`.library`): the base databases -- loaded from ``databases`` (a directory
-:func:`~prefgrasp_core.scene.contact_db.save_databases` wrote), given to the constructor, or, on first use, seeded
-from the task's demonstrations (:func:`~prefgrasp_core.scene.contact_db.seed_from_demonstrations`, which executes
+:func:`~prefgrasp_scene.contact_db.save_databases` wrote), given to the constructor, or, on first use, seeded
+from the task's demonstrations (:func:`~prefgrasp_scene.contact_db.seed_from_demonstrations`, which executes
 them on the task's simulator), once per task -- plus, with ``learn_from_rollouts``, the contacts of successful
 rollouts the learner reports through :meth:`ICPCandidates.observe` (thesis Fig. 3.1: C^k is updated from successful
 grasps), refreshed every ``template_update_every`` successes of the type and capped at ``max_templates``.
@@ -42,8 +42,8 @@ from pydantic import Field, model_validator
 from prefgrasp_core.config import StrictModel
 from prefgrasp_core.errors import InvalidData
 from prefgrasp_core.interfaces import CandidateGenerator
-from prefgrasp_core.scene import contact_db
-from prefgrasp_core.scene.contact_db import ContactDatabase
+from prefgrasp_scene import contact_db
+from prefgrasp_scene.contact_db import ContactDatabase
 
 from .clouds import depth_cloud_source, surface_cloud
 from .library import TemplateLibrary

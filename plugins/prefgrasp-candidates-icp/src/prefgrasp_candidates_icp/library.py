@@ -16,7 +16,7 @@ batch but adds nothing. Everything is a function of the sequence of added rollou
 
 from __future__ import annotations
 
-from prefgrasp_core.scene.contact_db import ContactDatabase, ContactEntry
+from prefgrasp_scene.contact_db import ContactDatabase, ContactEntry
 
 from .templates import Template, template_from_entry, templates_from_database
 

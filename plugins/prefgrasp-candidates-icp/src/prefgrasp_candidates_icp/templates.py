@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from prefgrasp_core.scene.contact_db import ContactDatabase, ContactEntry
-from prefgrasp_core.scene.contacts import FingerContact
+from prefgrasp_scene.contact_db import ContactDatabase, ContactEntry
+from prefgrasp_scene.contacts import FingerContact
 
 from .registration import MIN_POINTS
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from prefgrasp_core.scene.hand import HandSpec, forward_kinematics
-from prefgrasp_core.scene.shapes import quat_to_matrix
+from prefgrasp_scene.hand import HandSpec, forward_kinematics
+from prefgrasp_scene.shapes import quat_to_matrix
 
 __all__ = ["PlacedObject", "hand_sample_points"]
 

@@ -18,9 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from prefgrasp_core.errors import InvalidData
-from prefgrasp_core.scene.grasp import make_local_context, make_omega, palm_quat_from_axes
-from prefgrasp_core.scene.hand import PALM_HALF, FINGER_Y
-from prefgrasp_core.scene.shapes import quat_to_matrix
+from prefgrasp_scene.grasp import make_local_context, make_omega, palm_quat_from_axes
+from prefgrasp_scene.hand import PALM_HALF, FINGER_Y
+from prefgrasp_scene.shapes import quat_to_matrix
 
 from .geometry import PlacedObject
 

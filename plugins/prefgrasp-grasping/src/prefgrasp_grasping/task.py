@@ -5,7 +5,7 @@ change] is what preferences are about.
 * global context: the object presented (from the library; ``objects`` in the config), standing at ``object_pos``;
   ``features`` = [x, y, z, yaw, extent_x, extent_y, extent_z] (7,).
 * options: the three grasp types (pinch, power, medium wrap).
-* local context s (12,): thumb and index contact positions and normals (:mod:`prefgrasp_core.scene.grasp`).
+* local context s (12,): thumb and index contact positions and normals (:mod:`prefgrasp_scene.grasp`).
 * omega (10,): pre-grasp position, grasp position, grasp orientation (normalised before use).
 * candidates: a geometric placeholder (contacts on the object's surface along the canonical approach of the type,
   at a random height and a small random yaw); ``matching_error`` is the relative mismatch of the contact width with
@@ -16,12 +16,12 @@ change] is what preferences are about.
   Gaussian of its demonstrations' omegas (mean, covariance + a diagonal floor).
 * feasibility (§3.3.2): a cheap geometric check of the approach path (palm above the table, hand not inside the
   object or the table along pre-grasp -> grasp -> lift). A rollout whose hand would *start* inside the object or
-  the table is not simulated (the protocol forbids it, see :mod:`prefgrasp_core.scene.grasp`): it comes back
+  the table is not simulated (the protocol forbids it, see :mod:`prefgrasp_scene.grasp`): it comes back
   invalid (no outcome, kept out of the models) with ``success=False``, so evaluations count it as a failed grasp.
 * contacts: ``info["contacts"]`` of a rollout holds the hand-object contacts at the end of closing in the object's
-  frame, thumb and index identified (:mod:`prefgrasp_core.scene.contacts`); successful rollouts seed the
-  per-type contact databases (:mod:`prefgrasp_core.scene.contact_db`).
-* true reward: Eq. 4.6 (:func:`prefgrasp_core.scene.outcome.true_reward`); success = lifted and held;
+  frame, thumb and index identified (:mod:`prefgrasp_scene.contacts`); successful rollouts seed the
+  per-type contact databases (:mod:`prefgrasp_scene.contact_db`).
+* true reward: Eq. 4.6 (:func:`prefgrasp_scene.outcome.true_reward`); success = lifted and held;
   correct options: the object's intended grasp type (the thesis's "policy initialised with the presented object").
 """
 
@@ -35,14 +35,14 @@ from pydantic import Field, field_validator
 from prefgrasp_core.config import Component, StrictModel
 from prefgrasp_core.errors import ConfigError, InvalidData, PluginNotFound
 from prefgrasp_core.interfaces import GlobalContext, LocalContext, Rollout, Task
-from prefgrasp_core.scene.contacts import contacts_from_trajectory
-from prefgrasp_core.scene.grasp import (FINGER_TARGETS, GRASP_TYPES, START_PENETRATION_TOLERANCE, GraspSetup, Timings,
+from prefgrasp_scene.contacts import contacts_from_trajectory
+from prefgrasp_scene.grasp import (FINGER_TARGETS, GRASP_TYPES, START_PENETRATION_TOLERANCE, GraspSetup, Timings,
                                         parse_omega)
-from prefgrasp_core.scene.hand import default_hand
-from prefgrasp_core.scene.objects import ObjectSpec, Table, default_library
-from prefgrasp_core.scene.outcome import (C1, C2, OUTCOME_NAMES, GraspSummary, contact_term, lift_flag,
+from prefgrasp_scene.hand import default_hand
+from prefgrasp_scene.objects import ObjectSpec, Table, default_library
+from prefgrasp_scene.outcome import (C1, C2, OUTCOME_NAMES, GraspSummary, contact_term, lift_flag,
                                           outcome_features)
-from prefgrasp_core.scene.shapes import quat_angle, quat_to_matrix
+from prefgrasp_scene.shapes import quat_angle, quat_to_matrix
 
 from .geometry import PlacedObject, hand_sample_points
 from .scripted import CANDIDATE_HEIGHTS, DEMO_VARIANTS, SideGrasp, TopGrasp, approach_kind, scripted_grasp
@@ -268,7 +268,7 @@ class GraspingTask(Task):
 
     def starts_inside(self, context, option, omega) -> bool:
         """The pre-shaped hand at the pre-grasp pose overlaps the object or the table by more than the protocol's
-        :data:`~prefgrasp_core.scene.grasp.START_PENETRATION_TOLERANCE`: such a rollout is not simulated."""
+        :data:`~prefgrasp_scene.grasp.START_PENETRATION_TOLERANCE`: such a rollout is not simulated."""
         pose = parse_omega(omega)
         return self._overlaps(self.placed(self.object_for(context)), option, quat_to_matrix(pose.quat), pose.pre,
                               START_PENETRATION_TOLERANCE)

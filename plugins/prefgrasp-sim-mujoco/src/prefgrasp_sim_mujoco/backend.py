@@ -2,7 +2,7 @@
 
 One rollout: a fresh ``MjData`` of a (cached) compiled model; the palm and its kinematic target start at the
 pre-grasp pose with the fingers in the type's pre-shape; every step the target follows
-:class:`~prefgrasp_core.scene.grasp.GraspProtocol` and the finger position actuators get the protocol's joint
+:class:`~prefgrasp_scene.grasp.GraspProtocol` and the finger position actuators get the protocol's joint
 targets; fixed timestep (2 ms), ``implicitfast`` integrator, elliptic friction cones. MuJoCo has no randomness
 here, so the seed changes nothing: equal inputs give bit-identical outputs.
 
@@ -10,15 +10,15 @@ Divergence: MuJoCo resets the state silently when accelerations become non-finit
 ``data.warning``; the backend reads those counters (and checks the state) and raises
 :class:`~prefgrasp_core.errors.InvalidRollout` instead of reporting a plausible outcome.
 
-Contacts are counted as :mod:`prefgrasp_core.scene.outcome` defines them: distinct hand bodies touching the object.
-At the end of the squeeze the contact points themselves are reported too (:mod:`prefgrasp_core.scene.contacts`):
+Contacts are counted as :mod:`prefgrasp_scene.outcome` defines them: distinct hand bodies touching the object.
+At the end of the squeeze the contact points themselves are reported too (:mod:`prefgrasp_scene.contacts`):
 MuJoCo puts a contact midway between the two surfaces, with ``dist`` < 0 the penetration and the frame's normal
 pointing from geom1 to geom2, so the point on the object's surface is ``pos - dist / 2 * n_out`` with ``n_out``
 the normal turned to point out of the object. (They are the contacts of the last step, 2 ms before the object
 pose read with them; the grasp is at rest by then.)
 
 A start with the hand inside the object or the table (penetration beyond the protocol's tolerance right after
-the initial ``mj_forward``) raises InvalidRollout (see :mod:`prefgrasp_core.scene.grasp`).
+the initial ``mj_forward``) raises InvalidRollout (see :mod:`prefgrasp_scene.grasp`).
 """
 
 from __future__ import annotations
@@ -33,10 +33,10 @@ from pydantic import Field
 from prefgrasp_core.config import StrictModel
 from prefgrasp_core.errors import BackendError, InvalidRollout
 from prefgrasp_core.interfaces import Simulator, Trajectory
-from prefgrasp_core.scene.contacts import compact_contacts
-from prefgrasp_core.scene.grasp import START_PENETRATION_TOLERANCE, GraspSetup, rollout_protocol
-from prefgrasp_core.scene.hand import default_hand
-from prefgrasp_core.scene.mjcf import TIMESTEP, scene_mjcf
+from prefgrasp_scene.contacts import compact_contacts
+from prefgrasp_scene.grasp import START_PENETRATION_TOLERANCE, GraspSetup, rollout_protocol
+from prefgrasp_scene.hand import default_hand
+from prefgrasp_scene.mjcf import TIMESTEP, scene_mjcf
 
 __all__ = ["MujocoConfig", "MujocoGraspSimulator"]
 
@@ -53,7 +53,7 @@ class MujocoConfig(StrictModel):
 
 
 class MujocoGraspSimulator(Simulator):
-    """Grasp rollouts in MuJoCo. ``setup`` is a :class:`~prefgrasp_core.scene.grasp.GraspSetup`."""
+    """Grasp rollouts in MuJoCo. ``setup`` is a :class:`~prefgrasp_scene.grasp.GraspSetup`."""
 
     name = "mujoco"
 

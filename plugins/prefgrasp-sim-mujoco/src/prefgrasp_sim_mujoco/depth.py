@@ -47,8 +47,8 @@ from scipy.spatial import cKDTree
 
 from prefgrasp_core.config import StrictModel
 from prefgrasp_core.errors import BackendError, DependencyNotInstalled, InvalidData
-from prefgrasp_core.scene.objects import ObjectSpec, Table
-from prefgrasp_core.scene.shapes import Shape
+from prefgrasp_scene.objects import ObjectSpec, Table
+from prefgrasp_scene.shapes import Shape
 
 __all__ = ["DepthCameraConfig", "Camera", "cameras", "depth_scene_mjcf", "render_depth", "backproject",
            "estimate_normals", "depth_cloud", "clear_cache"]

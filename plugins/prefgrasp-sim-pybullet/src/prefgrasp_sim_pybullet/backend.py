@@ -6,7 +6,7 @@ impulses, overlapping-pair order) carries over from one rollout to the next. Fix
 a fixed number of solver iterations, no sub-steps, ``deterministicOverlappingPairs=1``; PyBullet has no
 randomness here, so the seed changes nothing: equal inputs give bit-identical outputs.
 
-How the neutral scene's rules (:mod:`prefgrasp_core.scene.hand`) are met:
+How the neutral scene's rules (:mod:`prefgrasp_scene.hand`) are met:
 
 * Gravity compensation of the hand: world gravity is zero and the object's weight ``m g`` is applied at its centre
   of mass every step (the table is static, the hand weightless): the same dynamics as gravity plus an exactly
@@ -29,9 +29,9 @@ pieces carry PyBullet's 1 mm URDF collision margin, so a revolved or mesh object
 and is touched up to 1 mm early (primitives and the capsule phalanges have no such margin).
 
 Contacts: PyBullet keeps manifold points up to its breaking threshold (a few mm *apart*), so a hand link counts as
-touching the object (:mod:`prefgrasp_core.scene.outcome`) when one of its points has ``contactDistance`` <=
+touching the object (:mod:`prefgrasp_scene.outcome`) when one of its points has ``contactDistance`` <=
 :data:`TOUCH_DISTANCE`. ``positionOnB`` with the object as body B is the point on the object's surface and
-``contactNormalOnB`` points from the object to the hand: the outward normal :mod:`prefgrasp_core.scene.contacts`
+``contactNormalOnB`` points from the object to the hand: the outward normal :mod:`prefgrasp_scene.contacts`
 asks for.
 
 Poses: PyBullet reports a base's pose as that of its inertial frame; the object's URDF inertial frame sits at the
@@ -39,7 +39,7 @@ bounding-box centre, so it is shifted back to the object frame (origin at the ba
 
 Divergence (non-finite state, the object beyond :data:`WORKSPACE_RADIUS`) raises
 :class:`~prefgrasp_core.errors.InvalidRollout`; so does a start with a hand link more than
-:data:`~prefgrasp_core.scene.grasp.START_PENETRATION_TOLERANCE` inside the object or the table.
+:data:`~prefgrasp_scene.grasp.START_PENETRATION_TOLERANCE` inside the object or the table.
 
 URDFs are checked before loading (well-formed, every mesh file present, every number finite, masses positive):
 PyBullet reports any problem as "Cannot load URDF file" only.
@@ -62,13 +62,13 @@ from pydantic import Field
 from prefgrasp_core.config import StrictModel
 from prefgrasp_core.errors import BackendError, InvalidRollout
 from prefgrasp_core.interfaces import Simulator, Trajectory
-from prefgrasp_core.scene.stepping import run_protocol
-from prefgrasp_core.scene.grasp import START_PENETRATION_TOLERANCE, GraspSetup, rollout_protocol
-from prefgrasp_core.scene.hand import default_hand
-from prefgrasp_core.scene.mjcf import FLOOR_DEPTH, TIMESTEP, TORSIONAL
-from prefgrasp_core.scene.objects import Table
-from prefgrasp_core.scene.shapes import quat_to_matrix
-from prefgrasp_core.scene.urdf import hand_urdf, object_urdf, table_urdf
+from prefgrasp_scene.stepping import run_protocol
+from prefgrasp_scene.grasp import START_PENETRATION_TOLERANCE, GraspSetup, rollout_protocol
+from prefgrasp_scene.hand import default_hand
+from prefgrasp_scene.mjcf import FLOOR_DEPTH, TIMESTEP, TORSIONAL
+from prefgrasp_scene.objects import Table
+from prefgrasp_scene.shapes import quat_to_matrix
+from prefgrasp_scene.urdf import hand_urdf, object_urdf, table_urdf
 
 __all__ = ["PyBulletConfig", "PyBulletGraspSimulator", "validate_urdf", "TOUCH_DISTANCE", "PALM_MAX_FORCE",
            "WORKSPACE_RADIUS"]
@@ -147,7 +147,7 @@ def validate_urdf(path: str) -> None:
 
 
 class PyBulletGraspSimulator(Simulator):
-    """Grasp rollouts in PyBullet. ``setup`` is a :class:`~prefgrasp_core.scene.grasp.GraspSetup`."""
+    """Grasp rollouts in PyBullet. ``setup`` is a :class:`~prefgrasp_scene.grasp.GraspSetup`."""
 
     name = "pybullet"
 

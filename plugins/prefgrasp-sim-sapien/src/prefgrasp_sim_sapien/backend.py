@@ -7,7 +7,7 @@ over from one rollout to the next. Fixed timestep (2 ms, as in MuJoCo), TGS solv
 position and velocity iterations, enhanced determinism, no worker threads; PhysX has no randomness here, so the
 seed changes nothing: equal inputs give bit-identical outputs.
 
-How the neutral scene's rules (:mod:`prefgrasp_core.scene.hand`) are met:
+How the neutral scene's rules (:mod:`prefgrasp_scene.hand`) are met:
 
 * Gravity compensation of the hand: world gravity acts on the object; every hand link has gravity disabled.
 * Palm drive: a 6-DoF PhysX drive (D6 joint) between the world and the palm whose target follows the protocol's
@@ -40,14 +40,14 @@ original surface. The palm follows a target moving at 0.25 m/s (the lift) 5.0 mm
 by 2.4 mm, 1.2 mm and 0.03 rad on average (PyBullet from MuJoCo: 3.8 mm, 3.0 mm, 0.07 rad).
 
 Contacts (:mod:`.contacts`): PhysX reports contact points up to the shapes' contact offset *before* they touch,
-so a hand link counts as touching the object (:mod:`prefgrasp_core.scene.outcome`) when one of its points has a
+so a hand link counts as touching the object (:mod:`prefgrasp_scene.outcome`) when one of its points has a
 separation <= :data:`TOUCH_DISTANCE`; each point is moved onto the object's surface with the outward normal. The
 reported contacts are those of the last step's collision detection (the poses one step earlier, as in MuJoCo);
 the grasp is at rest by then.
 
 Divergence (non-finite state, the object beyond :data:`WORKSPACE_RADIUS`) raises
 :class:`~prefgrasp_core.errors.InvalidRollout`; so does a start with a hand link more than
-:data:`~prefgrasp_core.scene.grasp.START_PENETRATION_TOLERANCE` inside the object or the table (read from the
+:data:`~prefgrasp_scene.grasp.START_PENETRATION_TOLERANCE` inside the object or the table (read from the
 contacts of the first step, whose collision detection sees the initial poses).
 
 Numbers: PhysX works in single precision; poses are returned as float64 (quaternions renormalised in float64).
@@ -63,11 +63,11 @@ from pydantic import Field
 from prefgrasp_core.config import StrictModel
 from prefgrasp_core.errors import BackendError, InvalidRollout
 from prefgrasp_core.interfaces import Simulator, Trajectory
-from prefgrasp_core.scene.stepping import run_protocol
-from prefgrasp_core.scene.grasp import START_PENETRATION_TOLERANCE, GraspSetup, rollout_protocol
-from prefgrasp_core.scene.hand import default_hand
-from prefgrasp_core.scene.mjcf import FLOOR_DEPTH, TIMESTEP, WELD_SOLREF
-from prefgrasp_core.scene.objects import Table
+from prefgrasp_scene.stepping import run_protocol
+from prefgrasp_scene.grasp import START_PENETRATION_TOLERANCE, GraspSetup, rollout_protocol
+from prefgrasp_scene.hand import default_hand
+from prefgrasp_scene.mjcf import FLOOR_DEPTH, TIMESTEP, WELD_SOLREF
+from prefgrasp_scene.objects import Table
 
 from . import build
 from .contacts import max_penetration, touching_contacts
@@ -100,7 +100,7 @@ def _f64_pose(p) -> tuple[np.ndarray, np.ndarray]:
 
 class SapienGraspSimulator(Simulator):
     """Grasp rollouts in SAPIEN (PhysX CPU, physics only). ``setup`` is a
-    :class:`~prefgrasp_core.scene.grasp.GraspSetup`."""
+    :class:`~prefgrasp_scene.grasp.GraspSetup`."""
 
     name = "sapien"
 

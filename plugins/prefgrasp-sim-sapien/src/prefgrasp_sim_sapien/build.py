@@ -22,10 +22,10 @@ import sapien
 from sapien import physx
 
 from prefgrasp_core.errors import InvalidData
-from prefgrasp_core.scene.hand import HandSpec, Link
-from prefgrasp_core.scene.mjcf import TORSIONAL
-from prefgrasp_core.scene.objects import ObjectSpec, Table
-from prefgrasp_core.scene.shapes import Shape, matrix_to_quat, quat_multiply
+from prefgrasp_scene.hand import HandSpec, Link
+from prefgrasp_scene.mjcf import TORSIONAL
+from prefgrasp_scene.objects import ObjectSpec, Table
+from prefgrasp_scene.shapes import Shape, matrix_to_quat, quat_multiply
 
 __all__ = ["ContactModel", "object_contact_model", "make_system", "physx_shape", "object_mass_properties",
            "add_static", "add_object", "add_hand", "add_palm_drive", "pose"]
@@ -80,7 +80,7 @@ def make_system(timestep: float, gravity: float) -> tuple[sapien.Scene, physx.Ph
 
 def physx_shape(shape: Shape, material: physx.PhysxMaterial, contact: ContactModel,
                 groups) -> physx.PhysxCollisionShape:
-    """The PhysX collision shape of a neutral :class:`~prefgrasp_core.scene.shapes.Shape`, posed in its owner."""
+    """The PhysX collision shape of a neutral :class:`~prefgrasp_scene.shapes.Shape`, posed in its owner."""
     quat = np.asarray(shape.quat, float)
     if shape.kind == "box":
         out = physx.PhysxCollisionShapeBox(np.asarray(shape.size, np.float32), material)

@@ -1,4 +1,4 @@
-"""Hand-object contacts from PhysX's contact report, as :mod:`prefgrasp_core.scene.contacts` asks for them.
+"""Hand-object contacts from PhysX's contact report, as :mod:`prefgrasp_scene.contacts` asks for them.
 
 PhysX convention (of each reported pair ``bodies = (A, B)``): a point's ``position`` lies on the surface of B, its
 ``normal`` points from B to A and ``separation`` is the signed gap along it (negative: penetration). So with the

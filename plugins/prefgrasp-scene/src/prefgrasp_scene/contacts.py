@@ -32,7 +32,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..errors import InvalidData
+from prefgrasp_core.errors import InvalidData
 from .hand import FINGERS, PHALANGES
 from .shapes import quat_to_matrix
 

@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InvalidData
+from prefgrasp_core.errors import InvalidData
 from .shapes import normalise_quat
 
 __all__ = [

@@ -26,7 +26,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from ..errors import ConfigError, InvalidData
+from prefgrasp_core.errors import ConfigError, InvalidData
 from .grasp import GRASP_TYPES
 from .shapes import Shape, quat_from_axis_angle
 

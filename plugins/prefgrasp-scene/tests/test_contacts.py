@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 
 from prefgrasp_core.errors import InvalidData
-from prefgrasp_core.scene.contacts import (CONTACT_KEYS, GraspContacts, compact_contacts, contacts_from_trajectory,
+from prefgrasp_scene.contacts import (CONTACT_KEYS, GraspContacts, compact_contacts, contacts_from_trajectory,
                                            to_object_frame)
-from prefgrasp_core.scene.hand import default_hand
-from prefgrasp_core.scene.objects import ObjectSpec, cylinder
-from prefgrasp_core.scene.shapes import Shape, quat_from_axis_angle, quat_to_matrix
+from prefgrasp_scene.hand import default_hand
+from prefgrasp_scene.objects import ObjectSpec, cylinder
+from prefgrasp_scene.shapes import Shape, quat_from_axis_angle, quat_to_matrix
 
 
 def test_object_frame_inverts_the_object_pose():

@@ -1,14 +1,13 @@
 """Hand-fixed grasps on library objects for backend tests: every grasp backend is checked with the same grasps.
 
-Import it explicitly (``from prefgrasp_core.testing.grasps import side_omega``); it is not imported by
-``prefgrasp_core.testing`` itself, so the test kit stays free of the grasp scene for tasks that do not need it.
+Import it explicitly (``from prefgrasp_scene.testing.grasps import side_omega``).
 """
 
 import numpy as np
 
-from ..scene.grasp import GraspSetup, make_omega, palm_quat_from_axes
-from ..scene.hand import FINGER_Y, PALM_HALF
-from ..scene.outcome import GraspSummary, lift_flag
+from ..grasp import GraspSetup, make_omega, palm_quat_from_axes
+from ..hand import FINGER_Y, PALM_HALF
+from ..outcome import GraspSummary, lift_flag
 
 __all__ = ["side_omega", "top_omega", "grasp"]
 

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InvalidData
+from prefgrasp_core.errors import InvalidData
 from .shapes import quat_angle
 
 __all__ = ["C1", "C2", "MIN_LIFT_LINKS", "MIN_RISE_FRACTION", "OUTCOME_NAMES", "GraspSummary", "outcome_features",

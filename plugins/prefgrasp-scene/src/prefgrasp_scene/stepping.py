@@ -4,7 +4,7 @@ A backend that steps its engine from Python builds one scene per rollout with th
 :class:`SteppedScene` and calls :func:`run_protocol`; what is measured when (object poses at the end of ``settle``,
 ``squeeze`` and ``hold``, the contact points at the end of ``squeeze``, the touching links after ``hold``, recorded
 frames) is then the same on every such backend by construction. The keys are those of
-:data:`prefgrasp_core.testing.grasp_checks.GRASP_TRAJECTORY_KEYS`.
+:data:`prefgrasp_scene.testing.grasp_checks.GRASP_TRAJECTORY_KEYS`.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from typing import Any, Protocol, Sequence
 
 import numpy as np
 
-from ..interfaces import Trajectory
+from prefgrasp_core.interfaces import Trajectory
 from .contacts import compact_contacts
 from .grasp import GraspProtocol
 

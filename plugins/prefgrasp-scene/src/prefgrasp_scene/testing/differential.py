@@ -29,11 +29,12 @@ from typing import Callable, ClassVar, Sequence
 
 import numpy as np
 
-from ..errors import InvalidRollout
-from ..scene.grasp import GRASP_TYPES, GraspSetup
-from ..scene.objects import default_library
-from ..scene.outcome import GraspSummary, lift_flag, outcome_features
-from .conformance import ConformanceBase
+from prefgrasp_core.errors import InvalidRollout
+from prefgrasp_core.testing import ConformanceBase
+
+from ..grasp import GRASP_TYPES, GraspSetup
+from ..objects import default_library
+from ..outcome import GraspSummary, lift_flag, outcome_features
 from .grasps import side_omega, top_omega
 
 __all__ = ["DifferentialCase", "CaseResult", "Comparison", "DIFFERENTIAL_CASES", "run_cases", "compare",
@@ -188,7 +189,7 @@ class CrossBackendChecks(ConformanceBase):
         raise NotImplementedError
 
     def make_reference(self):
-        from ..plugins import get_registry
+        from prefgrasp_core.plugins import get_registry
 
         return get_registry()["simulators"].get("mujoco").load()()
 

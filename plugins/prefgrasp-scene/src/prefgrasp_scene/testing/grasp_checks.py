@@ -2,7 +2,7 @@
 
 A backend's test module is a few lines::
 
-    from prefgrasp_core.testing.grasp_checks import GraspSimulatorChecks
+    from prefgrasp_scene.testing.grasp_checks import GraspSimulatorChecks
 
     class TestMyBackend(GraspSimulatorChecks):
         surface_margin = 0.001           # m, the engine's collision margin on mesh pieces (0 if it has none)
@@ -13,12 +13,12 @@ A backend's test module is a few lines::
         def break_the_engine(self, sim, setup, monkeypatch, how):
             ...                          # make sim's next rollout of setup diverge ("workspace" or "non-finite")
 
-Every check runs the shared scripted grasps of :mod:`prefgrasp_core.testing.grasps` on library objects, so a fake
+Every check runs the shared scripted grasps of :mod:`prefgrasp_scene.testing.grasps` on library objects, so a fake
 backend, a broken scene or an engine that does not honour the protocol fails them. A check that cannot hold on a
 backend is declared in ``expected_failures = {"check_name": "reason"}`` and reported as a strict xfail.
 
-The contract (:mod:`prefgrasp_core.scene.grasp`, :mod:`~prefgrasp_core.scene.outcome`,
-:mod:`~prefgrasp_core.scene.contacts`): ``execute(setup, omega, record=False, seed=None)`` returns a
+The contract (:mod:`prefgrasp_scene.grasp`, :mod:`~prefgrasp_scene.outcome`,
+:mod:`~prefgrasp_scene.contacts`): ``execute(setup, omega, record=False, seed=None)`` returns a
 :class:`~prefgrasp_core.interfaces.Trajectory` with :data:`GRASP_TRAJECTORY_KEYS`; a hand link *touches* the object as
 the outcome module defines it, and ``contacts_*`` count touching links (not contact points); contact points lie on the
 object's surface with outward normals in the world frame; a start with the hand inside the object or the table, a
@@ -32,14 +32,15 @@ from typing import ClassVar
 import numpy as np
 import pytest
 
-from ..errors import InvalidData, InvalidRollout
-from ..interfaces import Trajectory
-from ..scene.contacts import CONTACT_KEYS, MAX_PER_LINK, MAX_POINTS, contacts_from_trajectory
-from ..scene.grasp import GraspSetup, Timings
-from ..scene.shapes import quat_to_matrix
-from ..scene.objects import default_library
-from ..scene.outcome import SUMMARY_KEYS, GraspSummary, outcome_features
-from .conformance import SimulatorChecks
+from prefgrasp_core.errors import InvalidData, InvalidRollout
+from prefgrasp_core.interfaces import Trajectory
+from prefgrasp_core.testing import SimulatorChecks
+
+from ..contacts import CONTACT_KEYS, MAX_PER_LINK, MAX_POINTS, contacts_from_trajectory
+from ..grasp import GraspSetup, Timings
+from ..shapes import quat_to_matrix
+from ..objects import default_library
+from ..outcome import SUMMARY_KEYS, GraspSummary, outcome_features
 from .grasps import grasp, side_omega, top_omega
 
 __all__ = ["GRASP_TRAJECTORY_KEYS", "GraspSimulatorChecks"]

@@ -14,7 +14,7 @@ from typing import Literal
 
 import numpy as np
 
-from ..errors import InvalidData
+from prefgrasp_core.errors import InvalidData
 
 __all__ = ["Shape", "quat_from_axis_angle", "quat_multiply", "quat_to_matrix", "quat_angle", "normalise_quat",
            "IDENTITY_QUAT"]

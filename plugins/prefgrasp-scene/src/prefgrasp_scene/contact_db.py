@@ -29,7 +29,7 @@ from typing import Any, Callable, Iterable, Iterator, Mapping
 
 import numpy as np
 
-from ..errors import InvalidData
+from prefgrasp_core.errors import InvalidData
 from .contacts import GraspContacts
 from .grasp import GRASP_TYPES
 
@@ -125,7 +125,7 @@ class ContactDatabase:
         record = (rollout.info or {}).get("contacts")
         if record is None:
             raise InvalidData(f"rollout {rollout.index} has no contact record (info['contacts']): its grasp backend "
-                              "does not report contact points (see prefgrasp_core.scene.contacts)")
+                              "does not report contact points (see prefgrasp_scene.contacts)")
         return self.add(object_spec, GraspContacts.from_json(record), rollout=rollout.index)
 
     # -- files -----------------------------------------------------------------------------------------------------
