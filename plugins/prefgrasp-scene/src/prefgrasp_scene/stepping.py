@@ -9,7 +9,7 @@ frames) is then the same on every such backend by construction. The keys are tho
 
 from __future__ import annotations
 
-from typing import Any, Protocol, Sequence
+from typing import Any, Callable, Protocol, Sequence
 
 import numpy as np
 
@@ -32,13 +32,15 @@ class SteppedScene(Protocol):
 
 
 def run_protocol(scene: SteppedScene, protocol: GraspProtocol, dt: float, *, body_names: Sequence[str],
-                 record: bool, record_every: int, check_start_at: int = 0, check_every: int = 50) -> Trajectory:
+                 record: bool, record_every: int, check_start_at: int = 0, check_every: int = 50,
+                 on_frame: Callable[[int], None] | None = None) -> Trajectory:
     """Step ``scene`` through ``protocol`` with timestep ``dt`` (s) and report the trajectory.
 
     ``check_start_at``: the step before which the start is checked (an engine whose collision detection sees the
     initial poses only after its first step checks at step 1). Divergence is checked every ``check_every`` steps and
     at the end. Recorded frames (``record``) every ``record_every`` steps: ``times`` (f,), ``bodies`` (the hand's
-    links, then "object"), ``poses`` (f, n_bodies, 7)."""
+    links, then "object"), ``poses`` (f, n_bodies, 7). ``on_frame(step)`` is called right after each recorded frame's
+    poses are read (e.g. to render an image of the same state); it must not change the scene's state."""
     n_steps = int(round(protocol.duration / dt))
     marks = {name: int(round(t / dt)) for name, t in protocol.ends.items()}
     out: dict[str, Any] = {}
@@ -58,6 +60,8 @@ def run_protocol(scene: SteppedScene, protocol: GraspProtocol, dt: float, *, bod
             out["palm_pos_grasp"] = scene.palm_pos()
         if record and step % record_every == 0:
             frames.append(scene.body_poses())
+            if on_frame is not None:
+                on_frame(step)
         if step == n_steps:
             break
         scene.advance((step + 1) * dt, protocol)

@@ -5,6 +5,9 @@ pre-grasp pose with the fingers in the type's pre-shape; every step the target f
 :class:`~prefgrasp_scene.grasp.GraspProtocol` and the finger position actuators get the protocol's joint
 targets; fixed timestep (2 ms), ``implicitfast`` integrator, elliptic friction cones. MuJoCo has no randomness
 here, so the seed changes nothing: equal inputs give bit-identical outputs.
+The steps themselves are those of the shared runner :func:`prefgrasp_scene.stepping.run_protocol` (what is measured
+when is the same as on PyBullet and SAPIEN); with ``render`` the images of the recorded frames come from its frame
+callback.
 
 Divergence: MuJoCo resets the state silently when accelerations become non-finite and only counts it in
 ``data.warning``; the backend reads those counters (and checks the state) and raises
@@ -33,10 +36,10 @@ from pydantic import Field
 from prefgrasp_core.config import StrictModel
 from prefgrasp_core.errors import BackendError, InvalidRollout
 from prefgrasp_core.interfaces import Simulator, Trajectory
-from prefgrasp_scene.contacts import compact_contacts
 from prefgrasp_scene.grasp import START_PENETRATION_TOLERANCE, GraspSetup, rollout_protocol
 from prefgrasp_scene.hand import default_hand
 from prefgrasp_scene.mjcf import TIMESTEP, scene_mjcf
+from prefgrasp_scene.stepping import run_protocol
 
 __all__ = ["MujocoConfig", "MujocoGraspSimulator"]
 
@@ -88,69 +91,23 @@ class MujocoGraspSimulator(Simulator):
         pose, protocol = rollout_protocol(setup, omega, "mujoco")
         cm = self.model_for(setup)
         model, data = cm.model, mujoco.MjData(cm.model)
-        dt = model.opt.timestep
-        n_steps = int(round(protocol.duration / dt))
-        marks = {name: int(round(t / dt)) for name, t in protocol.ends.items()}
-
         data.qpos[cm.palm_qadr:cm.palm_qadr + 3] = pose.pre
         data.qpos[cm.palm_qadr + 3:cm.palm_qadr + 7] = pose.quat
         data.qpos[cm.finger_qadr] = protocol.fingers(0.0)
         data.mocap_pos[0], data.mocap_quat[0] = pose.pre, pose.quat
         data.ctrl[:] = protocol.fingers(0.0)
         mujoco.mj_forward(model, data)
-        cm.check_start(data)
-
-        out: dict[str, Any] = {}
-        frames: list[np.ndarray] = []
-        images: list[np.ndarray] = []
-        renderer = camera = None
-        if record and self.config.render:
-            renderer = mujoco.Renderer(model, self.config.height, self.config.width)
-            camera = mujoco.MjvCamera()
-            camera.lookat[:] = np.asarray(setup.object_pos) + [0.0, 0.0, 0.1]
-            camera.distance, camera.azimuth, camera.elevation = 0.7, 135.0, -25.0
+        scene = _SteppedData(cm, data)
+        camera = _Camera(model, data, setup, self.config) if record and self.config.render else None
         try:
-            for step in range(n_steps + 1):
-                if step == marks["settle"]:
-                    out["object_pos_start"], out["object_quat_start"] = cm.object_pose(data)
-                if step == marks["squeeze"]:
-                    out["object_pos_grasp"], out["object_quat_grasp"] = cm.object_pose(data)
-                    out["contacts_grasp"] = cm.contact_links(data)
-                    links, points, normals = compact_contacts(*cm.contact_points(data))
-                    out["contact_links_grasp"] = links.astype(np.int64)
-                    out["contact_points_grasp"], out["contact_normals_grasp"] = points, normals
-                    out["palm_pos_grasp"] = data.qpos[cm.palm_qadr:cm.palm_qadr + 3].copy()
-                if record and step % self.config.record_every == 0:
-                    mujoco.mj_kinematics(model, data)  # xpos lags qpos by a step; mj_step recomputes it anyway
-                    frames.append(cm.body_poses(data))
-                    if renderer is not None:
-                        renderer.update_scene(data, camera)
-                        images.append(renderer.render().copy())
-                if step == n_steps:
-                    break
-                t = (step + 1) * dt
-                pos, quat = protocol.palm(t)
-                data.mocap_pos[0], data.mocap_quat[0] = pos, quat
-                data.ctrl[:] = protocol.fingers(t)
-                mujoco.mj_step(model, data)
-                if step % 50 == 0:
-                    cm.check_divergence(data, step)
+            traj = run_protocol(scene, protocol, model.opt.timestep, body_names=self.hand.link_names, record=record,
+                                record_every=self.config.record_every, check_start_at=0, check_every=50,
+                                on_frame=camera.capture if camera is not None else None)
         finally:
-            if renderer is not None:
-                renderer.close()
-        cm.check_divergence(data, n_steps)
-        out["object_pos_lift"], out["object_quat_lift"] = cm.object_pose(data)
-        out["contacts_lift"] = cm.contact_links(data)
-        out["palm_pos_lift"] = data.qpos[cm.palm_qadr:cm.palm_qadr + 3].copy()
-        out["lift_height"] = protocol.timings.lift_height
-        out["touching_links_lift"] = np.array(cm.touching(data), dtype=np.int64)
-        traj = Trajectory({k: (np.asarray(v, float) if not isinstance(v, (int, float, np.ndarray)) else v)
-                           for k, v in out.items()})
-        if record:
-            traj.frames = {"times": np.arange(len(frames)) * self.config.record_every * dt,
-                           "bodies": list(cm.frame_bodies), "poses": np.stack(frames)}
-            if images:
-                traj.frames["images"] = np.stack(images)
+            if camera is not None:
+                camera.close()
+        if camera is not None and camera.images:
+            traj.frames["images"] = np.stack(camera.images)
         return traj
 
     def close(self) -> None:
@@ -220,9 +177,6 @@ class _Compiled:
         return (np.array(links, dtype=np.int64), np.array(points, float).reshape(-1, 3),
                 np.array(normals, float).reshape(-1, 3))
 
-    def contact_links(self, data) -> int:
-        return len(self.touching(data))
-
     def body_poses(self, data) -> np.ndarray:
         """(n_bodies, 7) world position and quaternion (w, x, y, z) of every hand link and the object."""
         return np.hstack([data.xpos[self._frame_ids], data.xquat[self._frame_ids]]).copy()
@@ -251,3 +205,58 @@ class _Compiled:
         if np.max(np.abs(data.qpos[self.object_qadr:self.object_qadr + 3])) > 5.0:
             raise InvalidRollout(f"the object left the workspace (|position| > 5 m) by step {step}: the "
                                  "simulation exploded")
+
+
+class _SteppedData:
+    """One rollout's ``MjData`` seen through the shared protocol runner's interface
+    (:class:`prefgrasp_scene.stepping.SteppedScene`)."""
+
+    def __init__(self, cm: _Compiled, data):
+        self.cm, self.data = cm, data
+
+    def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.cm.object_pose(self.data)
+
+    def contact_points(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.cm.contact_points(self.data)
+
+    def palm_pos(self) -> np.ndarray:
+        return self.data.qpos[self.cm.palm_qadr:self.cm.palm_qadr + 3].copy()
+
+    def body_poses(self) -> np.ndarray:
+        mujoco.mj_kinematics(self.cm.model, self.data)  # xpos lags qpos by a step; mj_step recomputes it anyway
+        return self.cm.body_poses(self.data)
+
+    def touching(self) -> list[int]:
+        return self.cm.touching(self.data)
+
+    def check_start(self) -> None:
+        self.cm.check_start(self.data)
+
+    def check_divergence(self, step: int) -> None:
+        self.cm.check_divergence(self.data, step)
+
+    def advance(self, t: float, protocol) -> None:
+        pos, quat = protocol.palm(t)
+        self.data.mocap_pos[0], self.data.mocap_quat[0] = pos, quat
+        self.data.ctrl[:] = protocol.fingers(t)
+        mujoco.mj_step(self.cm.model, self.data)
+
+
+class _Camera:
+    """Off-screen images of the recorded frames (``render=True``): a fixed view of the object on the table."""
+
+    def __init__(self, model, data, setup: GraspSetup, config: MujocoConfig):
+        self.data = data
+        self.renderer = mujoco.Renderer(model, config.height, config.width)
+        self.camera = mujoco.MjvCamera()
+        self.camera.lookat[:] = np.asarray(setup.object_pos) + [0.0, 0.0, 0.1]
+        self.camera.distance, self.camera.azimuth, self.camera.elevation = 0.7, 135.0, -25.0
+        self.images: list[np.ndarray] = []
+
+    def capture(self, step: int) -> None:
+        self.renderer.update_scene(self.data, self.camera)
+        self.images.append(self.renderer.render().copy())
+
+    def close(self) -> None:
+        self.renderer.close()
