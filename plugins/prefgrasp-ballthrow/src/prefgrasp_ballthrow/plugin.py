@@ -1,4 +1,5 @@
-"""Entry point: registers the ``ballthrow`` task and its analytic simulator (imports nothing heavy)."""
+"""Entry point: registers the ``ballthrow`` task and its analytic simulator, and (for the web UI, when it is
+installed) the task's renderer (imports nothing heavy)."""
 
 from prefgrasp_core import hookimpl
 
@@ -13,3 +14,8 @@ def prefgrasp_register_tasks(register):
 def prefgrasp_register_simulators(register):
     register("ballthrow-analytic", "prefgrasp_ballthrow.task:BallThrowSimulator",
              summary="ballistic flight of the released ball, intersected with the landscape")
+
+
+@hookimpl(optionalhook=True)  # a hook of the web UI (prefgrasp_webui.hookspecs): optional where it is not installed
+def prefgrasp_webui_register_renderers(register):
+    register("ballthrow", "prefgrasp_ballthrow.webui:BallThrowRenderer")

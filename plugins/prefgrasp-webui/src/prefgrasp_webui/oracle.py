@@ -29,7 +29,7 @@ from prefgrasp_core.interfaces import PreferenceOracle, Query
 
 from .board import QuestionBoard
 from .progress import RunProgress
-from .renderers import Renderer, get_renderer
+from .renderers import Renderer, get_renderer, to_json_frames
 from .server import WebServer, is_loopback
 
 __all__ = ["WebOracleConfig", "WebOracle", "URL_FILE"]
@@ -80,7 +80,7 @@ class WebOracle(PreferenceOracle):
         if self._server is not None:
             return self._server.url
         cfg = self.config
-        self._scene = self.renderer.scene(self.task)
+        self._scene = to_json_frames(self.renderer.scene(self.task))
         title = f"prefgrasp · {getattr(self.task, 'name', 'task')}"
         drawers = {self.renderer.drawer: self.renderer.drawer_source()}
         self._server = WebServer(self.board, secrets.token_urlsafe(24), drawers, title, self.progress.snapshot,
@@ -139,7 +139,7 @@ class WebOracle(PreferenceOracle):
         if self.swapped(query.id):
             sides.reverse()
         if self._scene is None:
-            self._scene = self.renderer.scene(self.task)
+            self._scene = to_json_frames(self.renderer.scene(self.task))
         return {
             "id": int(query.id), "task": getattr(self.task, "name", ""), "drawer": self.renderer.drawer,
             "question": self.renderer.question,
@@ -147,7 +147,8 @@ class WebOracle(PreferenceOracle):
             else None,
             "playback_speed": self.config.playback_speed, "scene": self._scene,
             "sides": [{"role": role, "rollout": int(r.index), "option": int(r.option),
-                       "caption": self.renderer.describe(self.task, r), "frames": self.renderer.rollout(self.task, r)}
+                       "caption": self.renderer.describe(self.task, r),
+                       "frames": to_json_frames(self.renderer.rollout(self.task, r))}
                       for role, r in sides],
         }
 

@@ -9,16 +9,20 @@ A renderer has a Python half and a JavaScript half:
   ``PrefGrasp.registerDrawer(name, {draw(ctx, view)})``; ``view`` holds ``width``, ``height``, ``scene``, this side's
   ``frames``, both sides' frames as ``sides`` (for a common scale) and the animation time ``t`` (seconds).
 
-Lookup by task name: an entry point in group ``prefgrasp_webui.renderers`` named after the task (a task plugin —
-grasping — ships its own renderer this way), else a renderer built into this package, else :class:`GenericRenderer`
-(outcome features as bars, and the rollout's ``frames`` drawn as a 2-D path when they are an ``(n, 2)`` array).
+Both return numbers and numpy arrays freely: the web UI passes them through :func:`to_json_frames` before sending.
+
+Lookup by task name: the renderer a plugin registers through the web UI's hook
+``prefgrasp_webui_register_renderers`` (:mod:`prefgrasp_webui.hookspecs`, added to the core's plugin manager, so the
+``PREFGRASP_LOAD_PLUGINS`` / ``PREFGRASP_DISABLE_PLUGINS`` switches cover renderers too; the ball-throw plugin ships
+its renderer this way), else :class:`GenericRenderer` (outcome features as bars, and the rollout's ``frames`` drawn
+as a 2-D path when they are an ``(n, 2)`` array).
 """
 
 from __future__ import annotations
 
 import math
 import re
-from importlib import metadata, resources
+from importlib import resources
 from typing import Any
 
 import numpy as np
@@ -26,10 +30,10 @@ import numpy as np
 from prefgrasp_core.errors import PrefGraspError
 from prefgrasp_core.registry import resolve_object
 
-__all__ = ["Renderer", "GenericRenderer", "get_renderer", "to_json_frames", "ENTRY_POINT_GROUP", "BUILTIN_RENDERERS"]
+from .. import hookspecs
 
-ENTRY_POINT_GROUP = "prefgrasp_webui.renderers"
-BUILTIN_RENDERERS = {"ballthrow": "prefgrasp_webui.renderers.ballthrow:BallThrowRenderer"}
+__all__ = ["Renderer", "GenericRenderer", "get_renderer", "registered_renderers", "to_json_frames"]
+
 _DRAWER_NAME = re.compile(r"^[a-z0-9][a-z0-9_-]*$")
 
 
@@ -98,20 +102,42 @@ def check_drawer_name(name: str) -> str:
     return name
 
 
-def get_renderer(task_name: str) -> Renderer:
-    """The renderer of a task: entry point, built-in, else the generic one."""
-    ref = None
-    for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
-        if ep.name == task_name:
-            ref = ep.value
-            break
-    if ref is None:
-        ref = BUILTIN_RENDERERS.get(task_name)
-    if ref is None:
+def _add_hookspecs(pluggy_manager) -> None:
+    """Add the web UI's hook to a core plugin manager once (its plugins' implementations are verified then)."""
+    caller = getattr(pluggy_manager.hook, "prefgrasp_webui_register_renderers", None)
+    if caller is None or not caller.has_spec():
+        pluggy_manager.add_hookspecs(hookspecs)
+
+
+def registered_renderers(plugin_manager=None) -> dict[str, tuple[Any, str]]:
+    """``{task name: (renderer factory, plugin name)}`` from the hook, over ``plugin_manager`` (a
+    :class:`prefgrasp_core.plugins.PluginManager`; default: the process-wide one)."""
+    if plugin_manager is None:
+        from prefgrasp_core.plugins import get_plugin_manager
+
+        plugin_manager = get_plugin_manager()
+    _add_hookspecs(plugin_manager.pm)
+    found: dict[str, tuple[Any, str]] = {}
+    for impl in plugin_manager.pm.hook.prefgrasp_webui_register_renderers.get_hookimpls():
+        def register(task_name: str, factory: Any, _plugin=impl.plugin_name) -> None:
+            if task_name in found:
+                raise PrefGraspError(f"plugins {found[task_name][1]!r} and {_plugin!r} both register a web renderer "
+                                     f"for task {task_name!r}; disable one with PREFGRASP_DISABLE_PLUGINS")
+            found[task_name] = (factory, _plugin)
+
+        impl.function(register=register)
+    return found
+
+
+def get_renderer(task_name: str, plugin_manager=None) -> Renderer:
+    """The renderer a plugin registers for ``task_name`` (see :func:`registered_renderers`), else the generic one."""
+    factory, plugin = registered_renderers(plugin_manager).get(task_name, (None, ""))
+    if factory is None:
         return GenericRenderer()
     try:
-        renderer = resolve_object(ref)()
+        renderer = resolve_object(factory)()
     except ImportError as exc:
-        raise PrefGraspError(f"the web renderer of task {task_name!r} ({ref}) failed to import: {exc}") from exc
+        raise PrefGraspError(f"the web renderer of task {task_name!r} ({factory}, plugin {plugin!r}) failed to "
+                             f"import: {exc}") from exc
     check_drawer_name(renderer.drawer)
     return renderer

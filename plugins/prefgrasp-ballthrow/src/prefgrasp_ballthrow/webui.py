@@ -1,4 +1,8 @@
-"""Renderer of the ball-throwing task: the arm's swing to the release pose, then the ball's flight over the landscape.
+"""The ball-throwing task's renderer for the web UI: the arm's swing to the release pose, then the ball's flight.
+
+Supplied through the web UI's hook ``prefgrasp_webui_register_renderers`` (see :mod:`.plugin`); it follows the web
+UI's renderer interface without importing the web UI: ``scene`` and ``rollout`` return numbers and numpy arrays,
+which the web UI turns into JSON (rounded), and ``drawer_source`` is this package's ``drawers/ballthrow.js``.
 
 The flight is the task's own recorded path — ``task.simulator.execute((option, goal_x), omega, record=True).frames``,
 Eq. 4.1 sampled at 60 equal times in ``[0, t_hit]`` — re-simulated from the rollout's ``omega`` so that rollouts
@@ -11,11 +15,12 @@ at most ``MAX_SWING`` radians (between ``MIN_WINDUP_S`` and ``MAX_WINDUP_S``).
 
 from __future__ import annotations
 
+from importlib import resources
 from typing import Any
 
 import numpy as np
 
-from . import Renderer, to_json_frames
+from . import physics
 
 __all__ = ["BallThrowRenderer", "arm_points", "windup_duration"]
 
@@ -31,8 +36,6 @@ def arm_points(option: int, q: np.ndarray) -> np.ndarray:
     Point ``j`` is ``p_base + sum_{i<=j} l_i [cos theta_i, sin theta_i]`` with ``theta_i = q_1 + ... + q_i``; the last
     point is the end effector of ``physics.forward_kinematics``.
     """
-    from prefgrasp_ballthrow import physics
-
     q = np.atleast_2d(np.asarray(q, dtype=float))
     theta = np.cumsum(q, axis=1)
     links = np.asarray(physics.LINK_LENGTHS)
@@ -49,23 +52,19 @@ def windup_duration(qdot: np.ndarray) -> float:
     return float(np.clip(MAX_SWING / fastest, MIN_WINDUP_S, MAX_WINDUP_S))
 
 
-class BallThrowRenderer(Renderer):
+class BallThrowRenderer:
     drawer = "ballthrow"
     question = "Which throw is better?"
 
     def scene(self, task) -> dict[str, Any]:
-        from prefgrasp_ballthrow import physics
-
         x = np.linspace(*X_VIEW, 231)
-        return to_json_frames({
+        return {
             "ground": np.stack([x, physics.landscape(x)], axis=1), "bases": physics.BASES,
             "option_names": list(task.option_names), "goal_range": physics.CONTEXT_RANGE,
             "x_view": X_VIEW, "floor": physics.LANDSCAPE_FLOOR,
-        })
+        }
 
     def rollout(self, task, rollout) -> dict[str, Any]:
-        from prefgrasp_ballthrow import physics
-
         omega = np.asarray(rollout.omega, dtype=float)
         goal_x = float(rollout.local.s[0])
         traj = task.simulator.execute((rollout.option, goal_x), omega, record=True)
@@ -75,16 +74,19 @@ class BallThrowRenderer(Renderer):
         windup = windup_duration(qdot)
         arm_t = np.linspace(0.0, windup, WINDUP_FRAMES)
         arm = arm_points(rollout.option, q[None] + (arm_t - windup)[:, None] * qdot[None])
-        return to_json_frames({
+        return {
             "duration": windup + t_hit, "release_t": windup,
             "arm_t": arm_t, "arm": arm,
             "ball_t": windup + np.linspace(0.0, t_hit, ball.shape[0]), "ball": ball,
             "goal": [goal_x, physics.landscape(goal_x)], "hit": traj["hit"], "option": rollout.option,
             "distance": float(rollout.outcome[0]), "speed": float(rollout.outcome[1]),
-        })
+        }
 
     def describe(self, task, rollout) -> list[str]:
         name = task.option_names[rollout.option]
         return [f"{name} arm · rollout {rollout.index}", f"goal at x = {float(rollout.local.s[0]):.2f} m",
                 f"lands {float(rollout.outcome[0]):.2f} m from the goal",
                 f"release speed {float(rollout.outcome[1]):.1f} m/s"]
+
+    def drawer_source(self) -> str:
+        return resources.files("prefgrasp_ballthrow").joinpath("drawers", "ballthrow.js").read_text("utf-8")
