@@ -200,11 +200,20 @@ def generator_variants(registry, names, quick: bool) -> list[tuple[str, str, dic
         params = {"max_templates": QUICK_ICP_TEMPLATES} if quick and name == "icp" else {}
         model = registry["candidate_generators"].get(name).config_model()
         field = getattr(model, "model_fields", {}).get("engine")
-        engines = typing.get_args(field.annotation) if field is not None else ()
+        engines = _choices(field.annotation) if field is not None else ()
         if engines and not quick:
             out += [(f"{name}/{e}", name, {**params, "engine": e}) for e in engines]
         else:
             out.append((name, name, params))
+    return out
+
+
+def _choices(annotation) -> list[str]:
+    """The names a choice field accepts: a Literal's values, or the ``type`` tags of a discriminated union's members."""
+    out = []
+    for arg in typing.get_args(annotation):
+        tag = getattr(arg, "model_fields", {}).get("type")
+        out += typing.get_args(tag.annotation) if tag is not None else [arg] if isinstance(arg, str) else []
     return out
 
 

@@ -11,6 +11,8 @@ upper_policies         ``factory(config)`` -> UpperPolicy
 oracles                ``factory(task=..., config=..., seed=..., run_dir=...)`` -> PreferenceOracle
 query_schemes          ``factory(config)`` -> QueryScheme
 executors              ``factory(config)`` -> Executor
+kernels                ``factory(input_dim, config)`` -> Kernel
+depth_cameras          ``factory(config)`` -> camera with ``cloud(obj, object_pos, object_yaw)``
 =====================  ==================================================================
 """
 
@@ -65,3 +67,9 @@ def prefgrasp_register_query_schemes(register):
 @hookimpl
 def prefgrasp_register_executors(register):
     register("local", "prefgrasp_core.experiment:LocalExecutor", summary="process pool on this machine")
+
+
+@hookimpl
+def prefgrasp_register_kernels(register):
+    register("se", "prefgrasp_core.gp.kernels.se:se_kernel", config="prefgrasp_core.gp.kernels.se:SEKernelConfig",
+             summary="squared exponential with one lengthscale per input dimension (ARD, Eq. 2.2)")

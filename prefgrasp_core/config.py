@@ -1,7 +1,9 @@
 """Experiment configuration: TOML files validated by pydantic.
 
 Every component is a table ``{type = "name", ...params}``; its params are validated by the config model its plugin
-registered, so an error names the component, the field and the reason. Unknown keys, NaN and inf are refused
+registered, so an error names the component, the field and the reason. Components nested in a component's params
+(``task.simulator``, a reward model's ``kernel``, ...) are declared with :class:`ComponentOf` and resolved the
+same way, with the same errors (:mod:`prefgrasp_core.component_spec`). Unknown keys, NaN and inf are refused
 (``extra="forbid"``, ``allow_inf_nan=False``); cross-field checks raise instead of repairing anything.
 """
 
@@ -15,11 +17,15 @@ from typing import Any, Literal, Mapping
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from .errors import ConfigError, PluginNotFound
+from .component_spec import ComponentOf, ComponentSpec, component_field, format_validation_error, resolve_component
+from .errors import ConfigError
 
 __all__ = [
     "StrictModel",
     "Component",
+    "ComponentSpec",
+    "ComponentOf",
+    "component_field",
     "InitConfig",
     "ScheduleConfig",
     "ActiveConfig",
@@ -180,20 +186,11 @@ class ExperimentConfig(StrictModel):
         return v
 
 
-def _format_errors(exc: ValidationError, prefix: str = "") -> str:
-    lines = []
-    for err in exc.errors():
-        loc = ".".join(str(p) for p in err["loc"])
-        loc = f"{prefix}.{loc}" if prefix and loc else (prefix or loc)
-        lines.append(f"  {loc or '(top level)'}: {err['msg']}")
-    return "\n".join(lines)
-
-
 def parse_config(data: Mapping[str, Any], source: str = "config") -> ExperimentConfig:
     try:
         return ExperimentConfig.model_validate(dict(data))
     except ValidationError as exc:
-        raise ConfigError(f"{source} is invalid:\n{_format_errors(exc)}") from None
+        raise ConfigError(f"{source} is invalid:\n" + "\n".join(format_validation_error(exc, data))) from None
 
 
 def _coerce(value: str) -> Any:
@@ -244,23 +241,8 @@ def resolve_components(cfg: ExperimentConfig, registry) -> dict[str, tuple[Any, 
     out = {}
     for field_name, kind in COMPONENT_KINDS.items():
         comp: Component = getattr(cfg, field_name)
-        try:
-            entry = registry[kind].get(comp.type)
-        except PluginNotFound as exc:
-            raise type(exc)(f"{field_name}.type: {exc}") from None  # keeps PluginNotInstalled
-        model = entry.config_model()
-        params = comp.params
-        if model is not None:
-            try:
-                params = model.model_validate(params)
-            except ValidationError as exc:
-                raise ConfigError(
-                    f"{field_name} (type {comp.type!r}, from {entry.distribution}) is invalid:\n"
-                    f"{_format_errors(exc, field_name)}"
-                ) from None
-        elif params:
-            raise ConfigError(f"{field_name}: {comp.type!r} takes no parameters, got {sorted(params)}")
-        out[field_name] = (entry, params)
+        spec = resolve_component(kind, {"type": comp.type, **comp.params}, registry=registry, path=field_name)
+        out[field_name] = (spec.entry, spec.config if spec.config is not None else {})
     return out
 
 

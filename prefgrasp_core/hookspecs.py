@@ -31,6 +31,8 @@ KINDS = (
     "oracles",
     "query_schemes",
     "executors",
+    "kernels",
+    "depth_cameras",
 )
 
 
@@ -77,3 +79,28 @@ def prefgrasp_register_query_schemes(register):
 @hookspec
 def prefgrasp_register_executors(register):
     """Register executors that run independent trials (local process pool, cluster engines)."""
+
+
+@hookspec
+def prefgrasp_register_kernels(register):
+    """Register GP covariance functions (kernels), selected by a reward model's ``kernel = {type = name, ...}``.
+
+    Factory: ``factory(input_dim, config) -> prefgrasp_core.gp.kernels.Kernel``, called when a reward model is
+    built (once per model, before any data), with the model's input dimension and the kernel's validated config
+    model (``None`` if it registered none). The kernel it returns is the prior whose ``theta`` starts the
+    hyperparameter fit; it must honour the :class:`~prefgrasp_core.gp.kernels.Kernel` contract, which
+    :class:`prefgrasp_core.testing.kernel_checks.KernelChecks` tests.
+    """
+
+
+@hookspec
+def prefgrasp_register_depth_cameras(register):
+    """Register simulated depth cameras, selected by a component's nested ``camera = {type = name, ...}``.
+
+    Factory: ``factory(config) -> camera``, called once when the component that uses it is built, with the
+    camera's validated config model (``None`` if it registered none). The camera's
+    ``cloud(obj, object_pos, object_yaw) -> (points, normals)`` returns the partial cloud it sees of the object
+    spec ``obj`` standing at ``object_pos`` (3,) with ``object_yaw`` (rad): points (n, 3) and outward unit normals
+    (n, 3), both in the object's frame, the same for the same object, config and pose;
+    :class:`prefgrasp_core.testing.camera_checks.DepthCameraChecks` tests it.
+    """

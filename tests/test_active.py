@@ -20,7 +20,7 @@ LN2 = math.log(2.0)
 
 def _problem(n=10, seed=0):
     X = np.random.default_rng(seed).uniform(0, 3, (n, 2))
-    return SquaredExponential([1.0, 1.0], 1.5)(X) + 1e-3 * np.eye(n)
+    return SquaredExponential(lengthscale=[1.0, 1.0], variance=1.5)(X) + 1e-3 * np.eye(n)
 
 
 PAIRS = np.array([[0, 1], [2, 3], [1, 4], [5, 6], [0, 6]])
@@ -77,7 +77,7 @@ def test_eig_is_the_predictive_weighted_dense_kl():
 def test_eig_small_for_settled_pairs_and_large_for_new_points():
     X = np.random.default_rng(0).uniform(0, 3, (12, 2))
     X[10:] = [[20.0, 20.0], [26.0, 20.0]]  # far from everything compared, and from each other
-    K = SquaredExponential([1.0, 1.0], 1.5)(X) + 1e-3 * np.eye(12)
+    K = SquaredExponential(lengthscale=[1.0, 1.0], variance=1.5)(X) + 1e-3 * np.eye(12)
     settled = np.array([[0, 1]] * 60 + [[i, i + 1] for i in range(2, 8) for _ in range(15)])
     st = laplace_posterior(K, settled, 1.0)
     repeated = expected_information_gain(K, settled, 1.0, (0, 1), state=st)

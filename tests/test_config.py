@@ -94,3 +94,121 @@ def test_invalid_config_writes_no_run_directory(tmp_path, prefgrasp_use_registry
     with pytest.raises(PluginNotFound):
         run_experiment(BASE, out=tmp_path / "run", progress=False)
     assert not (tmp_path / "run").exists()
+
+
+# ---- nested components: one registry path, one error format -------------------------------------------------------
+
+
+def _grasping_registry(prefgrasp_plugin_registry):
+    import prefgrasp_grasping.plugin as grasping
+    import prefgrasp_sim_mujoco.plugin as mujoco
+
+    return prefgrasp_plugin_registry(grasping, mujoco)
+
+
+GRASPING = {"task": {"type": "grasping"}, "rollouts": 10}
+
+
+def _core_registry(prefgrasp_plugin_registry):
+    """Built-ins plus a stand-in for BASE's task (its factory is never imported)."""
+    from prefgrasp_core import hookimpl
+
+    class T:
+        @hookimpl
+        def prefgrasp_register_tasks(register):
+            register("ballthrow", "x:y")
+
+    return prefgrasp_plugin_registry(T)
+
+
+def test_nested_component_bad_type_names_the_dotted_path(prefgrasp_plugin_registry):
+    reg = _grasping_registry(prefgrasp_plugin_registry)
+    cfg = parse_config({**GRASPING, "task": {"type": "grasping", "simulator": {"type": "mujoko"}}})
+    with pytest.raises(PluginNotFound) as exc:
+        resolve_components(cfg, reg)
+    assert str(exc.value).startswith("task.simulator.type: no simulator named 'mujoko' is installed")
+    assert "Did you mean 'mujoco'?" in str(exc.value)
+    cfg = parse_config({**BASE, "outcome_model": {"kernel": "s-e"}})
+    with pytest.raises(PluginNotFound, match=r"^outcome_model\.kernel\.type: no kernel named 's-e'.*Did you mean 'se'"):
+        resolve_components(cfg, _core_registry(prefgrasp_plugin_registry))
+
+
+def test_nested_component_bad_field_names_the_dotted_path_and_the_component(prefgrasp_plugin_registry):
+    reg = _grasping_registry(prefgrasp_plugin_registry)
+    cfg = parse_config({**GRASPING, "task": {"type": "grasping", "simulator": {"type": "mujoco", "timestep": -1.0,
+                                                                              "timstep": 0.1}}})
+    with pytest.raises(ConfigError) as exc:
+        resolve_components(cfg, reg)
+    lines = str(exc.value).splitlines()
+    assert lines[0] == "task (type 'grasping', from (in-process)) is invalid:"
+    assert "  task.simulator.timestep: Input should be greater than 0 (simulator 'mujoco', from (in-process))" in lines
+    assert any(line.startswith("  task.simulator.timstep: Extra inputs are not permitted") for line in lines)
+    cfg = parse_config({**BASE, "parameter_model": {"kernel": {"type": "se", "variance": 0.0}}})
+    with pytest.raises(ConfigError, match=r"parameter_model\.kernel\.variance: Input should be greater than 0 "
+                                          r"\(kernel 'se', from prefgrasp-core\)"):
+        resolve_components(cfg, _core_registry(prefgrasp_plugin_registry))
+    cfg = parse_config({**BASE, "outcome_model": {"kernel": 3}})
+    with pytest.raises(ConfigError, match=r"outcome_model\.kernel: must be a component name or a table"):
+        resolve_components(cfg, _core_registry(prefgrasp_plugin_registry))
+
+
+def test_top_level_and_nested_components_share_the_lookup(prefgrasp_plugin_registry):
+    """The same registry entry and config model serve a component wherever it is written."""
+    from prefgrasp_core.component_spec import resolve_component
+
+    reg = _grasping_registry(prefgrasp_plugin_registry)
+    task = resolve_components(parse_config(GRASPING), reg)["task"][1]
+    direct = resolve_component("simulators", {"type": "mujoco"}, registry=reg, path="simulator")
+    assert task.simulator == direct and task.simulator.entry is reg["simulators"].get("mujoco")
+    with pytest.raises(PluginNotFound, match=r"^simulator\.type: no simulator named 'mujoko'"):
+        resolve_component("simulators", "mujoko", registry=reg, path="simulator")
+
+
+def test_string_shorthand_means_a_table_with_only_the_type(prefgrasp_plugin_registry):
+    reg = _grasping_registry(prefgrasp_plugin_registry)
+    short = resolve_components(parse_config({**GRASPING, "task": {"type": "grasping", "simulator": "mujoco"}}), reg)
+    table = resolve_components(parse_config({**GRASPING, "task": {"type": "grasping",
+                                                                   "simulator": {"type": "mujoco"}}}), reg)
+    assert short["task"][1].simulator == table["task"][1].simulator
+    assert short["task"][1].model_dump()["simulator"]["type"] == "mujoco"
+    models = resolve_components(parse_config({**BASE, "outcome_model": {"kernel": "se"},
+                                              "parameter_model": {"kernel": {"type": "se"}}}),
+                                 _core_registry(prefgrasp_plugin_registry))
+    assert models["outcome_model"][1].kernel.config == models["parameter_model"][1].kernel.config
+    assert models["outcome_model"][1].kernel.build(4).n_params == 5
+
+
+def test_additive_kernel_without_its_plugin_names_the_install(monkeypatch):
+    from prefgrasp_core import plugins
+    from prefgrasp_core.errors import PluginNotInstalled
+
+    monkeypatch.setenv("PREFGRASP_DISABLE_PLUGINS", "additive")
+    plugins.reset()
+    try:
+        cfg = parse_config({**BASE, "outcome_model": {"kernel": "additive-se"}})
+        with pytest.raises(PluginNotInstalled) as exc:
+            resolve_components(cfg, plugins.get_registry())
+    finally:
+        monkeypatch.delenv("PREFGRASP_DISABLE_PLUGINS")
+        plugins.reset()
+    message = str(exc.value)
+    assert message.startswith("outcome_model.kernel.type: kernel 'additive-se' is provided by "
+                              "prefgrasp-kernels-additive, which is not installed")
+    assert "pip install" in message and "prefgrasp-kernels-additive" in message.split("pip install")[1]
+
+
+def test_example_configs_validate_unchanged():
+    """Every variant of the grasping examples (string kernels, simulator tables) resolves with the installed plugins."""
+    import tomllib
+    from pathlib import Path
+
+    from prefgrasp_core import plugins
+
+    root = Path(__file__).resolve().parents[1]
+    registry = plugins.get_registry()
+    for name in ("grasp_known.toml", "grasp_familiar.toml"):
+        for variant, raw in expand_variants(tomllib.loads((root / "examples" / name).read_text())).items():
+            components = resolve_components(parse_config(raw, source=f"{name} {variant}"), registry)
+            if variant == "additive":
+                assert components["outcome_model"][1].kernel.type == "additive-se"
+                assert components["parameter_model"][1].kernel.entry.distribution == "prefgrasp-kernels-additive"

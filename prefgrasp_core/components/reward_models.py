@@ -1,30 +1,32 @@
 """Built-in reward models: the GP preference outcome model and the GP regression context-parameter model.
 
-``kernel`` selects the covariance: ``"se"`` (ARD squared exponential, Eq. 2.2, the thesis) or ``"additive-se"``
-(SE + SE with separate lengthscales, the thesis's §4.3 suggestion for a discontinuous grasp reward).
+``kernel`` selects the covariance, a registered kernel (a nested component, ``{type = name, ...params}`` or just the
+name): ``"se"`` (ARD squared exponential, Eq. 2.2, the thesis) or, with the prefgrasp-kernels-additive plugin,
+``"additive-se"`` (SE + SE with separate lengthscales, the thesis's §4.3 suggestion for a discontinuous grasp reward).
 """
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import Field, PositiveFloat
 
 from ..active import bald_information_gain, expected_information_gain
-from ..config import StrictModel
-from ..gp.kernels import Kernel, OptionKernel, kernel_from_spec
+from ..config import ComponentOf, ComponentSpec, StrictModel, component_field
+from ..gp.kernels import Kernel, OptionKernel
 from ..gp.preference import GPPreference, laplace_posterior
 from ..gp.regression import GPRegression
 from ..interfaces import PreferenceRewardModel, RegressionRewardModel, as_pairs
 
 __all__ = ["GPPreferenceConfig", "GPPreferenceModel", "GPRegressionConfig", "GPRegressionModel"]
 
-KernelName = Literal["se", "additive-se"]
+KernelSpec = Annotated[ComponentSpec, ComponentOf("kernels")]
+KERNEL_HELP = "covariance function: a registered kernel, name or {type = name, ...its params}"
 
 
 class GPPreferenceConfig(StrictModel):
-    kernel: KernelName = "se"
+    kernel: KernelSpec = component_field("se", description=KERNEL_HELP)
     noise: float = Field(1.0, gt=0, description="sigma_n of Eq. 2.7 (the oracle's assumed noise)")
     fit_noise: bool = False
     n_restarts: int = Field(1, ge=0)
@@ -36,7 +38,7 @@ class GPPreferenceConfig(StrictModel):
 
 
 class GPRegressionConfig(StrictModel):
-    kernel: KernelName = "se"
+    kernel: KernelSpec = component_field("se", description=KERNEL_HELP)
     noise_variance: float = Field(0.1, gt=0)
     n_restarts: int = Field(2, ge=0)
 
@@ -66,8 +68,8 @@ class GPPreferenceModel(PreferenceRewardModel):
 
     def _kernel(self) -> Kernel:
         if not self.option_dim:
-            return kernel_from_spec(self.config.kernel, self.input_dim)
-        base = kernel_from_spec(self.config.kernel, self.input_dim - 1)
+            return self.config.kernel.build(self.input_dim)
+        base = self.config.kernel.build(self.input_dim - 1)
         base = _shift_active_dims(base, 1)
         return OptionKernel(dim=0) * base
 
@@ -162,7 +164,7 @@ class GPRegressionModel(RegressionRewardModel):
         self.input_dim = input_dim
         self.config = config or GPRegressionConfig()
         self.model = GPRegression(
-            kernel=kernel_from_spec(self.config.kernel, input_dim),
+            kernel=self.config.kernel.build(input_dim),
             noise_variance=self.config.noise_variance, n_restarts=self.config.n_restarts,
         )
         self.fitted = False

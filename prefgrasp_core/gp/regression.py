@@ -191,7 +191,7 @@ class GPRegression:
             return self.kernel_  # warm start
         if self.kernel is not None:
             return copy.deepcopy(self.kernel)
-        return SquaredExponential(1.0, 1.0, input_dim=d)
+        return SquaredExponential(input_dim=d)
 
     def _theta_bounds(self) -> np.ndarray:
         assert self.kernel_ is not None
@@ -307,7 +307,7 @@ class GPRegression:
         """
         X = check_finite_2d(X, "X")
         if not self.is_fitted:
-            kernel = self.kernel if self.kernel is not None else SquaredExponential(1.0, 1.0, input_dim=X.shape[1])
+            kernel = self.kernel if self.kernel is not None else SquaredExponential(input_dim=X.shape[1])
             mean = np.zeros(X.shape[0])
             if return_cov:
                 return mean, kernel(X)

@@ -1,4 +1,4 @@
-"""Kernels (Eq. 2.2 and compositions) and the shared GP numerics in ``linalg``."""
+"""Kernels (Eq. 2.2 and compositions), kernels by registered name, and the shared GP numerics in ``linalg``."""
 
 from __future__ import annotations
 
@@ -7,14 +7,13 @@ import json
 import numpy as np
 import pytest
 
-from prefgrasp_core.errors import ConfigError, InvalidData, ModelFittingError
+from prefgrasp_core.errors import ConfigError, InvalidData, ModelFittingError, PluginNotFound, PluginNotInstalled
 from prefgrasp_core.gp.kernels import (
     Kernel,
     OptionKernel,
     Product,
     SquaredExponential,
     Sum,
-    additive_se,
     kernel_from_spec,
 )
 from prefgrasp_core.gp.linalg import (
@@ -26,18 +25,20 @@ from prefgrasp_core.gp.linalg import (
     cholesky_jitter,
     logdet_from_cholesky,
 )
+from prefgrasp_core.testing.kernel_checks import KernelChecks
 
 
 def _kernels() -> dict[str, Kernel]:
     """Kernels on 3-D inputs whose column 0 holds an option index in {0, 1, 2}."""
     return {
-        "se_ard": SquaredExponential([0.7, 1.3, 2.0], variance=1.7),
-        "se_iso": SquaredExponential(0.9, variance=0.6, ard=False),
-        "se_active": SquaredExponential([0.5, 1.5], variance=2.0, active_dims=[2, 1]),
-        "sum": SquaredExponential([0.7, 1.3, 2.0]) + SquaredExponential(1.1, 0.4, ard=False),
-        "product": SquaredExponential([0.7, 1.3, 2.0], 1.5) * SquaredExponential(2.0, 0.8, active_dims=[1]),
-        "additive": additive_se(3),
-        "option_se": OptionKernel(dim=0) * SquaredExponential([0.6, 1.4], 1.2, active_dims=[1, 2]),
+        "se_ard": SquaredExponential(lengthscale=[0.7, 1.3, 2.0], variance=1.7),
+        "se_iso": SquaredExponential(lengthscale=0.9, variance=0.6, ard=False),
+        "se_active": SquaredExponential(lengthscale=[0.5, 1.5], variance=2.0, active_dims=[2, 1]),
+        "sum": SquaredExponential(lengthscale=[0.7, 1.3, 2.0])
+        + SquaredExponential(lengthscale=1.1, variance=0.4, ard=False),
+        "product": SquaredExponential(lengthscale=[0.7, 1.3, 2.0], variance=1.5)
+        * SquaredExponential(lengthscale=2.0, variance=0.8, active_dims=[1]),
+        "option_se": OptionKernel(dim=0) * SquaredExponential(lengthscale=[0.6, 1.4], variance=1.2, active_dims=[1, 2]),
     }
 
 
@@ -48,48 +49,40 @@ def _inputs(n: int = 9, seed: int = 0) -> np.ndarray:
     return X
 
 
-@pytest.mark.parametrize("name", list(_kernels()))
-def test_gradient_matches_central_finite_differences(name):
-    kernel = _kernels()[name]
-    X = _inputs()
-    K, dK = kernel(X, eval_gradient=True)
-    theta = kernel.theta
-    assert dK.shape == (X.shape[0], X.shape[0], theta.size)
-    h = 1e-6
-    for p in range(theta.size):
-        step = np.zeros_like(theta)
-        step[p] = h
-        numeric = (kernel.clone_with_theta(theta + step)(X) - kernel.clone_with_theta(theta - step)(X)) / (2 * h)
-        np.testing.assert_allclose(dK[:, :, p], numeric, rtol=1e-6, atol=1e-8, err_msg=kernel.hyperparameter_names[p])
-    np.testing.assert_array_equal(K, kernel(X))
+class TestBuiltinKernels(KernelChecks):
+    """The interface's promises (:mod:`prefgrasp_core.testing.kernel_checks`) for every core kernel and composite."""
+
+    @pytest.fixture(params=list(_kernels()))
+    def kernel(self, request):
+        return _kernels()[request.param]
+
+    def make_inputs(self, n, seed):
+        return _inputs(n, seed)
 
 
-@pytest.mark.parametrize("name", list(_kernels()))
-def test_psd_symmetric_and_diag(name):
-    kernel = _kernels()[name]
-    X = _inputs(n=30, seed=1)
-    K = kernel(X)
-    np.testing.assert_allclose(K, K.T, rtol=0, atol=1e-14)
-    assert np.linalg.eigvalsh(K).min() >= -1e-10
-    np.testing.assert_allclose(kernel.diag(X), np.diag(K), rtol=1e-14)
+class TestRegisteredSE(KernelChecks):
+    def make_kernel(self):
+        return kernel_from_spec({"type": "se", "lengthscale": [0.7, 1.3, 2.0], "variance": 1.7}, 3)
 
 
-@pytest.mark.parametrize("name", list(_kernels()))
-def test_json_round_trip_reproduces_K_exactly(name):
-    kernel = _kernels()[name]
-    kernel.theta = kernel.theta + 0.123  # non-trivial values
-    X, Y = _inputs(seed=2), _inputs(n=4, seed=3)
-    rebuilt = Kernel.from_dict(json.loads(json.dumps(kernel.to_dict())))
-    assert type(rebuilt) is type(kernel)
-    np.testing.assert_array_equal(rebuilt(X, Y), kernel(X, Y))
-    np.testing.assert_array_equal(rebuilt.theta, kernel.theta)
-    np.testing.assert_allclose(rebuilt.bounds, kernel.bounds, rtol=1e-12)
+class _BrokenGradient(SquaredExponential):
+    def _evaluate(self, X, Y, eval_gradient):
+        out = super()._evaluate(X, Y, eval_gradient)
+        if eval_gradient:
+            out[1][:, :, 1] *= 1.01
+        return out
+
+
+def test_kernel_checks_catch_a_wrong_gradient():
+    checks = KernelChecks()
+    with pytest.raises(AssertionError, match="lengthscale_0"):
+        checks.test_gradient_matches_central_finite_differences(_BrokenGradient(lengthscale=[1.0, 2.0, 0.5]))
 
 
 def test_se_matches_closed_form():
     X = np.array([[0.0, 1.0], [1.0, -1.0]])
     Y = np.array([[0.5, 0.0]])
-    k = SquaredExponential([2.0, 0.5], variance=3.0)
+    k = SquaredExponential(lengthscale=[2.0, 0.5], variance=3.0)
     expected = [
         3.0 * np.exp(-0.5 * ((0.5 / 2.0) ** 2 + (1.0 / 0.5) ** 2)),
         3.0 * np.exp(-0.5 * ((0.5 / 2.0) ** 2 + (1.0 / 0.5) ** 2)),
@@ -101,15 +94,16 @@ def test_se_matches_closed_form():
 
 def test_active_dims_equals_kernel_on_sliced_columns():
     X, Y = _inputs(seed=4), _inputs(n=5, seed=5)
-    restricted = SquaredExponential([0.5, 1.5], active_dims=[2, 1])
-    plain = SquaredExponential([0.5, 1.5])
+    restricted = SquaredExponential(lengthscale=[0.5, 1.5], active_dims=[2, 1])
+    plain = SquaredExponential(lengthscale=[0.5, 1.5])
     np.testing.assert_array_equal(restricted(X, Y), plain(X[:, [2, 1]], Y[:, [2, 1]]))
     with pytest.raises(InvalidData, match="active_dims"):
         restricted(X[:, :2])
 
 
 def test_sum_and_product_combine_elementwise_and_concatenate_theta():
-    k1, k2 = SquaredExponential([0.7, 1.3, 2.0]), SquaredExponential(1.1, 0.4, ard=False)
+    k1 = SquaredExponential(lengthscale=[0.7, 1.3, 2.0])
+    k2 = SquaredExponential(lengthscale=1.1, variance=0.4, ard=False)
     X = _inputs(seed=6)
     s, p = k1 + k2, k1 * k2
     assert isinstance(s, Sum) and isinstance(p, Product)
@@ -128,12 +122,12 @@ def test_option_kernel_is_indicator_of_rounded_option():
     np.testing.assert_array_equal(K, expected)
     assert OptionKernel().n_params == 0 and OptionKernel().bounds.shape == (0, 2)
     # independent options: the product kernel is zero across options
-    k = OptionKernel(0) * SquaredExponential(1.0, ard=False, active_dims=[1])
+    k = OptionKernel(dim=0) * SquaredExponential(lengthscale=1.0, ard=False, active_dims=[1])
     assert k(X)[0, 1] == 0.0 and k(X)[1, 2] > 0.0
 
 
 def test_theta_is_a_copy_and_clone_leaves_original_untouched():
-    k = SquaredExponential([1.0, 2.0], variance=0.5)
+    k = SquaredExponential(lengthscale=[1.0, 2.0], variance=0.5)
     theta = k.theta
     theta[:] = 9.0
     np.testing.assert_allclose(k.theta, np.log([0.5, 1.0, 2.0]))
@@ -148,22 +142,22 @@ def test_theta_is_a_copy_and_clone_leaves_original_untouched():
 
 
 def test_bounds_are_log_of_natural_bounds():
-    k = SquaredExponential([1.0, 2.0], lengthscale_bounds=(0.1, 10.0), variance_bounds=(0.5, 5.0))
+    k = SquaredExponential(lengthscale=[1.0, 2.0], lengthscale_bounds=(0.1, 10.0), variance_bounds=(0.5, 5.0))
     np.testing.assert_allclose(k.bounds, np.log([[0.5, 5.0], [0.1, 10.0], [0.1, 10.0]]))
-    per_dim = SquaredExponential([1.0, 2.0], lengthscale_bounds=[[0.1, 10.0], [1.0, 3.0]])
+    per_dim = SquaredExponential(lengthscale=[1.0, 2.0], lengthscale_bounds=[[0.1, 10.0], [1.0, 3.0]])
     np.testing.assert_allclose(per_dim.bounds[2], np.log([1.0, 3.0]))
 
 
 def test_invalid_kernel_configurations_are_refused():
     with pytest.raises(ConfigError, match="input_dim"):
-        SquaredExponential(1.0)  # ARD with scalar lengthscale and unknown dimension
+        SquaredExponential(lengthscale=1.0)  # ARD with scalar lengthscale and unknown dimension
     with pytest.raises(ConfigError, match="outside its bounds"):
-        SquaredExponential([1e3, 1.0])
+        SquaredExponential(lengthscale=[1e3, 1.0])
     with pytest.raises(ConfigError):
-        SquaredExponential([1.0, -1.0])
+        SquaredExponential(lengthscale=[1.0, -1.0])
     with pytest.raises(ConfigError, match="inconsistent"):
-        SquaredExponential([1.0, 1.0], input_dim=3)
-    k = SquaredExponential(1.0, input_dim=2)
+        SquaredExponential(lengthscale=[1.0, 1.0], input_dim=3)
+    k = SquaredExponential(lengthscale=1.0, input_dim=2)
     assert k.n_params == 3
     with pytest.raises(InvalidData, match="2 input dimension"):
         k(np.zeros((3, 3)))
@@ -173,27 +167,46 @@ def test_invalid_kernel_configurations_are_refused():
         k(np.array([[0.0, np.nan]]))
 
 
-def test_additive_se_starts_with_distinct_lengthscales():
-    k = additive_se(2)
-    assert isinstance(k, Sum) and k.n_params == 6
-    assert np.all(k.k1.lengthscale * 5 < k.k2.lengthscale)
-
-
 def test_kernel_from_spec():
     assert kernel_from_spec("se", 4).n_params == 5
-    iso = kernel_from_spec("se-iso", 4)
+    iso = kernel_from_spec({"type": "se", "ard": False}, 4)
     assert iso.n_params == 2 and iso.input_dim == 4  # dimension recorded, so a wrong width is refused
     with pytest.raises(InvalidData):
         iso(np.zeros((2, 3)))
-    assert kernel_from_spec("additive-se", 4).n_params == 10
     k = kernel_from_spec({"type": "se", "lengthscale": 0.5, "variance_bounds": [0.1, 10]}, 2)
     np.testing.assert_allclose(k.lengthscale, [0.5, 0.5])
+    np.testing.assert_allclose(k.bounds[0], np.log([0.1, 10]))
     restored = kernel_from_spec(_kernels()["option_se"].to_dict(), 3)
     assert isinstance(restored, Product)
-    with pytest.raises(ConfigError, match="se, se-iso, additive-se"):
+    with pytest.raises(PluginNotFound, match=r"kernel\.type: no kernel named 'matern'.*Installed kernels: .*se"):
         kernel_from_spec("matern", 2)
-    with pytest.raises(ConfigError, match="lenghtscale"):
+    with pytest.raises(ConfigError, match=r"kernel\.lenghtscale: Extra inputs"):
         kernel_from_spec({"type": "se", "lenghtscale": 1.0}, 2)
+    with pytest.raises(ConfigError, match=r"kernel\.variance: Input should be greater than 0"):
+        kernel_from_spec({"type": "se", "variance": -1.0}, 2)
+
+
+def test_registered_se_is_the_default_se(prefgrasp_registry):
+    """The core registers ``se``; built from its config defaults it is the thesis's ARD SE with unit settings."""
+    assert prefgrasp_registry["kernels"].get("se").distribution == "prefgrasp-core"
+    built = kernel_from_spec("se", 3, registry=prefgrasp_registry)
+    assert built.to_dict() == SquaredExponential(lengthscale=1.0, variance=1.0, input_dim=3).to_dict()
+
+
+def test_additive_kernel_needs_its_plugin(monkeypatch):
+    """``additive-se`` is supplied by the prefgrasp-kernels-additive plugin: without it the error names its install."""
+    from prefgrasp_core import plugins
+
+    monkeypatch.setenv("PREFGRASP_DISABLE_PLUGINS", "additive")
+    plugins.reset()
+    try:
+        with pytest.raises(PluginNotInstalled, match=r"kernel\.type: kernel 'additive-se' is provided by "
+                                                      r"prefgrasp-kernels-additive.*pip install"):
+            kernel_from_spec("additive-se", 2)
+    finally:
+        monkeypatch.delenv("PREFGRASP_DISABLE_PLUGINS")
+        plugins.reset()
+    assert kernel_from_spec("additive-se", 2).n_params == 6  # installed (requirements-dev): the plugin's kernel
 
 
 # ---- shared numerics (linalg) ---------------------------------------------------------------

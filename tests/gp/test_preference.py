@@ -13,7 +13,7 @@ from scipy.stats import norm
 
 import prefgrasp_core.gp.preference as preference
 from prefgrasp_core.errors import ConfigError, InvalidData, InvalidPreference
-from prefgrasp_core.gp.kernels import OptionKernel, SquaredExponential, additive_se, kernel_from_spec
+from prefgrasp_core.gp.kernels import OptionKernel, SquaredExponential, kernel_from_spec
 from prefgrasp_core.gp.preference import (
     GPPreference,
     _bounded_quasi_newton,
@@ -25,6 +25,7 @@ from prefgrasp_core.gp.preference import (
     laplace_evidence_gradient,
     laplace_posterior,
 )
+from prefgrasp_kernels_additive import additive_se
 
 
 def _random_pairs(rng, n, m):
@@ -35,7 +36,7 @@ def _random_pairs(rng, n, m):
 def _small_problem(seed=0, n=12, m=25, nugget=1e-3):
     rng = np.random.default_rng(seed)
     X = rng.uniform(0.0, 3.0, size=(n, 2))
-    K = SquaredExponential([1.0, 1.5], 2.0)(X) + nugget * np.eye(n)
+    K = SquaredExponential(lengthscale=[1.0, 1.5], variance=2.0)(X) + nugget * np.eye(n)
     return X, K, _random_pairs(rng, n, m)
 
 
@@ -141,7 +142,8 @@ def test_predictive_matches_dense_formulas():
     rng = np.random.default_rng(5)
     X, pairs = rng.uniform(0, 3, (15, 2)), _random_pairs(rng, 15, 30)
     model = GPPreference(
-        kernel=SquaredExponential([1.0, 1.2], 1.5), optimize=False, standardize_x=False, jitter=1e-3
+        kernel=SquaredExponential(lengthscale=[1.0, 1.2], variance=1.5), optimize=False, standardize_x=False,
+        jitter=1e-3
     ).fit(X, pairs)
     Xs = rng.uniform(0, 3, (6, 2))
     k = model.kernel_
@@ -171,8 +173,8 @@ def test_predictive_matches_dense_formulas():
 @pytest.mark.parametrize(
     "kernel, fit_noise",
     [
-        (SquaredExponential([0.8, 1.3], 2.0), False),
-        (SquaredExponential([0.8, 1.3], 2.0), True),
+        (SquaredExponential(lengthscale=[0.8, 1.3], variance=2.0), False),
+        (SquaredExponential(lengthscale=[0.8, 1.3], variance=2.0), True),
         (kernel_from_spec("additive-se", 2), True),
     ],
 )
@@ -315,7 +317,8 @@ def test_invalid_inputs_are_refused():
 def test_predictive_variance_shrinks_where_compared():
     X = np.linspace(0, 10, 11)[:, None]
     pairs = np.array([[i, i + 1] for i in range(4)] * 5)  # only the left part is compared
-    model = GPPreference(kernel=SquaredExponential(0.5, 1.0, input_dim=1), optimize=False).fit(X, pairs)
+    kernel = SquaredExponential(lengthscale=0.5, variance=1.0, input_dim=1)
+    model = GPPreference(kernel=kernel, optimize=False).fit(X, pairs)
     _, var = model.predict(X)
     assert var[:5].max() < var[8:].min()
     mean, _ = model.predict(X)
@@ -326,12 +329,13 @@ def test_predictive_variance_shrinks_where_compared():
 @pytest.mark.parametrize(
     "kernel",
     [
-        SquaredExponential([0.7, 1.3, 2.0], 1.7),
-        SquaredExponential(0.9, 0.6, ard=False),
-        SquaredExponential([0.5, 1.5], 2.0, active_dims=[2, 1]),
-        additive_se(3),
-        OptionKernel(dim=0) * SquaredExponential([0.6, 1.4], 1.2, active_dims=[1, 2]),
-        SquaredExponential([0.7, 1.3, 2.0], 1.5) * SquaredExponential(2.0, 0.8, active_dims=[1]),
+        SquaredExponential(lengthscale=[0.7, 1.3, 2.0], variance=1.7),
+        SquaredExponential(lengthscale=0.9, variance=0.6, ard=False),
+        SquaredExponential(lengthscale=[0.5, 1.5], variance=2.0, active_dims=[2, 1]),
+        additive_se(input_dim=3),
+        OptionKernel(dim=0) * SquaredExponential(lengthscale=[0.6, 1.4], variance=1.2, active_dims=[1, 2]),
+        SquaredExponential(lengthscale=[0.7, 1.3, 2.0], variance=1.5)
+        * SquaredExponential(lengthscale=2.0, variance=0.8, active_dims=[1]),
     ],
 )
 def test_kernel_gradient_contraction_equals_the_tensor_contraction(kernel):
@@ -349,7 +353,7 @@ def test_model_gradient_without_tensor_equals_tensor_gradient(fit_noise):
     rng = np.random.default_rng(9)
     X, pairs = rng.uniform(0, 3, (16, 2)), _random_pairs(rng, 16, 35)
     model = GPPreference(
-        kernel=additive_se(2), noise=0.8, fit_noise=fit_noise, optimize=False, jitter=1e-4, newton_tol=1e-13
+        kernel=additive_se(input_dim=2), noise=0.8, fit_noise=fit_noise, optimize=False, jitter=1e-4, newton_tol=1e-13
     ).fit(X, pairs)
     _, grad = model.log_evidence(eval_gradient=True)
     K, dK = model.kernel_(model.transform(X), eval_gradient=True)

@@ -10,8 +10,9 @@ import scipy.optimize
 from scipy.stats import multivariate_normal
 
 from prefgrasp_core.errors import InvalidData, ModelFittingError
-from prefgrasp_core.gp.kernels import OptionKernel, SquaredExponential, additive_se
+from prefgrasp_core.gp.kernels import OptionKernel, SquaredExponential
 from prefgrasp_core.gp.regression import GPRegression
+from prefgrasp_kernels_additive import additive_se
 
 
 def _sine_data(n=40, noise_std=0.1, seed=0):
@@ -32,7 +33,8 @@ def test_prediction_equals_closed_form_raw_units():
     Xs = np.array([[0.2, 0.1], [3.0, 3.0]])
     ls, var, noise = np.array([0.8, 1.5]), 1.3, 0.05
     gp = GPRegression(
-        SquaredExponential(ls, var), noise_variance=noise, optimize=False, normalize_y=False, standardize_x=False
+        SquaredExponential(lengthscale=ls, variance=var), noise_variance=noise, optimize=False, normalize_y=False,
+        standardize_x=False
     ).fit(X, y)
     Ky = _se_matrix(X, X, ls, var) + noise * np.eye(4)
     kappa = _se_matrix(X, Xs, ls, var)
@@ -51,7 +53,7 @@ def test_prediction_equals_closed_form_with_normalisation():
     y = 10.0 + 3.0 * rng.normal(size=6)
     Xs = rng.normal(loc=5.0, size=(3, 2))
     ls, var, noise = np.array([0.9, 1.2]), 0.8, 0.1
-    gp = GPRegression(SquaredExponential(ls, var), noise_variance=noise, optimize=False).fit(X, y)
+    gp = GPRegression(SquaredExponential(lengthscale=ls, variance=var), noise_variance=noise, optimize=False).fit(X, y)
     mu, sd = X.mean(axis=0), X.std(axis=0)
     Z, Zs = (X - mu) / sd, (Xs - mu) / sd
     t = (y - y.mean()) / y.std()
@@ -64,7 +66,8 @@ def test_prediction_equals_closed_form_with_normalisation():
 
 def test_log_marginal_likelihood_equals_gaussian_log_density():
     X, y = _sine_data(n=12)
-    gp = GPRegression(SquaredExponential(0.7, 1.1, ard=False), noise_variance=0.2, optimize=False).fit(X, y)
+    kernel = SquaredExponential(lengthscale=0.7, variance=1.1, ard=False)
+    gp = GPRegression(kernel, noise_variance=0.2, optimize=False).fit(X, y)
     Z = (X - X.mean()) / X.std()
     t = (y - y.mean()) / y.std()
     cov = _se_matrix(Z, Z, 0.7, 1.1) + 0.2 * np.eye(12)
@@ -74,7 +77,8 @@ def test_log_marginal_likelihood_equals_gaussian_log_density():
 
 @pytest.mark.parametrize(
     "kernel",
-    [SquaredExponential([0.7, 1.9], 1.2), additive_se(2), OptionKernel(0) * SquaredExponential(0.8, ard=False, active_dims=[1])],
+    [SquaredExponential(lengthscale=[0.7, 1.9], variance=1.2), additive_se(input_dim=2),
+     OptionKernel(dim=0) * SquaredExponential(lengthscale=0.8, ard=False, active_dims=[1])],
     ids=["se_ard", "additive", "option_se"],
 )
 def test_lml_gradient_matches_finite_differences(kernel):
@@ -127,7 +131,8 @@ def test_refit_warm_starts_from_previous_hyperparameters():
     X, y = _sine_data(n=25, seed=4)
     gp = GPRegression().fit(X, y)
     fitted = gp.theta_
-    assert not np.allclose(fitted, np.append(SquaredExponential(1.0, 1.0, input_dim=1).theta, np.log(0.1)))
+    start = SquaredExponential(lengthscale=1.0, variance=1.0, input_dim=1).theta
+    assert not np.allclose(fitted, np.append(start, np.log(0.1)))
     gp.optimize = False
     gp.fit(X[:20], y[:20])
     np.testing.assert_array_equal(gp.theta_, fitted)
@@ -168,7 +173,7 @@ def test_failed_optimisation_falls_back_to_start(monkeypatch):
 
     monkeypatch.setattr(scipy.optimize, "minimize", broken)
     X, y = _sine_data(n=10)
-    gp = GPRegression(SquaredExponential(1.0, 1.0, input_dim=1), noise_variance=0.2)
+    gp = GPRegression(SquaredExponential(lengthscale=1.0, variance=1.0, input_dim=1), noise_variance=0.2)
     gp.fit(X, y, rng=np.random.default_rng(0))
     assert "failed" in gp.fit_info_["warning"] and gp.fit_info_["converged"] is False
     np.testing.assert_allclose(gp.theta_, [0.0, 0.0, np.log(0.2)])
@@ -178,7 +183,7 @@ def test_failed_optimisation_falls_back_to_start(monkeypatch):
 
 def test_json_round_trip_gives_identical_predictions():
     X, y = _sine_data(n=20, seed=5)
-    gp = GPRegression(additive_se(1)).fit(X, y, rng=np.random.default_rng(1))
+    gp = GPRegression(additive_se(input_dim=1)).fit(X, y, rng=np.random.default_rng(1))
     restored = GPRegression.from_dict(json.loads(json.dumps(gp.to_dict())))
     grid = np.linspace(-1, 11, 9)[:, None]
     for a, b in zip(gp.predict(grid, return_cov=True), restored.predict(grid, return_cov=True)):
@@ -189,7 +194,7 @@ def test_json_round_trip_gives_identical_predictions():
 
 
 def test_predict_before_fit_returns_prior():
-    mean, var = GPRegression(SquaredExponential(1.0, 2.5, input_dim=2)).predict(np.zeros((3, 2)))
+    mean, var = GPRegression(SquaredExponential(lengthscale=1.0, variance=2.5, input_dim=2)).predict(np.zeros((3, 2)))
     np.testing.assert_array_equal(mean, 0.0)
     np.testing.assert_allclose(var, 2.5)
     mean, cov = GPRegression().predict(np.array([[0.0], [1.0]]), return_cov=True)
@@ -200,7 +205,8 @@ def test_predict_before_fit_returns_prior():
 
 def test_variance_is_latent_and_reverts_to_prior_far_away():
     X, y = _sine_data(n=20)
-    gp = GPRegression(SquaredExponential(1.0, 1.0, input_dim=1), noise_variance=0.5, optimize=False).fit(X, y)
+    kernel = SquaredExponential(lengthscale=1.0, variance=1.0, input_dim=1)
+    gp = GPRegression(kernel, noise_variance=0.5, optimize=False).fit(X, y)
     _, var = gp.predict(np.array([[1e3]]))
     assert var[0] == pytest.approx(1.0 * gp.y_std_**2, rel=1e-9)  # prior variance, no noise term
 
@@ -208,7 +214,7 @@ def test_variance_is_latent_and_reverts_to_prior_far_away():
 def test_option_kernel_keeps_options_independent():
     X = np.array([[0.0, 0.0], [0.0, 1.0], [0.0, 2.0]])
     y = np.array([5.0, 6.0, 7.0])
-    kernel = OptionKernel(0) * SquaredExponential(1.0, ard=False, active_dims=[1])
+    kernel = OptionKernel(dim=0) * SquaredExponential(lengthscale=1.0, ard=False, active_dims=[1])
     gp = GPRegression(kernel, optimize=False, normalize_y=False, standardize_x=False).fit(X, y)
     mean, var = gp.predict(np.array([[0.0, 1.0], [1.0, 1.0]]))
     assert mean[0] > 4.0

@@ -13,7 +13,7 @@ from prefgrasp_candidates_icp.generator import ICPCandidates, ICPConfig
 from prefgrasp_candidates_icp.matching import ObjectCloud, match_patch
 from prefgrasp_candidates_icp.registration import Match
 from prefgrasp_candidates_icp.templates import templates_from_database
-from prefgrasp_core.errors import ConfigError, DependencyNotInstalled
+from prefgrasp_core.errors import ConfigError, PluginNotFound, PluginNotInstalled
 from prefgrasp_core.scene.contact_db import ContactDatabase
 
 CAMERA = {"views": 2, "width": 96, "height": 72, "distance": 0.3}
@@ -28,17 +28,49 @@ def _has_depth_camera() -> bool:
 
 
 def test_depth_needs_the_mujoco_plugin(monkeypatch):
-    monkeypatch.setitem(sys.modules, "prefgrasp_sim_mujoco.depth", None)  # import fails as if not installed
-    with pytest.raises(DependencyNotInstalled, match="pip install prefgrasp-sim-mujoco"):
-        ICPCandidates({"cloud": "depth"})
+    """The camera comes from the component registry: without the MuJoCo plugin the error names its install."""
+    from prefgrasp_core import plugins
+    from prefgrasp_core.config import parse_config, resolve_components
+
+    monkeypatch.setenv("PREFGRASP_DISABLE_PLUGINS", "mujoco")
+    plugins.reset()
+    try:
+        with pytest.raises(PluginNotInstalled, match=r"candidates\.cloud\.camera\.type: depth_camera 'mujoco' is "
+                                                      r"provided by prefgrasp-sim-mujoco.*pip install"):
+            raw = {"task": {"type": "ballthrow"}, "candidates": {"type": "icp", "cloud": "depth"}}
+            resolve_components(parse_config(raw), plugins.get_registry())
+        with pytest.raises(ValidationError, match="depth_camera 'mujoco' is provided by prefgrasp-sim-mujoco"):
+            ICPCandidates({"cloud": "depth"})
+    finally:
+        monkeypatch.delenv("PREFGRASP_DISABLE_PLUGINS")
+        plugins.reset()
 
 
-def test_depth_camera_config_is_checked():
-    with pytest.raises(ValidationError, match="cloud = 'depth'"):
-        ICPConfig(depth_camera={"views": 2})
-    if _has_depth_camera():
-        with pytest.raises(ConfigError, match="depth_camera"):
-            ICPCandidates({"cloud": "depth", "depth_camera": {"viewz": 2}})
+def test_depth_camera_config_is_checked(prefgrasp_plugin_registry):
+    import prefgrasp_ballthrow.plugin as ballthrow_plugin
+    import prefgrasp_candidates_icp.plugin as icp_plugin
+    import prefgrasp_sim_mujoco.plugin as mujoco_plugin
+    from prefgrasp_core.config import parse_config, resolve_components
+
+    with pytest.raises(ValidationError, match="depth_camera"):
+        ICPConfig(depth_camera={"views": 2})  # the camera is the depth cloud's: cloud = {type = "depth", camera = ...}
+    with pytest.raises(ValidationError, match="camera"):
+        ICPConfig(cloud={"type": "surface", "camera": "mujoco"})
+    reg = prefgrasp_plugin_registry(ballthrow_plugin, icp_plugin, mujoco_plugin)
+    raw = {"task": {"type": "ballthrow"}, "candidates": {"type": "icp", "cloud": {
+        "type": "depth", "camera": {"type": "mujoco", "viewz": 2, "width": 8}}}}
+    with pytest.raises(ConfigError) as exc:
+        resolve_components(parse_config(raw), reg)
+    message = str(exc.value)
+    assert message.startswith("candidates (type 'icp', from ")
+    assert "candidates.cloud.camera.viewz: Extra inputs are not permitted (depth_camera 'mujoco', from " in message
+    assert "candidates.cloud.camera.width: Input should be greater than or equal to 16" in message
+    with pytest.raises(PluginNotFound, match=r"candidates\.cloud\.camera\.type: no depth_camera named 'mujoko'.*"
+                                             r"Did you mean 'mujoco'"):
+        raw["candidates"]["cloud"]["camera"] = "mujoko"
+        resolve_components(parse_config(raw), reg)
+    config = ICPConfig(cloud="depth")  # shorthand: the default camera with its defaults
+    assert config.cloud.camera.type == "mujoco" and config.cloud.camera.config.views == 1
 
 
 class _FixedMatch:
@@ -77,7 +109,8 @@ def test_depth_candidates_match_like_surface_ones(task, power_db):
     ctx = task.context_for(can)
     found = {}
     for cloud, camera in (("surface", {}), ("depth", CAMERA)):
-        gen = ICPCandidates(ICPConfig(n_patches=4, cloud=cloud, depth_camera=camera), databases={"power": power_db})
+        spec = {"type": cloud, "camera": {"type": "mujoco", **camera}} if cloud == "depth" else cloud
+        gen = ICPCandidates(ICPConfig(n_patches=4, cloud=spec), databases={"power": power_db})
         found[cloud] = gen.generate(task, ctx, POWER, 1, np.random.default_rng(0))[0]
     surface, depth = found["surface"], found["depth"]
     width = np.linalg.norm(depth.s[0:3] - depth.s[6:9])

@@ -130,13 +130,48 @@ def test_databases_loaded_from_directory(task, power_db, tmp_path):
 
 def test_config_is_strict():
     with pytest.raises(ValidationError):
-        ICPConfig(voxel_sise=0.002)
+        ICPConfig(engine={"type": "kiss-icp", "voxel_sise": 0.002})
     with pytest.raises(ValidationError):
-        ICPConfig(voxel_size=float("nan"))
+        ICPConfig(engine={"type": "kiss-icp", "voxel_size": float("nan")})
+    with pytest.raises(ValidationError):
+        ICPConfig(voxel_size=0.002)  # a kiss-icp setting: it lives in engine = {type = "kiss-icp", ...}
     with pytest.raises(ValidationError):
         ICPConfig(n_patches=0)
     with pytest.raises(ValidationError):
         ICPConfig(patch_radius=-0.01)
+
+
+def test_engine_is_a_discriminated_union_with_a_name_shorthand():
+    from prefgrasp_candidates_icp.engines import KissICPEngine, TrimeshEngine
+    from prefgrasp_candidates_icp.trimesh_engine import TrimeshRegistrar
+
+    assert ICPConfig().engine == KissICPEngine() and ICPConfig(engine="kiss-icp").engine == KissICPEngine()
+    coarse = ICPCandidates({"engine": {"type": "kiss-icp", "levels": 2, "voxel_size": 0.003}})
+    assert coarse.registrar.voxel_sizes == (0.006, 0.003) and coarse.registrar.inlier_radius == 0.006
+    trimesh = ICPCandidates({"engine": "trimesh"})
+    assert isinstance(ICPConfig(engine="trimesh").engine, TrimeshEngine)
+    assert isinstance(trimesh.registrar, TrimeshRegistrar) and trimesh.registrar.inlier_radius == 0.004
+    with pytest.raises(ValidationError, match="levels"):
+        ICPConfig(engine={"type": "trimesh", "levels": 2})  # trimesh has no coarse-to-fine levels
+    with pytest.raises(ValidationError, match="'kiss-icp', 'trimesh'"):
+        ICPConfig(engine="kiss_icp")
+
+
+def test_the_example_icp_variant_validates(prefgrasp_plugin_registry):
+    """examples/grasp_known.toml's icp variant: its engine table and shared keys validate through the registry."""
+    import tomllib
+    from pathlib import Path
+
+    from prefgrasp_core.config import parse_config, resolve_components
+    from prefgrasp_core.experiment import expand_variants
+    import prefgrasp_grasping.plugin as grasping_plugin
+    import prefgrasp_sim_mujoco.plugin as mujoco_plugin
+
+    example = Path(__file__).resolve().parents[3] / "examples" / "grasp_known.toml"
+    raw = expand_variants(tomllib.loads(example.read_text()))["icp"]
+    reg = prefgrasp_plugin_registry(icp_plugin, grasping_plugin, mujoco_plugin)
+    config = resolve_components(parse_config(raw), reg)["candidates"][1]
+    assert config.engine.levels == 2 and config.max_iterations == 30 and config.cloud.type == "surface"
 
 
 def test_plugin_registers_icp():

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from prefgrasp_core.scene.objects import default_library
+from prefgrasp_core.testing.camera_checks import DepthCameraChecks
 from prefgrasp_sim_mujoco import depth as D
 
 needs_osmesa = pytest.mark.skipif(ctypes.util.find_library("OSMesa") is None,
@@ -117,3 +118,37 @@ def test_subprocess_renders_the_same_depth(lib):
     there = D.render_depth(xml, [c.name for c in cams], 64, 48, where="subprocess")
     assert there.shape == (1, 48, 64) and np.allclose(here, there, atol=1e-6)
     assert (there < 0.99 * D._ZFAR).mean() > 0.3  # the table and the can fill much of the view
+
+
+@needs_osmesa
+class TestMujocoDepthCamera(DepthCameraChecks):
+    """The registered camera ``mujoco`` (one view along +x, looking down 30°) against the camera conformance."""
+
+    def make_camera(self):
+        from prefgrasp_core.testing import isolated_registry
+        from prefgrasp_sim_mujoco import plugin
+
+        entry = isolated_registry([plugin])["depth_cameras"].get("mujoco")
+        return entry.load()(entry.config_model()(views=1, **SMALL))
+
+    def make_object(self):
+        return default_library(False).get("can")
+
+    def viewing_direction(self):
+        el = np.radians(D.DepthCameraConfig().elevation)
+        return np.array([np.cos(el), 0.0, np.sin(el)])
+
+
+def test_camera_checks_catch_a_cloud_of_the_far_side(lib):
+    """The conformance fails a camera that returns the hidden side (points mirrored through the object's axis)."""
+
+    class FarSide:
+        def cloud(self, obj, object_pos=(0.0, 0.0, 0.0), object_yaw=0.0):
+            points, normals = D.depth_cloud(obj, dict(views=1, **SMALL), object_pos=object_pos, object_yaw=object_yaw)
+            return points * [-1.0, -1.0, 1.0], normals * [-1.0, -1.0, 1.0]
+
+    checks = TestMujocoDepthCamera()
+    if ctypes.util.find_library("OSMesa") is None:
+        pytest.skip("libOSMesa not installed")
+    with pytest.raises(AssertionError):
+        checks.test_cloud_is_the_side_facing_the_camera(FarSide(), lib.get("can"))

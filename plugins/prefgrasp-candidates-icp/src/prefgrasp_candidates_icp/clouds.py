@@ -1,44 +1,52 @@
-"""Object clouds P that Algorithm 2 draws its partial clouds from: the contact database's surface cloud, or the
-partial cloud of a simulated depth camera (the MuJoCo plugin's :mod:`prefgrasp_sim_mujoco.depth`)."""
+"""Object clouds P that Algorithm 2 draws its partial clouds from: ``cloud = "surface"`` (the contact database's
+surface cloud, default) or ``cloud = {type = "depth", camera = {type = "mujoco", ...}}``, the partial cloud of a
+simulated depth camera from the component registry (kind ``depth_cameras``; the MuJoCo plugin registers
+``mujoco``). A pydantic discriminated union on ``type``; ``"depth"`` alone means the default camera."""
 
 from __future__ import annotations
 
-from typing import Any, Callable, Mapping
+from typing import Annotated, Any, Callable, Literal, Union
 
 import numpy as np
+from pydantic import BeforeValidator, Field
 
-from prefgrasp_core.errors import ConfigError, DependencyNotInstalled
-from prefgrasp_core.scene.contact_db import ContactDatabase
+from prefgrasp_core.config import ComponentOf, ComponentSpec, StrictModel, component_field
 
+from .engines import shorthand
 from .matching import ObjectCloud
 
-__all__ = ["surface_cloud", "depth_cloud_source"]
-
-DEPTH_INSTALL_HINT = "pip install prefgrasp-sim-mujoco"
+__all__ = ["SurfaceCloud", "DepthCloud", "Cloud", "surface_cloud", "depth_cloud_source"]
 
 
-def surface_cloud(db: ContactDatabase, obj) -> ObjectCloud:
+class SurfaceCloud(StrictModel):
+    """P is the contact database's cloud of the object (uniform on its outer surface; the templates' source)."""
+
+    type: Literal["surface"] = "surface"
+
+
+class DepthCloud(StrictModel):
+    """P is the partial cloud ``camera`` sees of the object standing on the table."""
+
+    type: Literal["depth"] = "depth"
+    camera: Annotated[ComponentSpec, ComponentOf("depth_cameras")] = component_field(
+        "mujoco", description="depth camera: name or {type = name, ...its params}")
+
+
+Cloud = Annotated[Union[SurfaceCloud, DepthCloud], Field(discriminator="type"), BeforeValidator(shorthand)]
+
+
+def surface_cloud(db, obj) -> ObjectCloud:
     """The database's cloud of ``obj`` (uniform on the outer surface, object frame; the templates' source)."""
     points, normals = db.object_cloud(obj)
     return ObjectCloud(obj.name, points, normals, partial=False)
 
 
-def depth_cloud_source(camera: Mapping[str, Any]) -> Callable[[Any, np.ndarray, float], ObjectCloud]:
-    """A function (object spec, object position (3,), yaw) -> the depth camera's partial ObjectCloud.
-
-    Raises DependencyNotInstalled if the MuJoCo plugin is missing, ConfigError if ``camera`` does not validate."""
-    try:
-        from prefgrasp_sim_mujoco.depth import DepthCameraConfig, depth_cloud
-    except ImportError as exc:
-        raise DependencyNotInstalled(f"cloud = 'depth' renders the object with the MuJoCo plugin, which is not "
-                                     f"installed ({exc}): {DEPTH_INSTALL_HINT}") from exc
-    try:
-        config = DepthCameraConfig(**dict(camera))
-    except Exception as exc:  # pydantic ValidationError
-        raise ConfigError(f"candidates.depth_camera: {exc}") from exc
+def depth_cloud_source(camera: ComponentSpec) -> Callable[[Any, np.ndarray, float], ObjectCloud]:
+    """A function (object spec, object position (3,), yaw) -> the camera's partial ObjectCloud (built once here)."""
+    built = camera.build()
 
     def source(obj, pos, yaw) -> ObjectCloud:
-        points, normals = depth_cloud(obj, config, object_pos=tuple(float(v) for v in pos), object_yaw=float(yaw))
+        points, normals = built.cloud(obj, object_pos=tuple(float(v) for v in pos), object_yaw=float(yaw))
         return ObjectCloud(obj.name, points, normals, partial=True)
 
     return source

@@ -22,10 +22,13 @@ Caching (:mod:`.pool`): per (grasp type, object, template version) a pool of ``p
 and each at most once; a call draws from it with the rng passed in. Equal in distribution to uncached Algorithm 2
 for one call (see :mod:`.pool`); a template refresh of a type drops that type's pools.
 
-Point clouds (``cloud``): "surface" -- P is the contact database's cloud of the object (uniform on its outer
-surface, the cloud the templates were cut from); "depth" -- P is the partial cloud a simulated depth camera sees of
-the object standing on the table (``prefgrasp_sim_mujoco.depth``, configured by ``depth_camera``), rendered once
-per object and pose; patch centres are then uniform over the seen points, and the grasp part and s come from the
+Registration (``engine``, :mod:`.engines`): "kiss-icp" or "trimesh", or a table with the engine's own settings, e.g.
+``engine = {type = "kiss-icp", levels = 2}``.
+
+Point clouds (``cloud``, :mod:`.clouds`): "surface" -- P is the contact database's cloud of the object (uniform on its
+outer surface, the cloud the templates were cut from); ``{type = "depth", camera = {type = "mujoco", ...}}`` -- P is
+the partial cloud a simulated depth camera of the component registry sees of the object standing on the table (the
+MuJoCo plugin's camera by default), rendered once per object and pose; patch centres are then uniform over the seen points, and the grasp part and s come from the
 seen points too (a finger on an unseen side keeps its mapped template contact, see :mod:`.matching`). The
 templates stay cut from the surface clouds, so their matching error includes the template's unseen share.
 """
@@ -34,10 +37,10 @@ from __future__ import annotations
 
 import weakref
 import zlib
-from typing import Any, Literal, Mapping
+from typing import Mapping
 
 import numpy as np
-from pydantic import Field, model_validator
+from pydantic import Field
 
 from prefgrasp_core.config import StrictModel
 from prefgrasp_core.errors import InvalidData
@@ -45,11 +48,11 @@ from prefgrasp_core.interfaces import CandidateGenerator
 from prefgrasp_core.scene import contact_db
 from prefgrasp_core.scene.contact_db import ContactDatabase
 
-from .clouds import depth_cloud_source, surface_cloud
+from .clouds import Cloud, DepthCloud, SurfaceCloud, depth_cloud_source, surface_cloud
+from .engines import Engine, KissICPEngine
 from .library import TemplateLibrary
 from .matching import ObjectCloud, match_patch, patch_geometry
 from .pool import CandidatePool, to_world
-from .registration import Registrar
 from .templates import FINGERS_OF_S, Template, templates_from_database
 
 __all__ = ["ICPConfig", "ICPCandidates", "Template", "templates_from_database", "FINGERS_OF_S"]
@@ -62,14 +65,12 @@ class ICPConfig(StrictModel):
                                                               "templates)")
     patch_inset: float | None = Field(None, ge=0, description="m, depth of the patch centre below the surface "
                                                              "(default: from the templates)")
-    engine: Literal["kiss-icp", "trimesh"] = Field("kiss-icp", description="registration engine: kiss-icp "
-                                                   "(coarse-to-fine voxel maps, robust kernel) or trimesh.registration.icp "
-                                                   "(plain point-to-point; voxel_size, levels and "
-                                                   "max_correspondence_distance do not apply)")
-    voxel_size: float = Field(0.002, gt=0, description="m, finest kiss-icp voxel")
-    levels: int = Field(3, ge=1, le=6, description="coarse-to-fine registration levels (voxel doubles each)")
-    max_correspondence_distance: float | None = Field(None, gt=0, description="m, finest level (default 3 voxels)")
-    inlier_radius: float | None = Field(None, gt=0, description="m, r of the matching error (default 2 voxels)")
+    engine: Engine = Field(default_factory=KissICPEngine, description="registration engine: \"kiss-icp\" "
+                           "(coarse-to-fine voxel maps, robust kernel; settings voxel_size, levels, "
+                           "max_correspondence_distance) or \"trimesh\" (trimesh.registration.icp, plain "
+                           "point-to-point), or {type = ..., ...its settings}")
+    inlier_radius: float | None = Field(None, gt=0, description="m, r of the matching error (default 2 kiss-icp "
+                                                                "voxels; 4 mm with trimesh)")
     n_yaw_starts: int = Field(4, ge=1, description="starting poses rotated about the vertical")
     principal_starts: bool = Field(True, description="also start from the 4 principal-axis alignments")
     max_iterations: int = Field(100, ge=1)
@@ -82,20 +83,13 @@ class ICPConfig(StrictModel):
                                                              "templates (and candidate pools) are refreshed")
     pool_size: int = Field(30, ge=1, description="patches cached per (grasp type, object, template version); "
                                                  "should exceed max(n, n_patches)")
-    cloud: Literal["surface", "depth"] = Field("surface", description="object cloud the patches come from: the "
-                                                                       "whole outer surface, or a depth camera's view")
-    depth_camera: dict[str, Any] = Field(default_factory=dict, description="DepthCameraConfig fields of "
-                                                                           "prefgrasp_sim_mujoco.depth (cloud = depth)")
+    cloud: Cloud = Field(default_factory=SurfaceCloud, description="object cloud the patches come from: "
+                         "\"surface\" (the whole outer surface) or {type = \"depth\", camera = {type = name, ...}} "
+                         "(a depth camera's view)")
     databases: str | None = Field(None, description="directory of saved contact databases; default: seed from "
                                                     "the task's demonstrations on first use")
     seed: int = Field(0, ge=0, description="seed of the object point clouds of seeded databases and of the "
                                            "candidate pools (each call's draw uses the rng passed in)")
-
-    @model_validator(mode="after")
-    def _camera_only_for_depth(self):
-        if self.depth_camera and self.cloud != "depth":
-            raise ValueError("depth_camera is set but cloud is 'surface': set cloud = 'depth' or drop depth_camera")
-        return self
 
 
 class _TaskState:
@@ -124,17 +118,9 @@ class ICPCandidates(CandidateGenerator):
             config = ICPConfig(**config)
         self.config = config or ICPConfig()
         c = self.config
-        if c.engine == "trimesh":
-            from .trimesh_engine import TrimeshRegistrar
-
-            self.registrar = TrimeshRegistrar(c.inlier_radius or 2.0 * c.voxel_size, n_yaw=c.n_yaw_starts,
-                                              principal=c.principal_starts, max_iterations=c.max_iterations)
-        else:
-            self.registrar = Registrar(c.voxel_size, levels=c.levels,
-                                       max_correspondence_distance=c.max_correspondence_distance,
-                                       inlier_radius=c.inlier_radius, n_yaw=c.n_yaw_starts,
-                                       principal=c.principal_starts, max_iterations=c.max_iterations)
-        self._depth = depth_cloud_source(c.depth_camera) if c.cloud == "depth" else None
+        self.registrar = c.engine.registrar(inlier_radius=c.inlier_radius, n_yaw=c.n_yaw_starts,
+                                            principal=c.principal_starts, max_iterations=c.max_iterations)
+        self._depth = depth_cloud_source(c.cloud.camera) if isinstance(c.cloud, DepthCloud) else None
         self._given = dict(databases) if databases is not None else None
         self._states: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 

@@ -27,13 +27,13 @@ change] is what preferences are about.
 
 from __future__ import annotations
 
-from typing import Any, Literal, Sequence
+from typing import Annotated, Any, Literal, Sequence
 
 import numpy as np
 from pydantic import Field, field_validator
 
-from prefgrasp_core.config import Component, StrictModel
-from prefgrasp_core.errors import ConfigError, InvalidData, PluginNotFound
+from prefgrasp_core.config import ComponentOf, ComponentSpec, StrictModel, component_field
+from prefgrasp_core.errors import ConfigError, InvalidData
 from prefgrasp_core.interfaces import GlobalContext, LocalContext, Rollout, Task
 from prefgrasp_core.scene.contacts import contacts_from_trajectory
 from prefgrasp_core.scene.grasp import (FINGER_TARGETS, GRASP_TYPES, START_PENETRATION_TOLERANCE, GraspSetup, Timings,
@@ -57,8 +57,8 @@ class GraspingConfig(StrictModel):
     objects: list[str] = Field(default_factory=lambda: list(KNOWN_OBJECTS), min_length=1,
                                description="names of the library objects presented (global contexts)")
     include_extras: bool = Field(True, description="also offer pybullet_data meshes if that package is installed")
-    simulator: Component = Field(default_factory=lambda: Component(type="mujoco"),
-                                 description="grasp simulator backend {type = name, ...its params}")
+    simulator: Annotated[ComponentSpec, ComponentOf("simulators")] = component_field(
+        "mujoco", description="grasp simulator backend: name or {type = name, ...its params}")
     object_pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
     object_yaw: float = 0.0
     candidate_yaw_std: float = Field(0.1, ge=0, description="std (rad) of the placeholder candidates' approach yaw")
@@ -88,8 +88,8 @@ class GraspingTask(Task):
     outcome_names = OUTCOME_NAMES
 
     def __init__(self, config: GraspingConfig | dict | None = None, registry=None, simulator=None):
-        if isinstance(config, dict):
-            config = GraspingConfig(**config)
+        if isinstance(config, dict):  # the simulator is looked up in ``registry`` (default: the installed plugins')
+            config = GraspingConfig.model_validate(config, context={"registry": registry})
         self.config = config or GraspingConfig()
         self.library = default_library(self.config.include_extras)
         self.objects = [self.library.get(n) for n in self.config.objects]  # unknown names: ConfigError
@@ -98,29 +98,10 @@ class GraspingTask(Task):
         self.hand = default_hand()
         self.table = Table()
         self.timings = Timings()
-        self.simulator = simulator if simulator is not None else self._make_simulator(registry)
+        self.simulator = simulator if simulator is not None else self.config.simulator.build()
         self._placed: dict[str, PlacedObject] = {}
         self._demos: dict[int, list] = {}
         self._hand_points: dict[int, tuple] = {}
-
-    def _make_simulator(self, registry):
-        if registry is None:
-            from prefgrasp_core.plugins import get_registry
-
-            registry = get_registry()
-        spec = self.config.simulator
-        try:
-            entry = registry["simulators"].get(spec.type)
-        except PluginNotFound as exc:  # PluginNotInstalled (a DependencyNotInstalled) for a known backend
-            raise type(exc)(f"task.simulator.type: {exc}") from None
-        model = entry.config_model()
-        params = spec.params
-        if model is not None:
-            try:
-                params = model(**params)
-            except Exception as exc:  # pydantic ValidationError
-                raise ConfigError(f"task.simulator ({spec.type!r}): {exc}") from exc
-        return entry.load()(params or None)
 
     # -- contexts ------------------------------------------------------------------------------------------------
     def context_for(self, obj: ObjectSpec) -> GlobalContext:
