@@ -49,6 +49,7 @@ import numpy as np  # noqa: E402
 from scipy.stats import kendalltau  # noqa: E402
 
 from prefgrasp_core.active import expected_information_gain  # noqa: E402
+from prefgrasp_core.components.reward_models import GPPreferenceConfig  # noqa: E402
 from prefgrasp_core.gp.kernels import SquaredExponential  # noqa: E402
 from prefgrasp_core.gp.preference import WEAK_LENGTHSCALE_PRIOR, GPPreference  # noqa: E402
 
@@ -118,24 +119,34 @@ def scores(mean: np.ndarray, truth: np.ndarray, ia: np.ndarray, ib: np.ndarray) 
 
 
 # ---- the two models ---------------------------------------------------------------------------
+def default_model(**settings) -> GPPreference:
+    """GPPreference with the outcome model's default settings (``GPPreferenceConfig``): ARD SE kernel on
+    standardised inputs, ``sigma_n = 1`` fixed, the thesis's plain evidence; ``fit`` gets no ``rng``, so
+    only the deterministic start runs."""
+    config = GPPreferenceConfig()
+    base = {"kernel": None, "noise": config.noise, "fit_noise": config.fit_noise, "n_restarts": config.n_restarts,
+            "standardize_x": True, "hyperprior": None}
+    return GPPreference(**{**base, **settings})
+
+
 def with_pairwise_gp_prior() -> GPPreference:
     """GPPreference with PairwiseGP's default prior: Gamma(2.4, 2.7) on each lengthscale of the
     unit-square inputs (so no standardisation), started at that prior's mode, and the signal
     variance in PairwiseGP's outputscale box (our variance is twice its outputscale, because its
     likelihood is ``Phi(f_a - f_b)`` where ours is ``Phi((f_a - f_b) / (sqrt 2 sigma_n))``)."""
     kernel = SquaredExponential([1.4 / 2.7] * 2, 2.0, variance_bounds=(1e-2, 4e2), lengthscale_bounds=(1e-4, 1e2))
-    return GPPreference(kernel=kernel, standardize_x=False, hyperprior={"lengthscale": (2.4, 2.7)})
+    return default_model(kernel=kernel, standardize_x=False, hyperprior={"lengthscale": (2.4, 2.7)})
 
 
 def with_weak_prior() -> GPPreference:
     """GPPreference (standardised inputs) maximising evidence + the weak lengthscale prior (MAP-II)."""
-    return GPPreference(hyperprior={"lengthscale": WEAK_LENGTHSCALE_PRIOR})
+    return default_model(hyperprior={"lengthscale": WEAK_LENGTHSCALE_PRIOR})
 
 
-OURS = (("ours", GPPreference), ("weak", with_weak_prior), ("prior", with_pairwise_gp_prior))
+OURS = (("ours", default_model), ("weak", with_weak_prior), ("prior", with_pairwise_gp_prior))
 
 
-def run_ours(X, pairs, X_test, make=GPPreference):
+def run_ours(X, pairs, X_test, make=default_model):
     t0 = time.perf_counter()
     model = make().fit(X, pairs)
     t1 = time.perf_counter()
@@ -169,9 +180,9 @@ def eig_cost(n: int = 500, n_candidates: int = 50, seed: int = 0) -> tuple[float
 
     Returns (ms per decision, fit seconds, mean EIG in nats)."""
     X, pairs, *_ = make_problem(n, seed, "random")
-    model = GPPreference().fit(X, pairs)
+    model = default_model().fit(X, pairs)
     t0 = time.perf_counter()
-    model = GPPreference().fit(X, pairs)
+    model = default_model().fit(X, pairs)
     fit_s = time.perf_counter() - t0
     rng = np.random.default_rng(seed)
     candidates = [(int(a), int(b)) for a, b in rng.integers(0, n, size=(2 * n_candidates, 2)) if a != b][:n_candidates]

@@ -48,15 +48,10 @@ import scipy.linalg
 from scipy.special import log_ndtr
 
 from prefgrasp_core.errors import ConfigError, InvalidData, InvalidPreference
-from prefgrasp_core.gp.preference import (
-    LaplaceState,
-    check_pairs,
-    laplace_add_pairs,
-    laplace_posterior,
-    laplace_predictive,
-    pair_cross_gram,
-    predictive_preference,
-)
+from prefgrasp_core.gp.laplace import laplace_add_pairs, laplace_posterior, laplace_predictive
+from prefgrasp_core.gp.laplace_state import LaplaceState
+from prefgrasp_core.gp.probit import pair_cross_gram, predictive_preference
+from prefgrasp_core.validation import as_pairs
 
 __all__ = [
     "InfoGain",
@@ -153,15 +148,15 @@ def _nested_trace(after: LaplaceState, before: LaplaceState) -> float:
 
 
 def _check_candidate(candidate: Any, n: int) -> tuple[int, int]:
+    """The query ``(a, b)``, validated as one preference row (:func:`prefgrasp_core.validation.as_pairs`)."""
     try:
-        a, b = (int(i) for i in candidate)
+        rows = np.asarray([candidate])
     except (TypeError, ValueError) as exc:
         raise InvalidPreference(f"candidate must be a pair of point indices (a, b), got {candidate!r}.") from exc
-    if not (0 <= a < n and 0 <= b < n):
-        raise InvalidPreference(f"candidate {(a, b)} refers to a point outside [0, {n}).")
-    if a == b:
-        raise InvalidPreference(f"candidate {(a, b)} compares a point with itself.")
-    return a, b
+    if rows.size == 0:
+        raise InvalidPreference(f"candidate must be a pair of point indices (a, b), got {candidate!r}.")
+    a, b = as_pairs(rows, n)[0]
+    return int(a), int(b)
 
 
 def expected_information_gain(
@@ -184,7 +179,7 @@ def expected_information_gain(
             beyond its shape); otherwise it is computed.
         tol, max_iter: Newton settings for the two "after" posteriors. Each starts from
             ``state``'s MAP with ``state``'s factor of ``B`` extended by the new row
-            (:func:`~prefgrasp_core.gp.preference.laplace_add_pairs`), so a decision costs about
+            (:func:`~prefgrasp_core.gp.laplace.laplace_add_pairs`), so a decision costs about
             one ``O(m^3 / 3)`` factorisation and one triangular inversion per answer.
 
     Returns:
@@ -194,7 +189,7 @@ def expected_information_gain(
     if K.ndim != 2 or K.shape[0] != K.shape[1]:
         raise InvalidData(f"K must be square (n, n), got shape {K.shape}.")
     n = K.shape[0]
-    pairs = check_pairs(pairs, n)
+    pairs = as_pairs(pairs, n)
     a, b = _check_candidate(candidate, n)
     if state is None:
         state = laplace_posterior(K, pairs, noise, tol=tol, max_iter=max_iter)

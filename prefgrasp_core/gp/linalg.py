@@ -12,6 +12,7 @@ import numpy as np
 import scipy.linalg
 
 from prefgrasp_core.errors import InvalidData, ModelFittingError
+from prefgrasp_core.validation import as_matrix
 
 __all__ = [
     "cholesky_jitter",
@@ -97,27 +98,14 @@ def as_2d(x: Any, name: str = "X") -> np.ndarray:
 
 
 def check_finite_2d(X: Any, name: str, min_rows: int = 1) -> np.ndarray:
-    """Validate a data matrix and return it as a float64 array of shape (n, d).
+    """Validate a data matrix and return it as a float64 array of shape (n, d): the item-matrix rule
+    of :func:`prefgrasp_core.validation.as_matrix`, with at least one row by default.
 
     Raises:
         InvalidData: naming ``name``, if the input is not numeric, is not 2-D, has fewer than
             ``min_rows`` rows, has zero columns, or contains NaN/inf.
     """
-    try:
-        arr = np.asarray(X, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InvalidData(f"{name} must be a numeric array of shape (n, d): {exc}") from exc
-    if arr.ndim != 2:
-        hint = " (use as_2d for a single feature given as a 1-D array)" if arr.ndim == 1 else ""
-        raise InvalidData(f"{name} must be 2-D with shape (n, d), got shape {arr.shape}{hint}.")
-    if arr.shape[0] < min_rows:
-        raise InvalidData(f"{name} needs at least {min_rows} row(s), got {arr.shape[0]}.")
-    if arr.shape[1] == 0:
-        raise InvalidData(f"{name} has zero columns; each row needs at least one feature.")
-    if not np.all(np.isfinite(arr)):
-        bad = int(np.count_nonzero(~np.isfinite(arr)))
-        raise InvalidData(f"{name} contains {bad} NaN/inf entries; remove or repair those rows.")
-    return arr
+    return as_matrix(X, name, min_rows=min_rows)
 
 
 def check_finite_1d(y: Any, name: str, length: int | None = None) -> np.ndarray:
@@ -179,9 +167,6 @@ class Standardizer:
         X = check_finite_2d(X, "X")
         self._check_width(X, mean)
         return (X - mean) / scale
-
-    def fit_transform(self, X: Any) -> np.ndarray:
-        return self.fit(X).transform(X)
 
     def inverse_transform(self, Z: Any) -> np.ndarray:
         mean, scale = self._require_fitted()

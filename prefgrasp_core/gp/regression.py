@@ -44,6 +44,10 @@ _LOG_2PI = float(np.log(2.0 * np.pi))
 class GPRegression:
     """Zero-mean GP regression whose hyperparameters are fitted by maximising Eq. 2.6.
 
+    Settings are keyword-only. Those the parameter-model config owns (``kernel``, ``noise_variance``,
+    ``n_restarts``) have no default here: their defaults live once, in
+    ``components.reward_models.GPRegressionConfig``. The settings no config exposes keep their defaults here.
+
     Args:
         kernel: prior covariance; ``None`` means an ARD :class:`SquaredExponential` on all input
             dimensions (created at the first ``fit``). The object passed in is never modified;
@@ -64,10 +68,11 @@ class GPRegression:
 
     def __init__(
         self,
-        kernel: Kernel | None = None,
-        noise_variance: float = 0.1,
+        *,
+        kernel: Kernel | None,
+        noise_variance: float,
+        n_restarts: int,
         noise_bounds: tuple[float, float] = (1e-6, 10.0),
-        n_restarts: int = 2,
         normalize_y: bool = True,
         standardize_x: bool = True,
         optimize: bool = True,

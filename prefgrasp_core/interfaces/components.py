@@ -12,6 +12,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from ..errors import InvalidData, InvalidPreference
+from ..validation import as_matrix, as_pairs  # re-exported: one rule for items and pairs
 from .types import Answer, ANSWERS, GlobalContext, LocalContext, Query, Rollout
 
 __all__ = [
@@ -27,42 +28,6 @@ __all__ = [
     "as_matrix",
     "as_pairs",
 ]
-
-
-def as_matrix(X: Any, name: str, dim: int | None = None, min_rows: int = 0) -> np.ndarray:
-    """(n, d) float64 array check: refuses NaN/inf, wrong ndim/width, fewer than ``min_rows`` rows."""
-    arr = np.asarray(X, dtype=float)
-    if arr.ndim != 2:
-        raise InvalidData(f"{name} must be a 2-D array (n, d), got shape {arr.shape}")
-    if dim is not None and arr.shape[1] != dim:
-        raise InvalidData(f"{name} must have {dim} columns, got {arr.shape[1]}")
-    if arr.shape[0] < min_rows:
-        raise InvalidData(f"{name} needs at least {min_rows} rows, got {arr.shape[0]}")
-    if not np.all(np.isfinite(arr)):
-        raise InvalidData(f"{name} contains NaN or inf")
-    return arr
-
-
-def as_pairs(pairs: Any, n: int) -> np.ndarray:
-    """(m, 2) int array of [winner, loser] indices into n items; refuses self-pairs and unknown items."""
-    arr = np.asarray(pairs)
-    if arr.size == 0:
-        return np.zeros((0, 2), dtype=np.int64)
-    if arr.ndim != 2 or arr.shape[1] != 2:
-        raise InvalidPreference(f"preferences must be an (m, 2) array of [winner, loser] indices, got shape {arr.shape}")
-    if arr.dtype.kind not in "iu":
-        if arr.dtype.kind == "f" and np.all(np.isfinite(arr)) and np.all(arr == np.round(arr)):
-            arr = arr.astype(np.int64)
-        else:
-            raise InvalidPreference("preference indices must be integers")
-    arr = arr.astype(np.int64)
-    bad = np.flatnonzero((arr < 0).any(axis=1) | (arr >= n).any(axis=1))
-    if bad.size:
-        raise InvalidPreference(f"preference {bad[0]} {arr[bad[0]].tolist()} names an item outside 0..{n - 1}")
-    same = np.flatnonzero(arr[:, 0] == arr[:, 1])
-    if same.size:
-        raise InvalidPreference(f"preference {same[0]} compares item {arr[same[0], 0]} with itself")
-    return arr
 
 
 class CandidateGenerator(ABC):

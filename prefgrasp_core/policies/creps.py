@@ -13,7 +13,7 @@ N samples (s_i, omega_i, R_i) drawn from the current policy q does:
        g(eta, v) = eta * eps + v^T phi_hat + eta * log (1/N) sum_i exp((R_i - V(s_i)) / eta),
 
    phi_hat = (1/N) sum_i phi_V(s_i), minimised over (log eta, v) by L-BFGS-B with the analytic
-   gradient (:func:`reps_dual`). At the optimum the weights below have KL(d || uniform) = eps
+   gradient (:func:`~prefgrasp_core.policies.reps_dual.reps_dual`). At the optimum the weights below have KL(d || uniform) = eps
    (or less, if the bound cannot be reached) and match the observed feature mean.
 2. Sample weights d_i proportional to exp((R_i - V(s_i)) / eta) (Eq. 2.23), normalised to sum 1.
 3. Weighted maximum likelihood mean weights (Eq. 3.14), w = (Phi^T D Phi + ridge I)^-1 Phi^T D Omega;
@@ -30,9 +30,9 @@ Deviations from the thesis, all deliberate:
   R (the normalisation of d cancels it, and g only moves by the shift) and a scaling R -> c R
   only rescales the optimum to (c eta, c v); reported eta and dual values are in the original
   reward units.
-* The ridge term in step 3 (default 1e-6, on the normalised weights) keeps the solve defined
+* The ridge term in step 3 (1e-6 in the lower-policy config, on the normalised weights) keeps the solve defined
   when Phi is rank deficient (fewer effective samples than features, duplicate centres).
-* ``mean_prior`` (default 0: Eq. 3.14 as printed) shrinks the new mean weights towards the current
+* ``mean_prior`` (0: Eq. 3.14 as printed) shrinks the new mean weights towards the current
   ones with the weight of n0 pseudo-samples. The sample weights of Eq. 2.23 keep the new *sample
   distribution* within KL eps of the old one, but the weighted ML fit of the mean is unconstrained
   wherever the effective samples say little: in context regions with few (or few heavily weighted)
@@ -55,11 +55,13 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg
-import scipy.optimize
 
 from prefgrasp_core.errors import ConfigError, InvalidData
 from prefgrasp_core.gp.linalg import check_finite_1d, check_finite_2d
+from prefgrasp_core.policies.cecer import _floor_eigenvalues, cecer_lambda, gaussian_entropy
 from prefgrasp_core.policies.features import RBFContextFeatures
+from prefgrasp_core.policies.linear_gaussian import weighted_linear_gaussian_fit
+from prefgrasp_core.policies.reps_dual import DualSolution, _kl_to_uniform, reps_dual, solve_reps_dual
 
 __all__ = [
     "REPSUpdateInfo",
@@ -71,10 +73,6 @@ __all__ = [
     "cecer_lambda",
     "gaussian_entropy",
 ]
-
-# Bounds of eta in standardised reward units. Below 1e-8 the weights are a hard argmax anyway.
-_ETA_MIN = 1e-8
-_ETA_MAX = 1e8
 
 
 @dataclass
@@ -106,301 +104,14 @@ class REPSUpdateInfo:
         return out
 
 
-@dataclass
-class DualSolution:
-    """Result of :func:`solve_reps_dual`: eta, v and dual value in original reward units."""
-
-    eta: float
-    v: np.ndarray
-    weights: np.ndarray
-    dual_value: float
-    converged: bool
-
-
-def _log_mean_exp(A: np.ndarray) -> tuple[float, np.ndarray]:
-    """``log (1/N) sum_i exp(A_i)`` and the softmax ``p_i = exp(A_i) / sum_j exp(A_j)``, stably."""
-    m = float(np.max(A))
-    e = np.exp(A - m)
-    s = float(np.sum(e))
-    return m + math.log(s / A.shape[0]), e / s
-
-
-def reps_dual(
-    params: np.ndarray, R: np.ndarray, Phi_V: np.ndarray, phi_hat: np.ndarray, epsilon: float
-) -> tuple[float, np.ndarray]:
-    """Sample dual of contextual REPS (Eq. 2.22) and its gradient.
-
-    Args:
-        params: (1 + k,) = [log eta, v].
-        R: (N,) rewards; Phi_V: (N, k) value features phi_V(s_i); phi_hat: (k,) their target mean.
-        epsilon: KL bound eps > 0.
-
-    With A_i = (R_i - phi_V(s_i)^T v) / eta and p = softmax(A),
-
-        g       = eta eps + v^T phi_hat + eta log mean_i exp(A_i)
-        dg/dlog eta = eta (eps + log mean_i exp(A_i) - sum_i p_i A_i) = eta (eps - KL(p || uniform))
-        dg/dv   = phi_hat - Phi_V^T p.
-
-    Returns:
-        ``(g, grad)`` with grad of shape (1 + k,).
-    """
-    log_eta = float(params[0])
-    v = params[1:]
-    eta = math.exp(log_eta)
-    A = (R - Phi_V @ v) / eta
-    lme, p = _log_mean_exp(A)
-    g = eta * epsilon + float(v @ phi_hat) + eta * lme
-    grad = np.empty_like(params, dtype=float)
-    grad[0] = eta * (epsilon + lme - float(p @ A))
-    grad[1:] = phi_hat - Phi_V.T @ p
-    return g, grad
-
-
-def _weights_and_kl(R: np.ndarray, V: np.ndarray, eta: float) -> tuple[np.ndarray, float]:
-    A = (R - V) / eta
-    _, p = _log_mean_exp(A)
-    return p, _kl_to_uniform(p)
-
-
-def _kl_to_uniform(d: np.ndarray) -> float:
-    """KL(d || uniform) = sum_i d_i log(N d_i), with 0 log 0 = 0."""
-    nz = d > 0.0
-    return float(np.sum(d[nz] * np.log(d.shape[0] * d[nz])))
-
-
-def solve_reps_dual(R: Any, Phi_V: Any, epsilon: float) -> DualSolution:
-    """Minimise the REPS dual (Eq. 2.22) and return the normalised weights d (Eq. 2.23).
-
-    Args:
-        R: (N,) rewards, N >= 2, finite.
-        Phi_V: (N, k) value features of the sampled contexts; phi_hat is their column mean.
-        epsilon: KL bound eps > 0.
-
-    The rewards are standardised first (see the module docstring). The optimisation runs over
-    (log eta, v) with log eta bounded to [log 1e-8, log 1e8] (standardised units). Because
-    dg/deta = eps - KL(d || uniform), a converged solution satisfies KL <= eps. As a safeguard
-    against an early stop of the optimiser, if the KL still exceeds eps, eta is increased by a
-    one-dimensional root search on KL(eta) = eps for the found v (KL decreases in eta).
-    """
-    R = check_finite_1d(R, "R")
-    Phi_V = check_finite_2d(Phi_V, "Phi_V")
-    N = R.shape[0]
-    if N < 2:
-        raise InvalidData(f"R needs at least 2 samples for a REPS update, got {N}.")
-    if Phi_V.shape[0] != N:
-        raise InvalidData(f"Phi_V has {Phi_V.shape[0]} rows but R has {N} entries.")
-    epsilon = float(epsilon)
-    if not (math.isfinite(epsilon) and epsilon > 0.0):
-        raise ConfigError(f"epsilon must be a positive finite KL bound, got {epsilon}.")
-    k = Phi_V.shape[1]
-    mean_R = float(np.mean(R))
-    std_R = float(np.std(R))
-    if not std_R > 1e-12 * max(1.0, abs(mean_R)):
-        # All rewards equal: the weights are uniform for every eta.
-        return DualSolution(
-            eta=math.inf,
-            v=np.zeros(k),
-            weights=np.full(N, 1.0 / N),
-            dual_value=mean_R,
-            converged=True,
-        )
-    Z = (R - mean_R) / std_R
-    phi_hat = Phi_V.mean(axis=0)
-    x0 = np.zeros(1 + k)
-    bounds = [(math.log(_ETA_MIN), math.log(_ETA_MAX))] + [(None, None)] * k
-    res = scipy.optimize.minimize(
-        reps_dual,
-        x0,
-        args=(Z, Phi_V, phi_hat, epsilon),
-        jac=True,
-        method="L-BFGS-B",
-        bounds=bounds,
-        options={"maxiter": 5000, "ftol": 1e-14, "gtol": 1e-10},
-    )
-    x = np.asarray(res.x, dtype=float)
-    eta_std = math.exp(float(x[0]))
-    v_std = x[1:]
-    V = Phi_V @ v_std
-    d, kl = _weights_and_kl(Z, V, eta_std)
-    # L-BFGS-B may report a line-search failure once it is at machine precision; a vanishing
-    # gradient is the convergence test that matters.
-    converged = bool(res.success) or float(np.max(np.abs(res.jac))) < 1e-6
-    if kl > epsilon * (1.0 + 1e-6) + 1e-10:
-
-        def excess(t: float) -> float:
-            return _weights_and_kl(Z, V, math.exp(t))[1] - epsilon
-
-        t = scipy.optimize.brentq(excess, float(x[0]), math.log(_ETA_MAX), xtol=1e-12)
-        eta_std = math.exp(t)
-        d, kl = _weights_and_kl(Z, V, eta_std)
-        x[0] = t
-        converged = False
-    g_std, _ = reps_dual(x, Z, Phi_V, phi_hat, epsilon)
-    # Back to original units: eta, v scale with std_R; the shift adds mean_R to g (and to V's
-    # constant part, which is only identifiable through phi_hat and is left in g).
-    return DualSolution(
-        eta=eta_std * std_R,
-        v=v_std * std_R,
-        weights=d,
-        dual_value=g_std * std_R + mean_R,
-        converged=converged,
-    )
-
-
-def weighted_linear_gaussian_fit(
-    Phi: Any,
-    Omega: Any,
-    d: Any,
-    ridge: float = 0.0,
-    w_prior: Any = None,
-    *,
-    prior_weight: float = 0.0,
-    free_columns: int = 0,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Weighted ML fit of the linear-Gaussian policy (Eq. 3.14 and Eq. 3.12b), optionally regularised.
-
-    The mean weights minimise
-
-        sum_i d_i ||omega_i - w^T phi_i||^2 + ridge sum_{j >= free_columns} ||w_j||^2
-                                            + prior_weight ||w - w_prior||_F^2,
-
-    i.e. w = (Phi^T D Phi + ridge P + prior_weight I)^-1 (Phi^T D Omega + prior_weight w_prior) with
-    P = diag(0, ..., 0, 1, ..., 1) (the first ``free_columns`` weights, e.g. an intercept, are not
-    shrunk towards 0). With ``ridge = prior_weight = 0`` this is Eq. 3.14.
-
-    Args:
-        Phi: (N, M') features; Omega: (N, d_omega) parameters; d: (N,) weights, normalised here.
-        ridge: >= 0, shrinkage towards 0 (deviation from Eq. 3.14 for rank-deficient Phi).
-        w_prior: (M', d_omega) weights the fit is shrunk towards with ``prior_weight`` (e.g. the
-            current policy's; ignored when ``prior_weight == 0``).
-        prior_weight: >= 0, in the units of the normalised weights d (sum 1): ``n0 / N_eff``
-            makes ``w_prior`` count like ``n0`` samples at unit features.
-        free_columns: the first ``free_columns`` weights are not penalised by the ridge (an intercept).
-
-    Returns:
-        ``(w, Sigma_omega)``: w (M', d_omega) as above and Sigma_omega (d_omega, d_omega)
-        = sum_i d_i r_i r_i^T / (1 - sum_i d_i^2) with residuals r_i = omega_i - w^T phi(s_i).
-        If one sample carries (numerically) all the weight the denominator is floored at 1e-12;
-        the caller's eigenvalue floor keeps Sigma PD. If the fit is not regularised and
-        Phi^T D Phi is singular, the minimum-norm weighted least-squares solution is returned.
-    """
-    Phi = check_finite_2d(Phi, "Phi")
-    Omega = check_finite_2d(Omega, "Omega")
-    d = check_finite_1d(d, "d", length=Phi.shape[0])
-    if Omega.shape[0] != Phi.shape[0]:
-        raise InvalidData(f"Omega has {Omega.shape[0]} rows but Phi has {Phi.shape[0]}.")
-    if np.any(d < 0.0) or not np.sum(d) > 0.0:
-        raise InvalidData("sample weights d must be non-negative with a positive sum.")
-    ridge, prior_weight = float(ridge), float(prior_weight)
-    if not (math.isfinite(ridge) and ridge >= 0.0 and math.isfinite(prior_weight) and prior_weight >= 0.0):
-        raise ConfigError(f"ridge and prior_weight must be finite and >= 0, got {ridge} and {prior_weight}.")
-    k = Phi.shape[1]
-    if prior_weight > 0.0:
-        if w_prior is None:
-            raise InvalidData("prior_weight > 0 needs w_prior, the weights to shrink towards.")
-        w_prior = check_finite_2d(w_prior, "w_prior")
-        if w_prior.shape != (k, Omega.shape[1]):
-            raise InvalidData(f"w_prior must have shape ({k}, {Omega.shape[1]}), got {w_prior.shape}.")
-    d = d / np.sum(d)
-    # Solve the regularised normal equations as the equivalent augmented least-squares problem
-    # [sqrt(D) Phi; sqrt(ridge) P; sqrt(prior_weight) I] w = [sqrt(D) Omega; 0; sqrt(prior_weight) w_prior]:
-    # an SVD solve that avoids squaring the (often poor) condition number of the RBF features.
-    sqrt_d = np.sqrt(d)[:, None]
-    penalty = np.full(k, math.sqrt(ridge))
-    penalty[:free_columns] = 0.0  # e.g. the bias: an unpenalised intercept (see ContextualREPS, free_bias)
-    A_rows, B_rows = [sqrt_d * Phi, np.diag(penalty)], [sqrt_d * Omega, np.zeros((k, Omega.shape[1]))]
-    if prior_weight > 0.0:
-        A_rows.append(math.sqrt(prior_weight) * np.eye(k))
-        B_rows.append(math.sqrt(prior_weight) * w_prior)
-    w = np.linalg.lstsq(np.vstack(A_rows), np.vstack(B_rows), rcond=None)[0]
-    resid = Omega - Phi @ w
-    denom = max(1.0 - float(np.sum(d**2)), 1e-12)
-    Sigma = (resid * d[:, None]).T @ resid / denom
-    return w, 0.5 * (Sigma + Sigma.T)
-
-
-def gaussian_entropy(cov: Any) -> float:
-    """Entropy of N(mu, cov), H = d/2 log(2 pi e) + 1/2 log|cov| (Eq. 2.14)."""
-    cov = np.asarray(cov, dtype=float)
-    sign, logdet = np.linalg.slogdet(cov)
-    if sign <= 0:
-        raise InvalidData("gaussian_entropy needs a positive-definite covariance matrix.")
-    dim = cov.shape[0]
-    return 0.5 * dim * math.log(2.0 * math.pi * math.e) + 0.5 * float(logdet)
-
-
-def cecer_lambda(
-    Sigma_q: Any, Sigma_omega: Any, delta_H: float, n_grid: int = 1001
-) -> float:
-    """Shrinkage weight lambda of CECER (Eq. 3.15-3.16).
-
-    Finds lambda in [0, 1] minimising |H(Sigma_q) - H(lambda Sigma_q + (1 - lambda) Sigma_omega) - delta_H|.
-    With Sigma_q = L L^T and mu_j the eigenvalues of L^-1 Sigma_omega L^-T the entropy reduction is
-
-        f(lambda) = -1/2 sum_j log(lambda + (1 - lambda) mu_j),
-
-    so the exhaustive search over ``n_grid`` equally spaced lambda values is cheap; ties go to the
-    largest lambda (closest to the old covariance). If the best grid point has a neighbour on
-    the other side of delta_H, lambda is refined by a root search in between, so the reduction
-    equals delta_H up to round-off whenever it is achievable.
-
-    When delta_H cannot be reached (Sigma_omega is not that much smaller than Sigma_q), the
-    lambda with the reduction closest to delta_H is returned: usually lambda = 0 (pure weighted
-    ML estimate, the largest reduction available). If Sigma_omega is larger than Sigma_q in
-    every direction, f <= 0 and lambda = 1: CECER with delta_H > 0 never increases the entropy.
-
-    Args:
-        Sigma_q: (d, d) positive-definite covariance of the sampling policy.
-        Sigma_omega: (d, d) positive-semidefinite new estimate.
-        delta_H: target entropy reduction >= 0 (nats).
-    """
-    Sigma_q = np.asarray(Sigma_q, dtype=float)
-    Sigma_omega = np.asarray(Sigma_omega, dtype=float)
-    delta_H = float(delta_H)
-    if not (math.isfinite(delta_H) and delta_H >= 0.0):
-        raise InvalidData(f"delta_H must be a finite non-negative entropy reduction, got {delta_H}.")
-    if n_grid < 2:
-        raise ConfigError(f"n_grid must be at least 2, got {n_grid}.")
-    L = np.linalg.cholesky(Sigma_q)
-    Linv_S = scipy.linalg.solve_triangular(L, Sigma_omega, lower=True)
-    M = scipy.linalg.solve_triangular(L, Linv_S.T, lower=True)
-    mu = np.linalg.eigvalsh(0.5 * (M + M.T))
-    mu = np.maximum(mu, np.finfo(float).tiny)
-
-    def reduction(lam: np.ndarray | float) -> np.ndarray:
-        lam = np.atleast_1d(np.asarray(lam, dtype=float))
-        return -0.5 * np.sum(np.log(lam[:, None] + (1.0 - lam[:, None]) * mu[None, :]), axis=1)
-
-    grid = np.linspace(0.0, 1.0, n_grid)
-    gap = reduction(grid) - delta_H
-    # argmin over the reversed grid = largest lambda among ties
-    j = n_grid - 1 - int(np.argmin(np.abs(gap[::-1])))
-    lam = float(grid[j])
-    if gap[j] == 0.0:
-        return lam
-    for nb in (j - 1, j + 1):
-        if 0 <= nb < n_grid and np.sign(gap[nb]) == -np.sign(gap[j]):
-            lo, hi = sorted((grid[j], grid[nb]))
-            return float(
-                scipy.optimize.brentq(
-                    lambda t: float(reduction(t)[0]) - delta_H, lo, hi, xtol=1e-14, rtol=1e-14
-                )
-            )
-    return lam
-
-
-def _floor_eigenvalues(S: np.ndarray, min_eigenvalue: float) -> np.ndarray:
-    S = 0.5 * (S + S.T)
-    vals, vecs = np.linalg.eigh(S)
-    if np.all(vals >= min_eigenvalue):
-        return S
-    vals = np.maximum(vals, min_eigenvalue)
-    S = (vecs * vals) @ vecs.T
-    return 0.5 * (S + S.T)
-
 
 class ContextualREPS:
     """Linear-Gaussian contextual policy pi(omega | s) = N(phi(s)^T w, Sigma), updated by REPS.
+
+    The data (``mean``, ``cov``, ``features``) are positional, the settings keyword-only. Those the
+    lower-policy config owns (``epsilon``, ``cecer_alpha``, ``ridge``, ``mean_prior``, ``free_bias``)
+    have no default here: their defaults live once, in ``components.lower.CREPSConfig``, which every
+    experiment uses. The settings no config exposes keep their defaults here.
 
     Args:
         mean: (d_omega,) initial mean; w starts so that the mean is ``mean`` for every context
@@ -430,41 +141,18 @@ class ContextualREPS:
         mean: Any,
         cov: Any,
         features: RBFContextFeatures,
-        epsilon: float = 0.5,
-        cecer_alpha: float | None = 0.05,
-        ridge: float = 1e-6,
+        *,
+        epsilon: float,
+        cecer_alpha: float | None,
+        ridge: float,
+        mean_prior: float,
+        free_bias: bool,
         min_eigenvalue: float = 1e-10,
         bounds: Any = None,
         value_features: RBFContextFeatures | None = None,
-        mean_prior: float = 0.0,
-        free_bias: bool = False,
     ) -> None:
-        mean = check_finite_1d(mean, "mean")
-        dim = mean.shape[0]
-        if dim == 0:
-            raise InvalidData("mean must have at least one parameter.")
-        cov = np.asarray(cov, dtype=float)
-        if cov.shape != (dim, dim):
-            raise InvalidData(f"cov must have shape ({dim}, {dim}) to match mean, got {cov.shape}.")
-        if not np.all(np.isfinite(cov)):
-            raise InvalidData("cov contains NaN/inf entries.")
-        if not np.allclose(cov, cov.T, rtol=1e-8, atol=1e-12):
-            raise InvalidData("cov must be symmetric.")
-        cov = 0.5 * (cov + cov.T)
-        try:
-            np.linalg.cholesky(cov)
-        except np.linalg.LinAlgError as exc:
-            raise InvalidData("cov must be positive definite; pass e.g. a diagonal of variances.") from exc
-        if not isinstance(features, RBFContextFeatures):
-            raise ConfigError("features must be an RBFContextFeatures instance.")
-        if value_features is not None:
-            if not isinstance(value_features, RBFContextFeatures):
-                raise ConfigError("value_features must be an RBFContextFeatures instance or None.")
-            if value_features.context_dim != features.context_dim:
-                raise ConfigError(
-                    f"value_features expect {value_features.context_dim} context dimensions but "
-                    f"features expect {features.context_dim}."
-                )
+        mean, cov = _check_mean_and_cov(mean, cov)
+        _check_features(features, value_features)
         epsilon = float(epsilon)
         if not (math.isfinite(epsilon) and epsilon > 0.0):
             raise ConfigError(f"epsilon must be a positive finite KL bound, got {epsilon}.")
@@ -481,11 +169,6 @@ class ContextualREPS:
         min_eigenvalue = float(min_eigenvalue)
         if not (math.isfinite(min_eigenvalue) and min_eigenvalue > 0.0):
             raise ConfigError(f"min_eigenvalue must be positive and finite, got {min_eigenvalue}.")
-        param_bounds = None
-        if bounds is not None:
-            param_bounds = np.asarray(bounds, dtype=float)
-            if param_bounds.shape != (dim, 2) or not np.all(param_bounds[:, 0] <= param_bounds[:, 1]):
-                raise ConfigError(f"bounds must be ({dim}, 2) rows [low, high] with low <= high.")
 
         self.features = features
         self.value_features = value_features if value_features is not None else features
@@ -495,7 +178,7 @@ class ContextualREPS:
         self.mean_prior = mean_prior
         self.free_bias = bool(free_bias) and features.bias
         self.min_eigenvalue = min_eigenvalue
-        self.param_bounds = param_bounds
+        self.param_bounds = _check_param_bounds(bounds, mean.shape[0])
         self.cov = cov
         self.w = self._constant_mean_weights(mean)
 
@@ -581,21 +264,8 @@ class ContextualREPS:
         Raises:
             InvalidData: non-finite or mis-shaped inputs, mismatched N, or N < 2.
         """
-        S2 = check_finite_2d(S, "S")
-        if S2.shape[1] != self.context_dim:
-            raise InvalidData(f"S has {S2.shape[1]} context dimensions, expected {self.context_dim}.")
-        W2 = check_finite_2d(W, "W")
-        if W2.shape[1] != self.param_dim:
-            raise InvalidData(f"W has {W2.shape[1]} parameters per row, expected {self.param_dim}.")
-        R1 = check_finite_1d(R, "R")
+        S2, W2, R1 = self._check_samples(S, W, R)
         N = S2.shape[0]
-        if W2.shape[0] != N or R1.shape[0] != N:
-            raise InvalidData(
-                f"S, W and R must have the same number of samples, got {N}, {W2.shape[0]}, {R1.shape[0]}."
-            )
-        if N < 2:
-            raise InvalidData(f"S needs at least 2 samples for a REPS update, got {N}.")
-
         dual = solve_reps_dual(R1, self.value_features(S2), self.epsilon)
         d = dual.weights
         n_eff = 1.0 / float(np.sum(d**2))
@@ -627,6 +297,23 @@ class ContextualREPS:
             dual_value=float(dual.dual_value),
             converged=dual.converged,
         )
+
+    def _check_samples(self, S: Any, W: Any, R: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        S2 = check_finite_2d(S, "S")
+        if S2.shape[1] != self.context_dim:
+            raise InvalidData(f"S has {S2.shape[1]} context dimensions, expected {self.context_dim}.")
+        W2 = check_finite_2d(W, "W")
+        if W2.shape[1] != self.param_dim:
+            raise InvalidData(f"W has {W2.shape[1]} parameters per row, expected {self.param_dim}.")
+        R1 = check_finite_1d(R, "R")
+        N = S2.shape[0]
+        if W2.shape[0] != N or R1.shape[0] != N:
+            raise InvalidData(
+                f"S, W and R must have the same number of samples, got {N}, {W2.shape[0]}, {R1.shape[0]}."
+            )
+        if N < 2:
+            raise InvalidData(f"S needs at least 2 samples for a REPS update, got {N}.")
+        return S2, W2, R1
 
     # ------------------------------------------------------------------ persistence
     def to_dict(self) -> dict:
@@ -665,6 +352,7 @@ class ContextualREPS:
                 features=features,
                 epsilon=d["epsilon"],
                 cecer_alpha=d.get("cecer_alpha"),
+                # files written before these settings existed: the values those versions used
                 ridge=d.get("ridge", 1e-6),
                 free_bias=d.get("free_bias", False),
                 mean_prior=d.get("mean_prior", 0.0),
@@ -683,3 +371,45 @@ class ContextualREPS:
             f"n_features={self.features.n_features}, epsilon={self.epsilon:g}, "
             f"cecer_alpha={self.cecer_alpha})"
         )
+
+
+def _check_mean_and_cov(mean: Any, cov: Any) -> tuple[np.ndarray, np.ndarray]:
+    mean = check_finite_1d(mean, "mean")
+    dim = mean.shape[0]
+    if dim == 0:
+        raise InvalidData("mean must have at least one parameter.")
+    cov = np.asarray(cov, dtype=float)
+    if cov.shape != (dim, dim):
+        raise InvalidData(f"cov must have shape ({dim}, {dim}) to match mean, got {cov.shape}.")
+    if not np.all(np.isfinite(cov)):
+        raise InvalidData("cov contains NaN/inf entries.")
+    if not np.allclose(cov, cov.T, rtol=1e-8, atol=1e-12):
+        raise InvalidData("cov must be symmetric.")
+    cov = 0.5 * (cov + cov.T)
+    try:
+        np.linalg.cholesky(cov)
+    except np.linalg.LinAlgError as exc:
+        raise InvalidData("cov must be positive definite; pass e.g. a diagonal of variances.") from exc
+    return mean, cov
+
+
+def _check_features(features: Any, value_features: Any) -> None:
+    if not isinstance(features, RBFContextFeatures):
+        raise ConfigError("features must be an RBFContextFeatures instance.")
+    if value_features is not None:
+        if not isinstance(value_features, RBFContextFeatures):
+            raise ConfigError("value_features must be an RBFContextFeatures instance or None.")
+        if value_features.context_dim != features.context_dim:
+            raise ConfigError(
+                f"value_features expect {value_features.context_dim} context dimensions but "
+                f"features expect {features.context_dim}."
+            )
+
+
+def _check_param_bounds(bounds: Any, dim: int) -> np.ndarray | None:
+    if bounds is None:
+        return None
+    param_bounds = np.asarray(bounds, dtype=float)
+    if param_bounds.shape != (dim, 2) or not np.all(param_bounds[:, 0] <= param_bounds[:, 1]):
+        raise ConfigError(f"bounds must be ({dim}, 2) rows [low, high] with low <= high.")
+    return param_bounds

@@ -27,6 +27,9 @@ __all__ = ["RBFContextFeatures"]
 class RBFContextFeatures:
     """Squared-exponential features of M context centres, optionally with a leading bias.
 
+    Settings are keyword-only and, except ``scale``, have no default: the lower-policy config
+    (``components.lower.CREPSConfig``) owns them.
+
     Args:
         centres: (M, ds) context centres s_m.
         bandwidth: scalar bandwidth ell > 0, in units of ``scale``.
@@ -38,9 +41,10 @@ class RBFContextFeatures:
     def __init__(
         self,
         centres: Any,
+        *,
         bandwidth: float,
-        variance: float = 1.0,
-        bias: bool = True,
+        variance: float,
+        bias: bool,
         scale: Any = None,
     ) -> None:
         centres = check_finite_2d(centres, "centres")
@@ -106,11 +110,12 @@ class RBFContextFeatures:
     def from_contexts(
         cls,
         S: Any,
+        *,
         n_centres: int,
         bandwidth: float,
         rng: np.random.Generator,
-        variance: float = 1.0,
-        bias: bool = True,
+        variance: float,
+        bias: bool,
     ) -> "RBFContextFeatures":
         """Features centred on a random subset of observed contexts S (n, ds).
 
@@ -145,6 +150,7 @@ class RBFContextFeatures:
             return cls(
                 centres=d["centres"],
                 bandwidth=d["bandwidth"],
+                # files written before these settings existed: the values those versions used
                 variance=d.get("variance", 1.0),
                 bias=d.get("bias", True),
                 scale=d.get("scale"),

@@ -11,20 +11,31 @@ import pytest
 from scipy.special import log_ndtr, ndtr
 from scipy.stats import norm
 
+import prefgrasp_core.gp.hyperopt as hyperopt
 import prefgrasp_core.gp.preference as preference
+from prefgrasp_core.components.reward_models import GPPreferenceConfig
 from prefgrasp_core.errors import ConfigError, InvalidData, InvalidPreference
+from prefgrasp_core.gp.evidence import _Evidence
+from prefgrasp_core.gp.hyperopt import _subset_levels
 from prefgrasp_core.gp.kernels import OptionKernel, SquaredExponential, additive_se, kernel_from_spec
+from prefgrasp_core.gp.laplace import _extend_cholesky
 from prefgrasp_core.gp.preference import (
     GPPreference,
-    _bounded_quasi_newton,
-    _extend_cholesky,
-    _probit_terms,
-    _subset_levels,
     check_pairs,
     laplace_add_pairs,
     laplace_evidence_gradient,
     laplace_posterior,
 )
+from prefgrasp_core.gp.probit import _probit_terms
+from prefgrasp_core.gp.quasi_newton import _bounded_quasi_newton
+
+
+def _gp(**settings) -> GPPreference:
+    """A GPPreference with the outcome-model config's settings (the numerics layer has no defaults for them)."""
+    config = GPPreferenceConfig()
+    base = dict(kernel=None, noise=config.noise, fit_noise=config.fit_noise, n_restarts=config.n_restarts,
+                standardize_x=True, hyperprior=None)
+    return GPPreference(**{**base, **settings})
 
 
 def _random_pairs(rng, n, m):
@@ -140,7 +151,7 @@ def test_no_pairs_gives_the_prior():
 def test_predictive_matches_dense_formulas():
     rng = np.random.default_rng(5)
     X, pairs = rng.uniform(0, 3, (15, 2)), _random_pairs(rng, 15, 30)
-    model = GPPreference(
+    model = _gp(
         kernel=SquaredExponential([1.0, 1.2], 1.5), optimize=False, standardize_x=False, jitter=1e-3
     ).fit(X, pairs)
     Xs = rng.uniform(0, 3, (6, 2))
@@ -179,7 +190,7 @@ def test_predictive_matches_dense_formulas():
 def test_evidence_gradient_matches_finite_differences(kernel, fit_noise):
     rng = np.random.default_rng(7)
     X, pairs = rng.uniform(0, 3, (14, 2)), _random_pairs(rng, 14, 30)
-    model = GPPreference(
+    model = _gp(
         kernel=kernel, noise=0.7, fit_noise=fit_noise, optimize=False, newton_tol=1e-13, jitter=1e-4
     ).fit(X, pairs)
     theta = model.kernel_.theta
@@ -198,8 +209,8 @@ def test_evidence_gradient_matches_finite_differences(kernel, fit_noise):
 def test_evidence_optimisation_improves_evidence():
     rng = np.random.default_rng(2)
     X, pairs = _oracle_data(rng, n=40, m=60)
-    fixed = GPPreference(optimize=False).fit(X, pairs)
-    fitted = GPPreference().fit(X, pairs)
+    fixed = _gp(optimize=False).fit(X, pairs)
+    fitted = _gp().fit(X, pairs)
     assert fitted.fit_info_["log_evidence"] > fixed.fit_info_["log_evidence"] + 1.0
     _, grad = fitted.log_evidence(eval_gradient=True)
     lo, hi = fitted.kernel_.bounds.T
@@ -211,7 +222,7 @@ def test_evidence_optimisation_improves_evidence():
 def test_recovers_ranking_of_known_utility():
     rng = np.random.default_rng(0)
     X, pairs = _oracle_data(rng, n=100, m=100)
-    model = GPPreference().fit(X, pairs, rng=rng)
+    model = _gp().fit(X, pairs, rng=rng)
     test = np.column_stack([rng.uniform(0, 10, 300), rng.uniform(0, 8, 300)])
     ia, ib = rng.integers(0, 300, 2000), rng.integers(0, 300, 2000)
     keep = ia != ib
@@ -226,28 +237,28 @@ def test_recovers_ranking_of_known_utility():
 
 def test_seeded_restarts_are_deterministic():
     X, pairs = _oracle_data(np.random.default_rng(4), n=30, m=40)
-    runs = [GPPreference(n_restarts=2).fit(X, pairs, rng=np.random.default_rng(11)) for _ in range(2)]
+    runs = [_gp(n_restarts=2).fit(X, pairs, rng=np.random.default_rng(11)) for _ in range(2)]
     np.testing.assert_array_equal(runs[0].latent_, runs[1].latent_)
     assert runs[0].fit_info_ == runs[1].fit_info_
     assert runs[0].fit_info_["n_starts"] == 3
-    single = GPPreference(n_restarts=0).fit(X, pairs, rng=np.random.default_rng(11))
+    single = _gp(n_restarts=0).fit(X, pairs, rng=np.random.default_rng(11))
     assert single.fit_info_["n_starts"] == 1
     assert runs[0].fit_info_["log_evidence"] >= single.fit_info_["log_evidence"] - 1e-9
-    no_rng = GPPreference(n_restarts=2).fit(X, pairs)  # random starts need an rng: only the first runs
+    no_rng = _gp(n_restarts=2).fit(X, pairs)  # random starts need an rng: only the first runs
     assert no_rng.fit_info_["n_starts"] == 1
     np.testing.assert_array_equal(no_rng.latent_, single.latent_)
     with pytest.raises(ConfigError):
-        GPPreference(n_restarts=-1)
+        _gp(n_restarts=-1)
 
 
 def test_refit_starts_from_current_hyperparameters():
     X, pairs = _oracle_data(np.random.default_rng(8), n=30, m=40)
-    model = GPPreference().fit(X, pairs)
+    model = _gp().fit(X, pairs)
     theta, evals = model.kernel_.theta, model.fit_info_["n_evals"]
     model.fit(X, pairs, f_init=model.latent_)  # same data: already at the optimum
     np.testing.assert_allclose(model.kernel_.theta, theta, atol=1e-4)
     assert model.fit_info_["n_evals"] < evals
-    kept = GPPreference().fit(X, pairs)
+    kept = _gp().fit(X, pairs)
     kept.fit(X[:20], pairs[np.all(pairs < 20, axis=1)], optimize=False)
     np.testing.assert_array_equal(kept.kernel_.theta, theta)
     np.testing.assert_allclose(kept.transform(X[:3]), (X[:3] - X[:20].mean(0)) / X[:20].std(0))
@@ -255,7 +266,7 @@ def test_refit_starts_from_current_hyperparameters():
 
 def test_without_pairs_the_posterior_is_the_prior():
     X = np.random.default_rng(0).uniform(size=(5, 2))
-    model = GPPreference().fit(X, np.zeros((0, 2), dtype=int))
+    model = _gp().fit(X, np.zeros((0, 2), dtype=int))
     assert model.fit_info_["n_evals"] == 0
     mean, var = model.predict(X)
     np.testing.assert_array_equal(mean, 0.0)
@@ -265,7 +276,7 @@ def test_without_pairs_the_posterior_is_the_prior():
 
 def test_to_dict_round_trip():
     X, pairs = _oracle_data(np.random.default_rng(6), n=25, m=30)
-    model = GPPreference(fit_noise=True).fit(X, pairs)
+    model = _gp(fit_noise=True).fit(X, pairs)
     clone = GPPreference.from_dict(json.loads(json.dumps(model.to_dict())))
     Xs = np.random.default_rng(1).uniform(0, 8, (7, 2))
     for full_cov in (False, True):
@@ -273,7 +284,7 @@ def test_to_dict_round_trip():
             np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(clone.latent_, model.latent_, rtol=1e-10, atol=1e-12)
     assert clone.fit_info_ == model.fit_info_
-    unfitted = GPPreference.from_dict(json.loads(json.dumps(GPPreference(noise=0.5).to_dict())))
+    unfitted = GPPreference.from_dict(json.loads(json.dumps(_gp(noise=0.5).to_dict())))
     assert unfitted.noise == 0.5
 
 
@@ -291,7 +302,7 @@ def test_to_dict_round_trip():
 def test_invalid_pairs_are_refused(pairs, fragment):
     X = np.zeros((5, 2)) + np.arange(5)[:, None]
     with pytest.raises(InvalidPreference, match=fragment):
-        GPPreference().fit(X, pairs)
+        _gp().fit(X, pairs)
 
 
 def test_invalid_inputs_are_refused():
@@ -299,10 +310,10 @@ def test_invalid_inputs_are_refused():
     bad = X.copy()
     bad[2, 1] = np.nan
     with pytest.raises(InvalidData):
-        GPPreference().fit(bad, [[0, 1]])
+        _gp().fit(bad, [[0, 1]])
     with pytest.raises(InvalidData):
-        GPPreference().fit(np.zeros((0, 2)), [])
-    model = GPPreference().fit(X, [[0, 1]])
+        _gp().fit(np.zeros((0, 2)), [])
+    model = _gp().fit(X, [[0, 1]])
     with pytest.raises(InvalidData):
         model.predict(np.full((1, 2), np.inf))
     with pytest.raises(InvalidData):
@@ -315,7 +326,7 @@ def test_invalid_inputs_are_refused():
 def test_predictive_variance_shrinks_where_compared():
     X = np.linspace(0, 10, 11)[:, None]
     pairs = np.array([[i, i + 1] for i in range(4)] * 5)  # only the left part is compared
-    model = GPPreference(kernel=SquaredExponential(0.5, 1.0, input_dim=1), optimize=False).fit(X, pairs)
+    model = _gp(kernel=SquaredExponential(0.5, 1.0, input_dim=1), optimize=False).fit(X, pairs)
     _, var = model.predict(X)
     assert var[:5].max() < var[8:].min()
     mean, _ = model.predict(X)
@@ -348,7 +359,7 @@ def test_kernel_gradient_contraction_equals_the_tensor_contraction(kernel):
 def test_model_gradient_without_tensor_equals_tensor_gradient(fit_noise):
     rng = np.random.default_rng(9)
     X, pairs = rng.uniform(0, 3, (16, 2)), _random_pairs(rng, 16, 35)
-    model = GPPreference(
+    model = _gp(
         kernel=additive_se(2), noise=0.8, fit_noise=fit_noise, optimize=False, jitter=1e-4, newton_tol=1e-13
     ).fit(X, pairs)
     _, grad = model.log_evidence(eval_gradient=True)
@@ -404,8 +415,6 @@ def test_B_inverse_is_the_symmetric_inverse():
     st = laplace_posterior(K, pairs, 1.0)
     B = np.eye(st.n_pairs) + st.sqrt_w[:, None] * st.gram * st.sqrt_w[None, :]
     np.testing.assert_allclose(st.B_inverse(), np.linalg.inv(B), atol=1e-12)
-    rhs = np.arange(st.n_pairs, dtype=float)
-    np.testing.assert_allclose(st.B_solve(rhs), np.linalg.solve(B, rhs), atol=1e-10)
     np.testing.assert_array_equal(np.triu(st.chol_B, 1), 0.0)
 
 
@@ -429,25 +438,25 @@ def test_subset_levels_are_nested_and_shrink():
     pairs = _random_pairs(rng, 900, 5000)
     levels = _subset_levels(pairs, 900)
     sizes = [lv[0].shape[0] for lv in levels]
-    assert sizes[0] == pairs.shape[0] and sizes[-1] <= 2 * preference._SUBSET_PAIRS
-    assert all(b <= max(a // 4 + 1, preference._SUBSET_PAIRS) and b < a for a, b in zip(sizes, sizes[1:]))
+    assert sizes[0] == pairs.shape[0] and sizes[-1] <= 2 * hyperopt._SUBSET_PAIRS
+    assert all(b <= max(a // 4 + 1, hyperopt._SUBSET_PAIRS) and b < a for a, b in zip(sizes, sizes[1:]))
     global_rows = {tuple(r) for r in pairs.tolist()}
     for level_pairs, points in levels[1:]:
         assert np.all(np.diff(points) > 0)
         assert {tuple(r) for r in points[level_pairs].tolist()} <= global_rows
-    assert len(_subset_levels(pairs[: 2 * preference._SUBSET_PAIRS], 900)) == 1
+    assert len(_subset_levels(pairs[: 2 * hyperopt._SUBSET_PAIRS], 900)) == 1
 
 
 def test_coarse_to_fine_search_reaches_an_optimum_of_the_full_evidence(monkeypatch):
     X, pairs = _oracle_data(np.random.default_rng(12), n=500, m=600)
-    fast = GPPreference().fit(X, pairs)
+    fast = _gp().fit(X, pairs)
     assert fast.fit_info_["n_evals_subset"] > 0 and fast.fit_info_["n_evals"] <= 10
     _, grad = fast.log_evidence(eval_gradient=True)
     lo, hi = fast.kernel_.bounds.T
     interior = (fast.kernel_.theta > lo + 1e-3) & (fast.kernel_.theta < hi - 1e-3)
     assert interior.any() and np.all(np.abs(grad[interior]) < 0.05)
-    monkeypatch.setattr(preference, "_SUBSET_PAIRS", 10_000)  # one level: optimise on all pairs
-    plain = GPPreference().fit(X, pairs)
+    monkeypatch.setattr(hyperopt, "_SUBSET_PAIRS", 10_000)  # one level: optimise on all pairs
+    plain = _gp().fit(X, pairs)
     assert plain.fit_info_["n_evals_subset"] == 0
     # (this evidence has two local optima; the coarse-to-fine search found the better one)
     assert fast.fit_info_["log_evidence"] >= plain.fit_info_["log_evidence"] - 1e-3
@@ -475,8 +484,8 @@ def test_hyperprior_density_gradient_and_map_fit():
     assert log_p == pytest.approx(want)
 
     X, pairs = _oracle_data(np.random.default_rng(3), n=40, m=50)
-    plain = GPPreference().fit(X, pairs)
-    strong = GPPreference(hyperprior={"lengthscale": (400.0, 400.0)}).fit(X, pairs)  # mode ~1, sd ~5%
+    plain = _gp().fit(X, pairs)
+    strong = _gp(hyperprior={"lengthscale": (400.0, 400.0)}).fit(X, pairs)  # mode ~1, sd ~5%
     np.testing.assert_allclose(np.exp(strong.kernel_.theta[1:]), 1.0, atol=0.15)
     assert np.max(np.abs(plain.kernel_.theta[1:])) > 0.5  # the evidence alone goes elsewhere
     assert strong.fit_info_["log_evidence"] < plain.fit_info_["log_evidence"]
@@ -484,7 +493,7 @@ def test_hyperprior_density_gradient_and_map_fit():
     assert clone.hyperprior == strong.hyperprior
     for bad in [{"noise": (1.0, 1.0)}, {"lengthscale": (1.0, -1.0)}, {"lengthscale": 3.0}, {}]:
         with pytest.raises(ConfigError):
-            GPPreference(hyperprior=bad)
+            _gp(hyperprior=bad)
 
 
 def _linear_preferences(seed=3, n=60, m=80):
@@ -500,19 +509,19 @@ def _linear_preferences(seed=3, n=60, m=80):
 def test_map_ii_objective_gradient_with_the_weak_prior_matches_finite_differences():
     """-log Z - log p(theta) and its gradient, as the optimiser sees them, against central differences."""
     X, pairs = _linear_preferences()
-    model = GPPreference(hyperprior={"lengthscale": preference.WEAK_LENGTHSCALE_PRIOR})
+    model = _gp(hyperprior={"lengthscale": preference.WEAK_LENGTHSCALE_PRIOR})
     kernel = kernel_from_spec("se", 2)
     Z = (X - X.mean(0)) / X.std(0)
     x = np.array([1.2, 0.4, 0.9])
 
     def objective(theta):  # a fresh objective each time: no warm start between the evaluations
-        return preference._Evidence(model, kernel, Z, pairs, None)(np.asarray(theta, float))
+        return _Evidence(model, kernel, Z, pairs, None)(np.asarray(theta, float))
 
     value, grad = objective(x)
     h = 1e-5
     fd = [(objective(x + h * e)[0] - objective(x - h * e)[0]) / (2 * h) for e in np.eye(3)]
     np.testing.assert_allclose(grad, fd, rtol=1e-5, atol=1e-6)
-    plain_value, _ = preference._Evidence(GPPreference(), kernel, Z, pairs, None)(x)
+    plain_value, _ = _Evidence(_gp(), kernel, Z, pairs, None)(x)
     log_p, _ = preference.hyperprior_log_density({"lengthscale": (2.0, 0.5)}, kernel.hyperparameter_names, x)
     assert value == pytest.approx(plain_value - log_p, rel=1e-10)
 
@@ -523,8 +532,8 @@ def test_weak_prior_shortens_the_lengthscales_of_a_linear_utility_and_is_set_by_
     from prefgrasp_core.components.reward_models import GPPreferenceConfig, GPPreferenceModel
 
     X, pairs = _linear_preferences()
-    plain = GPPreference().fit(X, pairs)
-    weak = GPPreference(hyperprior={"lengthscale": preference.WEAK_LENGTHSCALE_PRIOR}).fit(X, pairs)
+    plain = _gp().fit(X, pairs)
+    weak = _gp(hyperprior={"lengthscale": preference.WEAK_LENGTHSCALE_PRIOR}).fit(X, pairs)
     # the plain evidence drifts towards the linear limit (long lengthscales); the prior pulls them back
     assert np.max(weak.kernel_.theta[1:]) < np.max(plain.kernel_.theta[1:]) - 0.2
     assert weak.fit_info_["log_evidence"] < plain.fit_info_["log_evidence"]  # MAP-II gives up some evidence
@@ -535,3 +544,21 @@ def test_weak_prior_shortens_the_lengthscales_of_a_linear_utility_and_is_set_by_
     assert GPPreferenceModel(2).model.hyperprior is None  # the default is the thesis's plain evidence
     with pytest.raises(pydantic.ValidationError, match="greater than 0"):
         GPPreferenceConfig(lengthscale_prior=(2.0, -0.5))
+
+
+def test_settings_are_keyword_only_and_required():
+    with pytest.raises(TypeError):
+        GPPreference(None, noise=1.0, fit_noise=False, n_restarts=0, standardize_x=True, hyperprior=None)
+    with pytest.raises(TypeError):
+        GPPreference(kernel=None)  # the outcome-model config passes noise, fit_noise, n_restarts, ...
+    model = GPPreference(kernel=None, noise=0.5, fit_noise=False, n_restarts=0, standardize_x=False, hyperprior=None)
+    assert (model.noise, model.n_restarts, model.standardize_x) == (0.5, 0, False)
+
+
+def test_laplace_modules_keep_the_old_import_path():
+    from prefgrasp_core.gp import evidence, laplace, laplace_state, probit
+
+    assert preference.laplace_posterior is laplace.laplace_posterior
+    assert preference.LaplaceState is laplace_state.LaplaceState
+    assert preference.laplace_evidence_gradient is evidence.laplace_evidence_gradient
+    assert preference.predictive_preference is probit.predictive_preference

@@ -11,7 +11,22 @@ from scipy.stats import multivariate_normal
 
 from prefgrasp_core.errors import InvalidData, ModelFittingError
 from prefgrasp_core.gp.kernels import OptionKernel, SquaredExponential, additive_se
+from prefgrasp_core.components.reward_models import GPRegressionConfig
 from prefgrasp_core.gp.regression import GPRegression
+
+
+def _gp(kernel=None, **settings) -> GPRegression:
+    """A GPRegression with the parameter-model config's settings (the numerics layer has no defaults for them)."""
+    config = GPRegressionConfig()
+    base = dict(noise_variance=config.noise_variance, n_restarts=config.n_restarts)
+    return GPRegression(kernel=kernel, **{**base, **settings})
+
+
+def test_settings_are_keyword_only_and_required():
+    with pytest.raises(TypeError):
+        GPRegression(SquaredExponential(1.0, 1.0, input_dim=1), noise_variance=0.1, n_restarts=0)  # kernel by position
+    with pytest.raises(TypeError):
+        GPRegression(kernel=None)  # noise_variance and n_restarts come from the config model
 
 
 def _sine_data(n=40, noise_std=0.1, seed=0):
@@ -31,7 +46,7 @@ def test_prediction_equals_closed_form_raw_units():
     y = np.array([0.3, -0.2, 1.1, 0.7])
     Xs = np.array([[0.2, 0.1], [3.0, 3.0]])
     ls, var, noise = np.array([0.8, 1.5]), 1.3, 0.05
-    gp = GPRegression(
+    gp = _gp(
         SquaredExponential(ls, var), noise_variance=noise, optimize=False, normalize_y=False, standardize_x=False
     ).fit(X, y)
     Ky = _se_matrix(X, X, ls, var) + noise * np.eye(4)
@@ -51,7 +66,7 @@ def test_prediction_equals_closed_form_with_normalisation():
     y = 10.0 + 3.0 * rng.normal(size=6)
     Xs = rng.normal(loc=5.0, size=(3, 2))
     ls, var, noise = np.array([0.9, 1.2]), 0.8, 0.1
-    gp = GPRegression(SquaredExponential(ls, var), noise_variance=noise, optimize=False).fit(X, y)
+    gp = _gp(SquaredExponential(ls, var), noise_variance=noise, optimize=False).fit(X, y)
     mu, sd = X.mean(axis=0), X.std(axis=0)
     Z, Zs = (X - mu) / sd, (Xs - mu) / sd
     t = (y - y.mean()) / y.std()
@@ -64,7 +79,7 @@ def test_prediction_equals_closed_form_with_normalisation():
 
 def test_log_marginal_likelihood_equals_gaussian_log_density():
     X, y = _sine_data(n=12)
-    gp = GPRegression(SquaredExponential(0.7, 1.1, ard=False), noise_variance=0.2, optimize=False).fit(X, y)
+    gp = _gp(SquaredExponential(0.7, 1.1, ard=False), noise_variance=0.2, optimize=False).fit(X, y)
     Z = (X - X.mean()) / X.std()
     t = (y - y.mean()) / y.std()
     cov = _se_matrix(Z, Z, 0.7, 1.1) + 0.2 * np.eye(12)
@@ -82,7 +97,7 @@ def test_lml_gradient_matches_finite_differences(kernel):
     X = rng.normal(size=(15, 2))
     X[:, 0] = rng.integers(0, 2, size=15)
     y = np.sin(2 * X[:, 1]) + X[:, 0] + 0.1 * rng.normal(size=15)
-    gp = GPRegression(kernel, noise_variance=0.3, optimize=False, standardize_x=False).fit(X, y)
+    gp = _gp(kernel, noise_variance=0.3, optimize=False, standardize_x=False).fit(X, y)
     theta = gp.theta_ + 0.1
     _, grad = gp.log_marginal_likelihood(theta, eval_gradient=True)
     h = 1e-6
@@ -98,7 +113,7 @@ def test_lml_gradient_matches_finite_differences(kernel):
 def test_fit_recovers_noise_and_function_of_noisy_sine():
     noise_std = 0.1
     X, y = _sine_data(n=40, noise_std=noise_std)
-    gp = GPRegression().fit(X, y, rng=np.random.default_rng(0))
+    gp = _gp().fit(X, y, rng=np.random.default_rng(0))
     noise_y_units = gp.noise_variance_ * gp.y_std_**2
     assert noise_std**2 / 3 < noise_y_units < noise_std**2 * 3
     lengthscale_x_units = gp.kernel_.lengthscale[0] * gp.x_scaler_.scale_[0]
@@ -107,25 +122,25 @@ def test_fit_recovers_noise_and_function_of_noisy_sine():
     mean, var = gp.predict(grid)
     assert np.sqrt(np.mean((mean - np.sin(grid[:, 0])) ** 2)) < 0.1
     assert np.all(var >= 0) and np.all(var < 0.05)
-    assert gp.fit_info_["lml"] > GPRegression(optimize=False).fit(X, y).fit_info_["lml"]
+    assert gp.fit_info_["lml"] > _gp(optimize=False).fit(X, y).fit_info_["lml"]
 
 
 def test_seeded_restarts_give_identical_fits():
     X, y = _sine_data(n=25, seed=3)
-    a = GPRegression(n_restarts=3).fit(X, y, rng=np.random.default_rng(11))
-    b = GPRegression(n_restarts=3).fit(X, y, rng=np.random.default_rng(11))
+    a = _gp(n_restarts=3).fit(X, y, rng=np.random.default_rng(11))
+    b = _gp(n_restarts=3).fit(X, y, rng=np.random.default_rng(11))
     np.testing.assert_array_equal(a.theta_, b.theta_)
     grid = np.linspace(0, 10, 7)[:, None]
     np.testing.assert_array_equal(a.predict(grid)[0], b.predict(grid)[0])
     assert a.fit_info_["restarts"] == 3
-    no_restarts = GPRegression().fit(X, y)
+    no_restarts = _gp().fit(X, y)
     assert no_restarts.fit_info_["restarts"] == 0
     assert a.fit_info_["lml"] >= no_restarts.fit_info_["lml"] - 1e-9
 
 
 def test_refit_warm_starts_from_previous_hyperparameters():
     X, y = _sine_data(n=25, seed=4)
-    gp = GPRegression().fit(X, y)
+    gp = _gp().fit(X, y)
     fitted = gp.theta_
     assert not np.allclose(fitted, np.append(SquaredExponential(1.0, 1.0, input_dim=1).theta, np.log(0.1)))
     gp.optimize = False
@@ -135,7 +150,7 @@ def test_refit_warm_starts_from_previous_hyperparameters():
 
 
 def test_invalid_data_is_refused():
-    gp = GPRegression()
+    gp = _gp()
     X, y = _sine_data(n=5)
     with pytest.raises(InvalidData, match="X"):
         gp.fit(np.vstack([X[:4], [[np.nan]]]), y)
@@ -155,7 +170,7 @@ def test_invalid_data_is_refused():
 
 
 def test_single_point_is_allowed_without_optimisation():
-    gp = GPRegression().fit(np.array([[1.0, 2.0]]), np.array([0.7]))
+    gp = _gp().fit(np.array([[1.0, 2.0]]), np.array([0.7]))
     assert gp.n_train == 1 and gp.fit_info_["n_iter"] == 0
     mean, var = gp.predict(np.array([[1.0, 2.0], [50.0, 50.0]]))
     assert np.all(np.isfinite(mean)) and np.all(var >= 0)
@@ -168,7 +183,7 @@ def test_failed_optimisation_falls_back_to_start(monkeypatch):
 
     monkeypatch.setattr(scipy.optimize, "minimize", broken)
     X, y = _sine_data(n=10)
-    gp = GPRegression(SquaredExponential(1.0, 1.0, input_dim=1), noise_variance=0.2)
+    gp = _gp(SquaredExponential(1.0, 1.0, input_dim=1), noise_variance=0.2)
     gp.fit(X, y, rng=np.random.default_rng(0))
     assert "failed" in gp.fit_info_["warning"] and gp.fit_info_["converged"] is False
     np.testing.assert_allclose(gp.theta_, [0.0, 0.0, np.log(0.2)])
@@ -178,29 +193,29 @@ def test_failed_optimisation_falls_back_to_start(monkeypatch):
 
 def test_json_round_trip_gives_identical_predictions():
     X, y = _sine_data(n=20, seed=5)
-    gp = GPRegression(additive_se(1)).fit(X, y, rng=np.random.default_rng(1))
+    gp = _gp(additive_se(1)).fit(X, y, rng=np.random.default_rng(1))
     restored = GPRegression.from_dict(json.loads(json.dumps(gp.to_dict())))
     grid = np.linspace(-1, 11, 9)[:, None]
     for a, b in zip(gp.predict(grid, return_cov=True), restored.predict(grid, return_cov=True)):
         np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(gp.theta_, restored.theta_)
-    unfitted = GPRegression.from_dict(json.loads(json.dumps(GPRegression().to_dict())))
+    unfitted = GPRegression.from_dict(json.loads(json.dumps(_gp().to_dict())))
     assert not unfitted.is_fitted
 
 
 def test_predict_before_fit_returns_prior():
-    mean, var = GPRegression(SquaredExponential(1.0, 2.5, input_dim=2)).predict(np.zeros((3, 2)))
+    mean, var = _gp(SquaredExponential(1.0, 2.5, input_dim=2)).predict(np.zeros((3, 2)))
     np.testing.assert_array_equal(mean, 0.0)
     np.testing.assert_allclose(var, 2.5)
-    mean, cov = GPRegression().predict(np.array([[0.0], [1.0]]), return_cov=True)
+    mean, cov = _gp().predict(np.array([[0.0], [1.0]]), return_cov=True)
     np.testing.assert_allclose(cov, [[1.0, np.exp(-0.5)], [np.exp(-0.5), 1.0]])
     with pytest.raises(ModelFittingError, match="fit"):
-        GPRegression().log_marginal_likelihood()
+        _gp().log_marginal_likelihood()
 
 
 def test_variance_is_latent_and_reverts_to_prior_far_away():
     X, y = _sine_data(n=20)
-    gp = GPRegression(SquaredExponential(1.0, 1.0, input_dim=1), noise_variance=0.5, optimize=False).fit(X, y)
+    gp = _gp(SquaredExponential(1.0, 1.0, input_dim=1), noise_variance=0.5, optimize=False).fit(X, y)
     _, var = gp.predict(np.array([[1e3]]))
     assert var[0] == pytest.approx(1.0 * gp.y_std_**2, rel=1e-9)  # prior variance, no noise term
 
@@ -209,7 +224,7 @@ def test_option_kernel_keeps_options_independent():
     X = np.array([[0.0, 0.0], [0.0, 1.0], [0.0, 2.0]])
     y = np.array([5.0, 6.0, 7.0])
     kernel = OptionKernel(0) * SquaredExponential(1.0, ard=False, active_dims=[1])
-    gp = GPRegression(kernel, optimize=False, normalize_y=False, standardize_x=False).fit(X, y)
+    gp = _gp(kernel, optimize=False, normalize_y=False, standardize_x=False).fit(X, y)
     mean, var = gp.predict(np.array([[0.0, 1.0], [1.0, 1.0]]))
     assert mean[0] > 4.0
     assert mean[1] == 0.0 and var[1] == pytest.approx(1.0)  # untouched option stays at its prior

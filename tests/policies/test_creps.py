@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import scipy.stats
 
+from prefgrasp_core.components.lower import CREPSConfig
 from prefgrasp_core.errors import ConfigError, InvalidData
 from prefgrasp_core.policies.creps import (
     ContextualREPS,
@@ -21,8 +22,23 @@ from prefgrasp_core.policies.creps import (
 from prefgrasp_core.policies.features import RBFContextFeatures
 
 
+_CONFIG = CREPSConfig()
+
+
+def _reps(mean, cov, features, **settings) -> ContextualREPS:
+    """A ContextualREPS with the lower-policy config's settings (the numerics layer has no defaults for them)."""
+    base = dict(epsilon=_CONFIG.epsilon, cecer_alpha=_CONFIG.cecer_alpha, ridge=_CONFIG.ridge,
+                mean_prior=_CONFIG.mean_prior, free_bias=_CONFIG.free_bias)
+    return ContextualREPS(mean, cov, features, **{**base, **settings})
+
+
+def _rbf(centres, **settings) -> RBFContextFeatures:
+    """RBF features with the lower-policy config's variance and a bias, as the policy builds them."""
+    return RBFContextFeatures(centres, **{"variance": _CONFIG.variance, "bias": True, **settings})
+
+
 def _features(M: int = 5, bandwidth: float = 1.0) -> RBFContextFeatures:
-    return RBFContextFeatures(np.linspace(-1.0, 1.0, M)[:, None], bandwidth=bandwidth, scale=[1.0])
+    return _rbf(np.linspace(-1.0, 1.0, M)[:, None], bandwidth=bandwidth, scale=[1.0])
 
 
 def _optimum(S: np.ndarray) -> np.ndarray:
@@ -43,7 +59,7 @@ def _batch(seed: int = 0, n: int = 40):
 # ---------------------------------------------------------------------------- features
 def test_rbf_features_closed_form_and_bias():
     centres = np.array([[0.0, 0.0], [1.0, 2.0]])
-    f = RBFContextFeatures(centres, bandwidth=0.5, variance=2.0, scale=[1.0, 2.0])
+    f = _rbf(centres, bandwidth=0.5, variance=2.0, scale=[1.0, 2.0])
     S = np.array([[0.0, 0.0], [1.0, 0.0]])
     Phi = f(S)
     assert Phi.shape == (2, 3) and f.n_features == 3
@@ -53,24 +69,24 @@ def test_rbf_features_closed_form_and_bias():
         [[2.0, 2.0 * math.exp(-0.5 * (1 + 1) / 0.25)], [2.0 * math.exp(-0.5 / 0.25), 2.0 * math.exp(-0.5 / 0.25)]]
     )
     np.testing.assert_allclose(Phi[:, 1:], expected, rtol=1e-12)
-    no_bias = RBFContextFeatures(centres, bandwidth=0.5, variance=2.0, bias=False, scale=[1.0, 2.0])
+    no_bias = _rbf(centres, bandwidth=0.5, variance=2.0, bias=False, scale=[1.0, 2.0])
     np.testing.assert_allclose(no_bias(S), Phi[:, 1:])
     # scaling the inputs together with `scale` leaves the features unchanged
-    f10 = RBFContextFeatures(centres * [1.0, 10.0], bandwidth=0.5, variance=2.0, scale=[1.0, 20.0])
+    f10 = _rbf(centres * [1.0, 10.0], bandwidth=0.5, variance=2.0, scale=[1.0, 20.0])
     np.testing.assert_allclose(f10(S * [1.0, 10.0]), Phi, rtol=1e-12)
 
 
 def test_rbf_from_contexts_subset_scale_and_round_trip():
     rng = np.random.default_rng(3)
     S = np.column_stack([rng.uniform(0, 10, 30), np.full(30, 4.0)])
-    f = RBFContextFeatures.from_contexts(S, 8, bandwidth=0.7, rng=np.random.default_rng(1))
+    f = RBFContextFeatures.from_contexts(S, n_centres=8, bandwidth=0.7, rng=np.random.default_rng(1), variance=1.0, bias=True)
     rows = {tuple(r) for r in S}
     assert all(tuple(c) in rows for c in f.centres)
     assert len({tuple(c) for c in f.centres}) == 8  # without replacement
     np.testing.assert_allclose(f.scale, [S[:, 0].std(), 1.0])
-    f_again = RBFContextFeatures.from_contexts(S, 8, bandwidth=0.7, rng=np.random.default_rng(1))
+    f_again = RBFContextFeatures.from_contexts(S, n_centres=8, bandwidth=0.7, rng=np.random.default_rng(1), variance=1.0, bias=True)
     np.testing.assert_array_equal(f.centres, f_again.centres)
-    small = RBFContextFeatures.from_contexts(S[:3], 5, bandwidth=0.7, rng=rng)
+    small = RBFContextFeatures.from_contexts(S[:3], n_centres=5, bandwidth=0.7, rng=rng, variance=1.0, bias=True)
     assert small.n_centres == 5  # with replacement only because 3 < 5
     g = RBFContextFeatures.from_dict(json.loads(json.dumps(f.to_dict())))
     np.testing.assert_array_equal(g(S), f(S))
@@ -87,7 +103,7 @@ def test_rbf_refuses_bad_input():
 # ---------------------------------------------------------------------------- (a) convergence
 def test_reps_converges_on_quadratic_contextual_bandit():
     rng = np.random.default_rng(0)
-    policy = ContextualREPS(np.zeros(2), 4.0 * np.eye(2), _features(), epsilon=0.5, cecer_alpha=0.02)
+    policy = _reps(np.zeros(2), 4.0 * np.eye(2), _features(), epsilon=0.5, cecer_alpha=0.02)
     S_test = np.linspace(-1.0, 1.0, 21)[:, None]
 
     def error() -> float:
@@ -113,7 +129,7 @@ def test_kl_of_weights_is_bounded_and_grows_with_epsilon():
     S, W, R = _batch(1)
     kls, etas = [], []
     for eps in (0.1, 0.3, 1.0, 2.0):
-        policy = ContextualREPS(np.zeros(2), np.eye(2), _features(), epsilon=eps)
+        policy = _reps(np.zeros(2), np.eye(2), _features(), epsilon=eps)
         info = policy.update(S, W, R)
         assert info.kl <= eps + 1e-6
         assert info.kl == pytest.approx(eps, abs=1e-4)  # the bound is active at the optimum
@@ -158,7 +174,7 @@ def test_dual_gradient_matches_finite_differences():
 def test_equal_rewards_give_ols_mean_and_unbiased_residual_covariance():
     S, W, _ = _batch(4)
     feats = _features()
-    policy = ContextualREPS(np.zeros(2), np.eye(2), feats, cecer_alpha=None, ridge=0.0)
+    policy = _reps(np.zeros(2), np.eye(2), feats, cecer_alpha=None, ridge=0.0)
     info = policy.update(S, W, np.full(S.shape[0], 3.0))
     Phi = feats(S)
     w_ols = np.linalg.lstsq(Phi, W, rcond=None)[0]
@@ -186,7 +202,7 @@ def test_weighted_fit_matches_explicit_sums():
 # ---------------------------------------------------------------------------- (e) CECER
 def test_cecer_reduces_entropy_by_alpha_times_n_eff():
     S, W, R = _batch(6)
-    policy = ContextualREPS(np.zeros(2), 25.0 * np.eye(2), _features(), epsilon=1.0, cecer_alpha=0.01)
+    policy = _reps(np.zeros(2), 25.0 * np.eye(2), _features(), epsilon=1.0, cecer_alpha=0.01)
     info = policy.update(S, W, R)
     assert 0.0 < info.cecer_lambda < 1.0
     assert info.entropy_before - info.entropy_after == pytest.approx(0.01 * info.n_eff, abs=1e-9)
@@ -209,12 +225,12 @@ def test_cecer_lambda_known_answers():
 def test_cecer_alpha_zero_keeps_covariance_and_none_gives_weighted_ml():
     S, W, R = _batch(7)
     cov0 = np.array([[1.5, 0.2], [0.2, 0.8]])
-    keep = ContextualREPS(np.zeros(2), cov0, _features(), cecer_alpha=0.0)
+    keep = _reps(np.zeros(2), cov0, _features(), cecer_alpha=0.0)
     info = keep.update(S, W, R)
     assert info.cecer_lambda == 1.0
     np.testing.assert_allclose(keep.cov, cov0, atol=1e-14)
 
-    ml = ContextualREPS(np.zeros(2), cov0, _features(), cecer_alpha=None)
+    ml = _reps(np.zeros(2), cov0, _features(), cecer_alpha=None)
     info = ml.update(S, W, R)
     assert info.cecer_lambda is None
     feats = _features()
@@ -227,7 +243,7 @@ def test_cecer_alpha_zero_keeps_covariance_and_none_gives_weighted_ml():
 # ---------------------------------------------------------------------------- (f) sampling, IO, validation
 def test_sampling_is_seeded_and_matches_the_gaussian():
     cov = np.array([[1.0, 0.4], [0.4, 0.5]])
-    policy = ContextualREPS(np.array([1.0, -2.0]), cov, _features())
+    policy = _reps(np.array([1.0, -2.0]), cov, _features())
     S = np.zeros((20000, 1))
     a = policy.sample(S, np.random.default_rng(11))
     np.testing.assert_array_equal(a, policy.sample(S, np.random.default_rng(11)))
@@ -242,7 +258,7 @@ def test_sampling_is_seeded_and_matches_the_gaussian():
 
 def test_to_dict_round_trip():
     S, W, R = _batch(8)
-    policy = ContextualREPS(np.zeros(2), np.eye(2), _features(), bounds=[[-3, 3], [-3, 3]])
+    policy = _reps(np.zeros(2), np.eye(2), _features(), bounds=[[-3, 3], [-3, 3]])
     policy.update(S, W, R)
     clone = ContextualREPS.from_dict(json.loads(json.dumps(policy.to_dict())))
     np.testing.assert_array_equal(clone.w, policy.w)
@@ -259,14 +275,14 @@ def test_update_refuses_nan(which):
     data = dict(zip("SWR", _batch(9)))
     data[which] = data[which].copy()
     data[which].flat[3] = np.nan
-    policy = ContextualREPS(np.zeros(2), np.eye(2), _features())
+    policy = _reps(np.zeros(2), np.eye(2), _features())
     with pytest.raises(InvalidData, match=which):
         policy.update(data["S"], data["W"], data["R"])
 
 
 def test_update_refuses_mismatched_or_too_few_samples():
     S, W, R = _batch(10)
-    policy = ContextualREPS(np.zeros(2), np.eye(2), _features())
+    policy = _reps(np.zeros(2), np.eye(2), _features())
     with pytest.raises(InvalidData, match="same number"):
         policy.update(S, W[:-1], R)
     with pytest.raises(InvalidData, match="at least 2"):
@@ -277,7 +293,7 @@ def test_extreme_rewards_keep_covariance_positive_definite():
     S, W, _ = _batch(11)
     R = np.zeros(S.shape[0])
     R[0] = 1e9
-    policy = ContextualREPS(np.zeros(2), np.eye(2), _features(), epsilon=5.0, cecer_alpha=None)
+    policy = _reps(np.zeros(2), np.eye(2), _features(), epsilon=5.0, cecer_alpha=None)
     info = policy.update(S, W, R)
     assert np.all(np.isfinite(policy.cov)) and np.all(np.isfinite(policy.w))
     assert np.linalg.eigvalsh(policy.cov).min() >= policy.min_eigenvalue * (1 - 1e-9)
@@ -286,10 +302,10 @@ def test_extreme_rewards_keep_covariance_positive_definite():
 
 def test_initial_mean_is_constant_with_bias_and_fitted_at_centres_without():
     S = np.linspace(-1.5, 1.5, 7)[:, None]
-    policy = ContextualREPS(np.array([0.5, -1.0]), np.eye(2), _features())
+    policy = _reps(np.array([0.5, -1.0]), np.eye(2), _features())
     np.testing.assert_allclose(policy.mean_action(S), [[0.5, -1.0]] * 7, atol=1e-15)
-    feats = RBFContextFeatures(np.linspace(-1.0, 1.0, 5)[:, None], bandwidth=0.3, bias=False)
-    no_bias = ContextualREPS(np.array([0.5, -1.0]), np.eye(2), feats)
+    feats = _rbf(np.linspace(-1.0, 1.0, 5)[:, None], bandwidth=0.3, bias=False)
+    no_bias = _reps(np.array([0.5, -1.0]), np.eye(2), feats)
     np.testing.assert_allclose(no_bias.mean_action(feats.centres), [[0.5, -1.0]] * 5, atol=1e-4)
 
 
@@ -300,14 +316,14 @@ def test_free_bias_keeps_a_constant_mean_far_from_the_centres():
     # demonstrations on two objects: two tight clusters of contexts, two RBF centres in each
     S = np.vstack([np.zeros((6, 3)), np.full((6, 3), 10.0)]) + 1e-4 * rng.normal(size=(12, 3))
     W = np.tile([0.2, -0.1], (12, 1))
-    feats = RBFContextFeatures(S[[0, 1, 6, 7]], bandwidth=1.0, bias=True)
+    feats = _rbf(S[[0, 1, 6, 7]], bandwidth=1.0, bias=True)
     far = np.full((1, 3), 5.0)  # a third object, between the two
     w_pen, _ = weighted_linear_gaussian_fit(feats(S), W, np.ones(12), ridge=1e-6)
     w_free, _ = weighted_linear_gaussian_fit(feats(S), W, np.ones(12), ridge=1e-6, free_columns=1)
     assert np.allclose(feats(S) @ w_free, W, atol=1e-6) and np.allclose(feats(far) @ w_free, W[:1], atol=1e-6)
     assert np.allclose(feats(S) @ w_pen, W, atol=1e-4)  # both fit the demonstrations...
     assert np.allclose(feats(far) @ w_pen, 0.5 * W[:1], atol=0.01)  # ...but the penalised one halves the mean
-    policy = ContextualREPS(np.zeros(2), 0.1 * np.eye(2), feats, free_bias=True)
+    policy = _reps(np.zeros(2), 0.1 * np.eye(2), feats, free_bias=True)
     policy.update(S, W + 0.01 * rng.normal(size=W.shape), rng.normal(size=12))
     assert np.allclose(policy.mean_action(far), [[0.2, -0.1]], atol=0.02)
     assert ContextualREPS.from_dict(policy.to_dict()).free_bias
@@ -345,13 +361,13 @@ def test_mean_prior_keeps_the_policy_where_the_samples_say_nothing():
     extrapolation of those samples; with it the mean there stays near the current policy, while in the sampled
     region both fits follow the samples."""
     rng = np.random.default_rng(5)
-    feats = RBFContextFeatures(np.array([[-1.0], [0.0], [1.0]]), bandwidth=0.5, scale=[1.0])
+    feats = _rbf(np.array([[-1.0], [0.0], [1.0]]), bandwidth=0.5, scale=[1.0])
     S = rng.uniform(-1.0, -0.5, (40, 1))
     target = np.hstack([3.0 + 4.0 * S, -S])  # the good motions change steeply with the context
     W = target + 0.1 * rng.normal(size=(40, 2))
     R = -np.sum((W - target) ** 2, axis=1)
-    plain = ContextualREPS(np.zeros(2), np.eye(2), feats, epsilon=1.0, cecer_alpha=None)
-    prior = ContextualREPS(np.zeros(2), np.eye(2), feats, epsilon=1.0, cecer_alpha=None, mean_prior=1.0)
+    plain = _reps(np.zeros(2), np.eye(2), feats, epsilon=1.0, cecer_alpha=None)
+    prior = _reps(np.zeros(2), np.eye(2), feats, epsilon=1.0, cecer_alpha=None, mean_prior=1.0)
     info = plain.update(S, W, R)
     prior.update(S, W, R)
     inside, outside = np.array([[-0.75]]), np.array([[1.0]])
@@ -364,14 +380,24 @@ def test_mean_prior_keeps_the_policy_where_the_samples_say_nothing():
     assert clone.mean_prior == 1.0
     np.testing.assert_array_equal(clone.mean_action(outside), prior.mean_action(outside))
     with pytest.raises(ConfigError):
-        ContextualREPS(np.zeros(2), np.eye(2), feats, mean_prior=-1.0)
+        _reps(np.zeros(2), np.eye(2), feats, mean_prior=-1.0)
 
 
 def test_mean_prior_zero_is_the_thesis_update():
     S, W, R = _batch(seed=6)
-    a = ContextualREPS(np.zeros(2), np.eye(2), _features(), epsilon=0.5)
-    b = ContextualREPS(np.zeros(2), np.eye(2), _features(), epsilon=0.5, mean_prior=0.0)
+    a = _reps(np.zeros(2), np.eye(2), _features(), epsilon=0.5)
+    b = _reps(np.zeros(2), np.eye(2), _features(), epsilon=0.5, mean_prior=0.0)
     a.update(S, W, R)
     b.update(S, W, R)
     np.testing.assert_array_equal(a.w, b.w)
     np.testing.assert_array_equal(a.cov, b.cov)
+
+
+def test_settings_are_keyword_only_and_required():
+    feats = _features()
+    with pytest.raises(TypeError):
+        ContextualREPS(np.zeros(2), np.eye(2), feats, 1.0, 0.02, 1e-6, 0.0, False)  # settings by position
+    with pytest.raises(TypeError):
+        ContextualREPS(np.zeros(2), np.eye(2), feats)  # epsilon, cecer_alpha, ... come from the config model
+    with pytest.raises(TypeError):
+        RBFContextFeatures(np.zeros((2, 1)), bandwidth=1.0)  # variance and bias too
