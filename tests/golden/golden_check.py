@@ -5,6 +5,10 @@
     python tests/golden/golden_check.py --case ball_throw
     python tests/golden/golden_check.py --update        # re-record (only for a change that is meant to alter results)
 
+Floating-point results depend on the CPU and the BLAS build, so the recordings are bit-exact only on the kind of
+machine that made them (``machine.json``: CPU model, BLAS kernels, numpy and scipy versions); elsewhere the test is
+skipped and the script warns. Re-record on a new machine at a commit whose behaviour is the reference.
+
 Wall-clock fields (``time`` of every event, timings inside ``info``) are dropped before comparing; everything else —
 contexts, omegas, outcomes, questions, answers, model and policy updates, evaluations — is compared exactly.
 """
@@ -61,6 +65,38 @@ def run_case(name: str, workdir: Path) -> list[dict]:
     return [_canonical(e) for e in events] + [{"type": "summary.json", "summary": _canonical(summary)}]
 
 
+def fingerprint() -> dict:
+    """What bit-exact floating-point results depend on: CPU, BLAS kernels, numpy and scipy."""
+    import platform
+
+    import numpy
+    import scipy
+    import scipy.linalg  # noqa: F401  (loads scipy's BLAS so that it is listed)
+    from threadpoolctl import threadpool_info
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    blas = sorted({f"{i.get('internal_api')} {i.get('version')} {i.get('architecture')}" for i in threadpool_info()})
+    return {"machine": platform.machine(), "cpu": cpu, "blas": blas, "numpy": numpy.__version__,
+            "scipy": scipy.__version__}
+
+
+def same_machine() -> tuple[bool, str]:
+    """Whether this machine is of the kind that recorded the golden files (and, if not, how it differs)."""
+    path = HERE / "machine.json"
+    if not path.exists():
+        return False, "no machine.json beside the golden files"
+    want, have = json.loads(path.read_text()), fingerprint()
+    diff = {k: (want.get(k), have.get(k)) for k in set(want) | set(have) if want.get(k) != have.get(k)}
+    return not diff, "" if not diff else f"recorded on {want}, this machine differs in {diff}"
+
+
 def _path(name: str) -> Path:
     return HERE / f"{name}.jsonl.gz"
 
@@ -87,6 +123,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--update", action="store_true", help="re-record the golden files")
     args = ap.parse_args(argv)
     failed = 0
+    if args.update:
+        (HERE / "machine.json").write_text(json.dumps(fingerprint(), indent=1) + "\n")
+    else:
+        same, why = same_machine()
+        if not same:
+            print(f"warning: results are bit-exact only on the recording machine: {why}")
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.case or list(CASES):
             record = run_case(name, Path(tmp))

@@ -9,6 +9,9 @@ pytest.importorskip("prefgrasp_ballthrow")
 
 @pytest.mark.parametrize("case", sorted(golden_check.CASES))
 def test_reference_run_is_reproduced_bit_for_bit(case, tmp_path):
+    same, why = golden_check.same_machine()
+    if not same:
+        pytest.skip(f"golden records are bit-exact only on the machine kind that made them: {why}")
     if case.startswith("grasp"):
         pytest.importorskip("prefgrasp_grasping")
         pytest.importorskip("prefgrasp_sim_mujoco")
