@@ -55,7 +55,8 @@ class _LevelObjectives:
 
     def at(self, level: int, f_warm=None, a_warm=None) -> _Evidence:
         level_pairs, points = self.levels[level]
-        objective = _Evidence(self.model, self.kernel, self.Z if level == 0 else self.Z[points], level_pairs, f_warm, a_warm)
+        Z = self.Z if level == 0 else self.Z[points]
+        objective = _Evidence(self.model, self.kernel, Z, level_pairs, f_warm, a_warm)
         self.created.append((level, objective))
         return objective
 

@@ -53,7 +53,8 @@ _CHORD_START = 1e-2  # relative Newton decrement below which chord steps take ov
 _MAX_CHORD = 20
 _CHORD_RATE = 0.1  # chord steps stop unless each shrinks the decrement this much (else refactorising pays)
 
-#: Preferences (m, 2) of ``[winner, loser]`` rows into ``n`` points, as int64 (:func:`prefgrasp_core.validation.as_pairs`).
+#: Preferences (m, 2) of ``[winner, loser]`` rows into ``n`` points, as int64
+#: (:func:`prefgrasp_core.validation.as_pairs`; the old name, kept for callers).
 check_pairs = as_pairs
 
 

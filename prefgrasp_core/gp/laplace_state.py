@@ -32,7 +32,7 @@ class LaplaceState:
     Attributes:
         f: MAP latent values (n,). a: ``K^-1 f`` (n,), with ``f = K a``.
         pairs: preferences (m, 2). noise: ``sigma_n``.
-        z, log_cdf, r, h, dh: likelihood terms per preference at ``f`` (m,) (see module docs).
+        z, log_cdf, r, h, dh: likelihood terms per preference at ``f`` (m,) (:mod:`prefgrasp_core.gp.probit`).
         w: Hessian weights ``h / (2 sigma_n^2)`` (m,); sqrt_w: their square roots.
         gram: ``A K A^T`` (m, m). chol_B: lower Cholesky factor of ``B = I + L K L^T`` (m, m),
             zero above the diagonal, stored in Fortran order (LAPACK solves use it without a copy).

@@ -13,8 +13,8 @@ N samples (s_i, omega_i, R_i) drawn from the current policy q does:
        g(eta, v) = eta * eps + v^T phi_hat + eta * log (1/N) sum_i exp((R_i - V(s_i)) / eta),
 
    phi_hat = (1/N) sum_i phi_V(s_i), minimised over (log eta, v) by L-BFGS-B with the analytic
-   gradient (:func:`~prefgrasp_core.policies.reps_dual.reps_dual`). At the optimum the weights below have KL(d || uniform) = eps
-   (or less, if the bound cannot be reached) and match the observed feature mean.
+   gradient (:mod:`prefgrasp_core.policies.reps_dual`). At the optimum the weights below have
+   KL(d || uniform) = eps (or less, if the bound cannot be reached) and match the observed feature mean.
 2. Sample weights d_i proportional to exp((R_i - V(s_i)) / eta) (Eq. 2.23), normalised to sum 1.
 3. Weighted maximum likelihood mean weights (Eq. 3.14), w = (Phi^T D Phi + ridge I)^-1 Phi^T D Omega;
    with ``mean_prior = n0 > 0`` the MAP weights under a Gaussian prior centred on the current weights
@@ -23,6 +23,10 @@ N samples (s_i, omega_i, R_i) drawn from the current policy q does:
 5. CECER (Eq. 3.15-3.16): Sigma = lambda Sigma_q + (1 - lambda) Sigma_omega with lambda chosen so
    that the entropy (Eq. 2.14) drops by Delta H = alpha * N_eff, N_eff = 1 / sum_i d_i^2.
 6. Symmetrise Sigma and floor its eigenvalues so that it stays positive definite.
+
+Steps 1-2 are :mod:`prefgrasp_core.policies.reps_dual`, steps 3-4
+:mod:`prefgrasp_core.policies.linear_gaussian`, steps 5-6 :mod:`prefgrasp_core.policies.cecer`; this
+module holds the policy (:class:`ContextualREPS`) and re-exports their public functions.
 
 Deviations from the thesis, all deliberate:
 

@@ -79,12 +79,14 @@ def test_rbf_features_closed_form_and_bias():
 def test_rbf_from_contexts_subset_scale_and_round_trip():
     rng = np.random.default_rng(3)
     S = np.column_stack([rng.uniform(0, 10, 30), np.full(30, 4.0)])
-    f = RBFContextFeatures.from_contexts(S, n_centres=8, bandwidth=0.7, rng=np.random.default_rng(1), variance=1.0, bias=True)
+    f = RBFContextFeatures.from_contexts(S, n_centres=8, bandwidth=0.7, rng=np.random.default_rng(1),
+                                         variance=1.0, bias=True)
     rows = {tuple(r) for r in S}
     assert all(tuple(c) in rows for c in f.centres)
     assert len({tuple(c) for c in f.centres}) == 8  # without replacement
     np.testing.assert_allclose(f.scale, [S[:, 0].std(), 1.0])
-    f_again = RBFContextFeatures.from_contexts(S, n_centres=8, bandwidth=0.7, rng=np.random.default_rng(1), variance=1.0, bias=True)
+    f_again = RBFContextFeatures.from_contexts(S, n_centres=8, bandwidth=0.7, rng=np.random.default_rng(1),
+                                               variance=1.0, bias=True)
     np.testing.assert_array_equal(f.centres, f_again.centres)
     small = RBFContextFeatures.from_contexts(S[:3], n_centres=5, bandwidth=0.7, rng=rng, variance=1.0, bias=True)
     assert small.n_centres == 5  # with replacement only because 3 < 5
