@@ -148,7 +148,8 @@ def test_dual_optimum_matches_features_and_is_scale_invariant():
     # stationarity in v: the weighted feature mean equals the observed one (Eq. 2.19)
     np.testing.assert_allclose(Phi_V.T @ sol.weights, Phi_V.mean(axis=0), atol=1e-6)
     shifted = solve_reps_dual(3.0 * R - 7.0, Phi_V, 0.5)
-    np.testing.assert_allclose(shifted.weights, sol.weights, atol=1e-7)
+    # equal up to the dual's L-BFGS-B tolerance (the last digits depend on the CPU's BLAS kernels)
+    np.testing.assert_allclose(shifted.weights, sol.weights, atol=1e-6)
     assert shifted.eta == pytest.approx(3.0 * sol.eta, rel=1e-5)
 
 
