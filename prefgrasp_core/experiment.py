@@ -8,12 +8,15 @@ workers: every trial is a pure function of its config and seed.
 from __future__ import annotations
 
 import copy
+import json
 import math
 import multiprocessing as mp
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from functools import partial
+from types import ModuleType
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -76,8 +79,12 @@ class LocalExecutor:
             return results
 
 
-def run_trial(raw: dict[str, Any], trial: int, out: str, resume: bool = False, progress: bool = False) -> dict:
+def run_trial(raw: dict[str, Any], trial: int, out: str, resume: bool = False, progress: bool = False,
+              plugins: tuple[str, ...] = ()) -> dict:
     """Run (or resume) one trial into directory ``out``; returns its summary.
+
+    ``plugins``: names of importable modules with hookimpls, registered on top of this process's plugins (how
+    in-process plugins reach trials that run in worker processes).
 
     BLAS runs on one thread inside a trial, whatever the process: a trial's floating-point results then do not
     depend on how many workers share the machine, and parallel trials do not oversubscribe the cores.
@@ -88,20 +95,29 @@ def run_trial(raw: dict[str, Any], trial: int, out: str, resume: bool = False, p
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1):
-        return _run_trial(raw, trial, out, resume, progress)
+        return _run_trial(raw, trial, out, resume, progress, plugins)
 
 
-def _run_trial(raw: dict[str, Any], trial: int, out: str, resume: bool, progress: bool) -> dict:
-    from .loop import HierarchicalLearner
-    from .plugins import get_registry
+def _registry(plugins: tuple[str, ...] = ()):
+    """The process-wide registry, or (``plugins`` named) a new one with those modules registered in-process too."""
+    import importlib
+
+    from .plugins import PluginManager, get_registry
+
+    if not plugins:
+        return get_registry()
+    return PluginManager(extra_plugins=[importlib.import_module(name) for name in plugins]).build_registry()
+
+
+def _run_trial(raw: dict[str, Any], trial: int, out: str, resume: bool, progress: bool,
+               plugins: tuple[str, ...] = ()) -> dict:
+    from .learner import HierarchicalLearner
 
     out_dir = Path(out)
     cfg = parse_config(raw)
-    registry = get_registry()
+    registry = _registry(plugins)
     components = resolve_components(cfg, registry)
     if (out_dir / "summary.json").exists() and resume:
-        import json
-
         return json.loads((out_dir / "summary.json").read_text())
     log = EventLog(out_dir / "events.jsonl", resume=resume)
     seed_seq = np.random.SeedSequence([cfg.seed, trial])
@@ -110,29 +126,8 @@ def _run_trial(raw: dict[str, Any], trial: int, out: str, resume: bool, progress
     bar = _bar(cfg.rollouts, f"trial {trial}", progress, unit="rollout")
     t0 = time.perf_counter()
     try:
-        learner.initialise()
-        learner.evaluate()
-        write_metrics(out_dir / "metrics.csv", learner.evaluations)
-        for _ in range(cfg.rollouts):
-            learner.step()
-            t = learner.learning_rollouts
-            if learner.evaluations[-1].rollouts == t:
-                write_metrics(out_dir / "metrics.csv", learner.evaluations)
-            if t % cfg.checkpoint_every == 0 or t == cfg.rollouts:
-                meta, arrays = learner.state()
-                write_checkpoint(out_dir / "checkpoints", t, meta, arrays)
-            if bar is not None:
-                e = learner.evaluations[-1]
-                bar.set_postfix(queries=learner.n_queries, reward=f"{e.mean_reward:.2f}",
-                                correct="-" if e.correct_option_rate is None else f"{e.correct_option_rate:.0%}")
-                bar.update(1)
-        task_name = learner.task.name
-        summ = summary(task_name, learner.evaluations, learner.learning_rollouts,
-                       learner.n_queries - learner.n_skipped,
-                       extra={"seed": cfg.seed, "trial": trial, "init_rollouts": sum(
-                           1 for r in learner.rollouts if r.phase == "init"), "skipped": learner.n_skipped,
-                              "ties": len(learner.ties),
-                              "invalid_rollouts": sum(1 for r in learner.rollouts if not r.valid)})
+        _learn(learner, cfg, out_dir, bar)
+        summ = _trial_summary(learner, cfg, trial)
         log.append("end", summary=summ)
         write_json(out_dir / "summary.json", summ)
         write_json(out_dir / "timing.json", {"wall_s": time.perf_counter() - t0, "per_rollout": learner.timing})
@@ -143,6 +138,34 @@ def _run_trial(raw: dict[str, Any], trial: int, out: str, resume: bool, progress
             bar.close()
         if hasattr(learner.oracle, "close"):
             learner.oracle.close()
+
+
+def _learn(learner, cfg: ExperimentConfig, out_dir: Path, bar) -> None:
+    """Initialisation, the first evaluation and ``cfg.rollouts`` learning rollouts, with metrics and checkpoints."""
+    learner.initialise()
+    learner.evaluate()
+    write_metrics(out_dir / "metrics.csv", learner.evaluations)
+    for _ in range(cfg.rollouts):
+        learner.step()
+        t = learner.learning_rollouts
+        if learner.evaluations[-1].rollouts == t:
+            write_metrics(out_dir / "metrics.csv", learner.evaluations)
+        if t % cfg.checkpoint_every == 0 or t == cfg.rollouts:
+            meta, arrays = learner.state()
+            write_checkpoint(out_dir / "checkpoints", t, meta, arrays)
+        if bar is not None:
+            e = learner.evaluations[-1]
+            bar.set_postfix(queries=learner.n_queries, reward=f"{e.mean_reward:.2f}",
+                            correct="-" if e.correct_option_rate is None else f"{e.correct_option_rate:.0%}")
+            bar.update(1)
+
+
+def _trial_summary(learner, cfg: ExperimentConfig, trial: int) -> dict:
+    extra = {"seed": cfg.seed, "trial": trial, "init_rollouts": sum(1 for r in learner.rollouts if r.phase == "init"),
+             "skipped": learner.n_skipped, "ties": len(learner.ties),
+             "invalid_rollouts": sum(1 for r in learner.rollouts if not r.valid)}
+    return summary(learner.task.name, learner.evaluations, learner.learning_rollouts,
+                   learner.n_queries - learner.n_skipped, extra=extra)
 
 
 def _bar(total: int, desc: str, enabled: bool, unit: str = "trial"):
@@ -196,10 +219,12 @@ def select_variants(raw: dict[str, Any], names: list[str]) -> dict[str, Any]:
 
 def run_experiment(config: str | Path | dict, out: str | Path | None = None, overrides: list[str] | None = None,
                    workers: int | None = None, progress: bool = True, resume: bool = False,
-                   variants: list[str] | None = None) -> dict:
-    """Run every variant (or the named ``variants``) and trial of a config; returns {variant: aggregated summary}."""
-    from .plugins import get_registry
+                   variants: list[str] | None = None, plugins: Sequence[str | ModuleType] = ()) -> dict:
+    """Run every variant (or the named ``variants``) and trial of a config; returns {variant: aggregated summary}.
 
+    ``plugins``: modules with hookimpls (or their importable names) to register in-process on top of the installed
+    plugins, in this process and in every worker process.
+    """
     if isinstance(config, dict):
         raw = apply_overrides(config, overrides or [])
     else:
@@ -208,7 +233,8 @@ def run_experiment(config: str | Path | dict, out: str | Path | None = None, ove
         raw = select_variants(raw, variants)
     cfg = parse_config(raw)
     out = Path(out) if out is not None else Path("runs") / f"{cfg.name}-{time.strftime('%Y%m%d-%H%M%S')}"
-    registry = get_registry()
+    plugin_names = tuple(p if isinstance(p, str) else p.__name__ for p in plugins)
+    registry = _registry(plugin_names)
     variants, cfg0, flat, jobs = _prepare(raw, out, resume)
     for vraw in variants.values():  # fail before anything is written or any trial starts
         resolve_components(parse_config(vraw), registry)
@@ -218,16 +244,7 @@ def run_experiment(config: str | Path | dict, out: str | Path | None = None, ove
         out.mkdir(parents=True, exist_ok=True)
         (out / "config.toml").write_text(dump_toml(raw))
     executor = registry["executors"].get(cfg0.executor.type).load()(cfg0.executor.params or None)
-    workers = workers or cfg0.workers
-    if len(jobs) == 1:
-        job = list(jobs[0])
-        job[4] = progress
-        results = [run_trial(*job)]
-    else:
-        bar = _bar(len(jobs), "trials", progress)
-        results = executor.map(run_trial, jobs, workers, on_done=(lambda _: bar.update(1)) if bar else None)
-        if bar:
-            bar.close()
+    results = _run_jobs(executor, jobs, workers or cfg0.workers, progress, plugin_names)
     by_variant: dict[str, list[dict]] = {}
     for (vraw, i, *_), summ in zip(jobs, results):
         name = next(n for n, v in variants.items() if v is vraw)
@@ -246,9 +263,26 @@ def run_experiment(config: str | Path | dict, out: str | Path | None = None, ove
     return agg
 
 
-def resume_experiment(run_dir: str | Path, workers: int | None = None, progress: bool = True) -> dict:
+def _run_jobs(executor, jobs: list[tuple], workers: int, progress: bool, plugins: tuple[str, ...]) -> list[dict]:
+    """Every trial job, by the configured executor (one trial: here, with its own progress bar)."""
+    fn = partial(run_trial, plugins=plugins) if plugins else run_trial
+    if len(jobs) == 1:
+        job = list(jobs[0])
+        job[4] = progress
+        return [fn(*job)]
+    bar = _bar(len(jobs), "trials", progress)
+    results = executor.map(fn, jobs, workers, on_done=(lambda _: bar.update(1)) if bar else None)
+    if bar:
+        bar.close()
+    return results
+
+
+def resume_experiment(run_dir: str | Path, workers: int | None = None, progress: bool = True,
+                      plugins: Sequence[str | ModuleType] = ()) -> dict:
+    """Continue the run in ``run_dir`` (see :mod:`prefgrasp_core.runs.replay`); ``plugins`` as for
+    :func:`run_experiment`."""
     run_dir = Path(run_dir)
     cfg_path = run_dir / "config.toml"
     if not cfg_path.exists():
         raise RunDirectoryError(f"{run_dir} has no config.toml; it is not a prefgrasp run directory")
-    return run_experiment(cfg_path, out=run_dir, workers=workers, progress=progress, resume=True)
+    return run_experiment(cfg_path, out=run_dir, workers=workers, progress=progress, resume=True, plugins=plugins)

@@ -54,14 +54,37 @@ def test_query_schemes_conform(scheme):
 
     t = T()
     t.test_partner_is_a_candidate()
+    t.test_partner_is_one_of_fewer_candidates()
     t.test_no_candidates()
 
 
 def test_scheme_choices():
-    learner = QuerySchemeChecks._Learner()
-    assert ConsecutiveScheme().partner(5, [0, 2, 4], learner, None) == 4
-    assert BestScheme().partner(5, [0, 2, 4], learner, None) == 4  # highest predicted reward
-    assert MostInformativeScheme().partner(5, [0, 2, 4], learner, None) == 0  # largest gain
+    view = QuerySchemeChecks.make_view(6)
+    assert view.n_items == 6 and view.item_options == (0, 1, 0, 1, 0, 1)
+    assert ConsecutiveScheme().partner(5, [0, 2, 4], view, None) == 4
+    assert BestScheme().partner(5, [0, 2, 4], view, None) == 4  # highest predicted reward
+    assert MostInformativeScheme().partner(5, [0, 2, 4], view, None) == 0  # largest gain
+
+
+def test_query_view_is_read_only():
+    import dataclasses
+
+    view = QuerySchemeChecks.make_view(3)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        view.item_options = ()
+
+
+def test_built_in_members_for_the_learner():
+    """The public members the learner reads instead of the built-ins' private state."""
+    rng = np.random.default_rng(0)
+    S = rng.uniform(0, 4, size=(30, 1))
+    pol = CREPSPolicy(np.zeros(2), np.eye(2), S, CREPSConfig(), rng)
+    assert pol.context_scale.shape == (1,) and np.all(pol.context_scale > 0)
+    X = rng.uniform(0, 1, size=(6, 2))
+    model = GPPreferenceModel(2, GPPreferenceConfig(n_restarts=0))
+    assert model.fit_info == {}
+    model.fit(X, np.array([[0, 1], [2, 3]]), rng=rng)
+    assert "log_evidence" in model.fit_info
 
 
 def test_ucb_beta_is_the_thesis_schedule():

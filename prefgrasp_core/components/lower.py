@@ -58,6 +58,11 @@ class CREPSPolicy(LowerPolicy):
         return {k: (float(v) if isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool) else v)
                 for k, v in vars(info).items()}
 
+    @property
+    def context_scale(self) -> np.ndarray:
+        """(d_s,) the RBF features' per-dimension context scale (fixed from the initial contexts)."""
+        return np.asarray(self.reps.features.scale, float)
+
     def entropy(self) -> float:
         return float(self.reps.entropy())
 

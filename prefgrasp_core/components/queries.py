@@ -5,6 +5,8 @@
 * ``most-informative`` — the stored outcome whose comparison with the new one has the largest expected information
   gain (§4.3: "pair the new outcome with the most informative stored one"; comparing with a stored rollout means
   replaying it to the person).
+
+Each reads only the learner's :class:`~prefgrasp_core.interfaces.QueryView`.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ class ConsecutiveScheme(QueryScheme):
     def __init__(self, config=None):
         self.config = config
 
-    def partner(self, new, candidates, learner, rng):
+    def partner(self, new, candidates, view, rng):
         return candidates[-1] if len(candidates) else None
 
 
@@ -30,10 +32,10 @@ class BestScheme(QueryScheme):
     def __init__(self, config=None):
         self.config = config
 
-    def partner(self, new, candidates, learner, rng):
+    def partner(self, new, candidates, view, rng):
         if not len(candidates):
             return None
-        mean = learner.outcome_reward(list(candidates))
+        mean = view.outcome_reward(list(candidates))
         return candidates[int(np.argmax(mean))]
 
 
@@ -45,9 +47,9 @@ class MostInformativeScheme(QueryScheme):
     def __init__(self, config: MostInformativeConfig | None = None):
         self.config = config or MostInformativeConfig()
 
-    def partner(self, new, candidates, learner, rng):
+    def partner(self, new, candidates, view, rng):
         if not len(candidates):
             return None
         pool = list(candidates)[-self.config.pool:]
-        gains = [learner.information_gain(new, j) for j in pool]
+        gains = [view.information_gain(new, j) for j in pool]
         return pool[int(np.argmax(gains))]

@@ -130,6 +130,11 @@ class GPPreferenceModel(PreferenceRewardModel):
             self._before = (X.copy(), pairs.copy(), K, state)
         return float(expected_information_gain(K, pairs, self.model.noise_, tuple(candidate), state=state).value)
 
+    @property
+    def fit_info(self) -> dict[str, Any]:
+        """The GP's last fit: log evidence, optimiser starts and evaluations (see ``GPPreference.fit``)."""
+        return self.model.fit_info_
+
     def to_dict(self) -> dict[str, Any]:
         return {"type": "gp-preference", "config": self.config.model_dump(), "model": self.model.to_dict()}
 

@@ -6,6 +6,7 @@ from .components import (
     PreferenceOracle,
     PreferenceRewardModel,
     QueryScheme,
+    QueryView,
     RegressionRewardModel,
     RewardModel,
     Selection,
@@ -18,6 +19,7 @@ from .types import ANSWERS, Answer, EvaluationResult, GlobalContext, LocalContex
 
 __all__ = [
     "ANSWERS", "Answer", "CandidateGenerator", "EvaluationResult", "GlobalContext", "LocalContext", "LowerPolicy",
-    "PreferenceOracle", "PreferenceRewardModel", "Query", "QueryScheme", "RegressionRewardModel", "RewardModel",
+    "PreferenceOracle", "PreferenceRewardModel", "Query", "QueryScheme", "QueryView",
+    "RegressionRewardModel", "RewardModel",
     "Rollout", "Selection", "Simulator", "Task", "Trajectory", "UpperPolicy", "as_matrix", "as_pairs", "finite_vector",
 ]

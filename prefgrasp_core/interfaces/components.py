@@ -24,6 +24,7 @@ __all__ = [
     "Selection",
     "PreferenceOracle",
     "QueryScheme",
+    "QueryView",
     "as_matrix",
     "as_pairs",
 ]
@@ -127,6 +128,12 @@ class PreferenceRewardModel(RewardModel):
     def information_gain(self, X: np.ndarray, pairs: np.ndarray, candidate: tuple[int, int]) -> float:
         """Expected information gain (nats) of asking ``candidate`` given data (X, pairs) (Eq. 3.7 or variant)."""
 
+    @property
+    def fit_info(self) -> dict[str, Any]:
+        """Diagnostics of the last fit (e.g. log evidence, optimiser restarts), logged with every model update.
+        JSON-safe values; default: none."""
+        return {}
+
 
 class RegressionRewardModel(RewardModel):
     """Learns R(x) from noisy reward targets (thesis Eq. 3.1–3.2)."""
@@ -156,6 +163,12 @@ class LowerPolicy(ABC):
 
     def mean_action(self, S: Any) -> np.ndarray:
         return self._mean_action(as_matrix(S, "contexts S", self.context_dim, 1))
+
+    @property
+    def context_scale(self) -> np.ndarray | None:
+        """(d_s,) per-dimension scale in which the policy measures local contexts (e.g. of its context features),
+        or None if it has none. The no-outcome-model baseline scales its joint model's context inputs by it."""
+        return None
 
     def update(self, S: Any, W: Any, R: Any) -> dict[str, Any]:
         S = as_matrix(S, "contexts S", self.context_dim, 2)
@@ -234,9 +247,32 @@ class PreferenceOracle(ABC):
         """Release resources (servers, terminals)."""
 
 
+@dataclass(frozen=True)
+class QueryView:
+    """What a query scheme may read of the learner: the stored items (valid rollouts, in the order they were stored)
+    and the current reward model. Read-only; built by the learner for each new item.
+
+    ``item_options`` (n,): the option of every stored item (item i is ``item_options[i]``'s rollout).
+    ``outcome_reward(items)``: predicted mean reward (len(items),) of the given item indices.
+    ``information_gain(a, b)``: expected information gain (nats) of asking whether item a is better than item b.
+    """
+
+    item_options: tuple[int, ...]
+    outcome_reward: Callable[[Sequence[int]], np.ndarray]
+    information_gain: Callable[[int, int], float]
+
+    @property
+    def n_items(self) -> int:
+        return len(self.item_options)
+
+
 class QueryScheme(ABC):
     """Chooses the stored rollout that the newest rollout is compared with (thesis: the previous one)."""
 
     @abstractmethod
-    def partner(self, new: int, candidates: Sequence[int], learner: Any, rng: np.random.Generator) -> int | None:
-        """Index (into the outcome list) to pair with outcome ``new``, from ``candidates``; None asks nothing."""
+    def partner(self, new: int, candidates: Sequence[int], view: QueryView, rng: np.random.Generator) -> int | None:
+        """Item index to pair with item ``new``, from ``candidates`` (the earlier items); None asks nothing.
+
+        ``view`` (:class:`QueryView`) gives the stored items' options, their predicted rewards and the information
+        gain of a comparison; ``rng`` is the learner's planning stream (draw from it only if the scheme is random).
+        """

@@ -1,4 +1,4 @@
-"""The append-only event log ``events.jsonl`` and its replay for ``prefgrasp resume``.
+"""The append-only event log ``events.jsonl``, replayed for ``prefgrasp resume`` (:mod:`.replay`).
 
 Every event is one JSON line with a sequence number ``seq``, a ``type`` and a wall-clock ``time``. Lines are
 flushed as written; an event written with ``sync=True`` (every preference answer) is also fsynced before the call

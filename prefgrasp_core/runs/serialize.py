@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["to_jsonable"]
+__all__ = ["to_jsonable", "from_json_floats", "plain_info"]
 
 
 def to_jsonable(obj: Any) -> Any:
@@ -37,3 +37,16 @@ def to_jsonable(obj: Any) -> Any:
 def from_json_floats(values: Any) -> np.ndarray:
     """Inverse of :func:`to_jsonable` for a float vector (accepts the "nan"/"inf" strings)."""
     return np.array([float(v) for v in values], dtype=float)
+
+
+def plain_info(info: Any) -> Any:
+    """A component's diagnostics (nested dicts, lists, arrays, numpy scalars) as plain Python; callables dropped."""
+    if isinstance(info, dict):
+        return {str(k): plain_info(v) for k, v in info.items() if not callable(v)}
+    if isinstance(info, (list, tuple)):
+        return [plain_info(v) for v in info]
+    if isinstance(info, np.ndarray):
+        return info.tolist()
+    if isinstance(info, (np.floating, np.integer, np.bool_)):
+        return info.item()
+    return info

@@ -272,25 +272,36 @@ class UpperPolicyChecks(ConformanceBase):
 
 
 class QuerySchemeChecks(ConformanceBase):
-    """Needs ``make_scheme()``; the partner must be one of the candidates (or None)."""
+    """Needs ``make_scheme()``; the partner must be one of the candidates (or None).
+
+    ``make_view(n)`` gives the :class:`~prefgrasp_core.interfaces.QueryView` the scheme is called with: ``n`` items
+    alternating between options 0 and 1, predicted reward = the item's index, information gain = |a - b|.
+    """
 
     def make_scheme(self):
         raise NotImplementedError
 
-    class _Learner:
-        def outcome_reward(self, items):
-            return np.asarray(items, float)
+    @staticmethod
+    def make_view(n: int):
+        from ..interfaces import QueryView
 
-        def information_gain(self, a, b):
-            return float(abs(a - b))
+        return QueryView(item_options=tuple(i % 2 for i in range(n)),
+                         outcome_reward=lambda items: np.asarray(items, float),
+                         information_gain=lambda a, b: float(abs(a - b)))
 
     def test_partner_is_a_candidate(self):
         scheme = self.make_scheme()
-        p = scheme.partner(5, [0, 1, 2, 3, 4], self._Learner(), np.random.default_rng(0))
+        p = scheme.partner(5, [0, 1, 2, 3, 4], self.make_view(6), np.random.default_rng(0))
         assert p in (0, 1, 2, 3, 4)
 
+    def test_partner_is_one_of_fewer_candidates(self):
+        scheme = self.make_scheme()
+        for seed in range(5):
+            p = scheme.partner(5, [1, 3], self.make_view(6), np.random.default_rng(seed))
+            assert p in (1, 3, None)
+
     def test_no_candidates(self):
-        assert self.make_scheme().partner(0, [], self._Learner(), np.random.default_rng(0)) is None
+        assert self.make_scheme().partner(0, [], self.make_view(1), np.random.default_rng(0)) is None
 
 
 class CandidateGeneratorChecks(ConformanceBase):

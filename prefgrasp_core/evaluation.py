@@ -1,0 +1,76 @@
+"""Learning-free evaluation on the fixed test contexts: greedy option, policy mean action, no learning.
+
+Per test context the planner chooses greedily (no exploration), the chosen option's policy mean is executed, and
+the true reward is recorded; where the task knows them, also the regret against the best reachable reward of any
+option, whether the chosen option is a correct one, and success (a diverged or refused rollout is a failure).
+Evaluation ``i`` draws from its own stream ``SeedSequence([eval_seed, i])``: it never touches the learner's streams.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from .interfaces import EvaluationResult, GlobalContext, LowerPolicy
+
+__all__ = ["Evaluator", "ContextResult"]
+
+
+@dataclass(frozen=True)
+class ContextResult:
+    """The evaluation rollout at one test context."""
+
+    option: int
+    reward: float
+    regret: float | None
+    correct: bool | None
+    success: bool | None
+
+
+class Evaluator:
+    """Evaluates the learner's current planner and policies on ``contexts``."""
+
+    def __init__(self, task, planner, policies: Mapping[int, LowerPolicy], contexts: Sequence[GlobalContext],
+                 seed: int):
+        self.task = task
+        self.planner = planner
+        self.policies = policies
+        self.contexts = list(contexts)
+        self.seed = seed
+
+    def evaluate(self, number: int, rollouts: int, queries: int) -> EvaluationResult:
+        """Evaluation ``number`` after ``rollouts`` learning rollouts and ``queries`` answered queries."""
+        rng = np.random.default_rng(np.random.SeedSequence([self.seed, number]))
+        results = [self._test(j, ctx, rng) for j, ctx in enumerate(self.contexts)]
+        return summarise(results, rollouts, queries)
+
+    def _test(self, j: int, ctx: GlobalContext, rng: np.random.Generator) -> ContextResult:
+        option, local = self.planner.choose(ctx, rng, explore=False)
+        omega = self.policies[option].mean_action(local.s[None])[0]
+        r = self.task.execute(-1 - j, ctx, local, option, omega, phase="eval", seed=j)
+        reward = float(self.task.true_reward(r)) if r.valid else float("nan")
+        best = self.task.best_rewards(ctx)
+        ok = self.task.correct_options(ctx)
+        success = bool(r.success) and r.valid if (r.success is not None or not r.valid) else None
+        return ContextResult(option=option, reward=reward,
+                             regret=None if best is None else float(np.max(best)) - reward,
+                             correct=None if ok is None else option in ok, success=success)
+
+
+def summarise(results: Sequence[ContextResult], rollouts: int, queries: int) -> EvaluationResult:
+    """Means over the test contexts; a metric the task does not define at any context is None."""
+    rewards = [r.reward for r in results]
+    regrets = [r.regret for r in results if r.regret is not None]
+    correct = [r.correct for r in results if r.correct is not None]
+    success = [r.success for r in results if r.success is not None]
+    finite = [x for x in rewards if np.isfinite(x)]
+    return EvaluationResult(
+        rollouts=rollouts, queries=queries,
+        mean_reward=float(np.mean(finite)) if finite else float("nan"),
+        regret=float(np.nanmean(regrets)) if regrets else None,
+        correct_option_rate=float(np.mean(correct)) if correct else None,
+        success_rate=float(np.mean(success)) if success else None,
+        chosen_options=tuple(r.option for r in results), rewards=tuple(rewards),
+    )

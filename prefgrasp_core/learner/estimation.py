@@ -1,0 +1,157 @@
+"""Reward estimation from preferences: the strategy that turns answered comparisons into the rewards the policies
+are learned from. The learner picks one from the config once (``use_outcome_model``).
+
+* :class:`DualEstimation` — the thesis's dual reward estimation (Algorithm 1): an outcome reward model
+  p(R_o | D_>, o) learned from preferences over outcome features o = phi(tau) (Eq. 3.3–3.6), and per option a
+  context-parameter model p(R_{s omega} | D^k, s, omega) regressed on the outcome model's predicted means
+  (Eq. 3.1–3.2).
+* :class:`JointPreferenceEstimation` — the thesis's no-ORM baseline: one preference GP directly over
+  z = (k, s, omega), with a kernel that is zero across options (independent latent rewards per option, tied to each
+  other only by cross-option preferences). It is both the items' and the policies' reward model.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from ..interfaces import LowerPolicy, PreferenceRewardModel, RegressionRewardModel, Rollout
+from ..runs.serialize import plain_info
+from .data import PreferenceData
+
+__all__ = ["RewardEstimation", "DualEstimation", "JointPreferenceEstimation", "make_estimation"]
+
+
+class RewardEstimation(ABC):
+    """What the learner asks of its reward models. Items are indices into ``data.items``."""
+
+    def __init__(self, preference_model: PreferenceRewardModel, data: PreferenceData, fit_rng: np.random.Generator):
+        self.preference_model = preference_model
+        self.data = data
+        self.fit_rng = fit_rng
+
+    @abstractmethod
+    def item_features(self, rollout: Rollout) -> np.ndarray:
+        """The preference model's input for a valid rollout about to be stored as an item."""
+
+    @abstractmethod
+    def predict_reward(self, option: int, S: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Context-parameter reward of ``option``: mean (q,) and variance (q,) of R_{s omega} at rows of (S, W)."""
+
+    def outcome_reward(self, items: Sequence[int]) -> np.ndarray:
+        """Predicted mean reward (len(items),) of stored items: the targets of policy updates and query schemes."""
+        X = self.data.item_matrix()[items]
+        return self.preference_model.predict(X)[0]
+
+    def information_gain(self, a: int, b: int) -> float:
+        """Expected information gain (nats) of asking whether item a is better than item b (Eq. 3.7)."""
+        return self.preference_model.information_gain(self.data.item_matrix(), self.data.pair_array(), (a, b))
+
+    def refit_preferences(self, optimize: bool) -> None:
+        """Refit the preference model to all items and pairs (hyperparameters too if ``optimize``)."""
+        if not self.data.items:
+            return
+        self.preference_model.fit(self.data.item_matrix(), self.data.pair_array(), rng=self.fit_rng,
+                                  optimize=optimize)
+
+    def update_models(self) -> dict[str, Any]:
+        """Refit every reward model with its hyperparameters; returns the ``model_update`` event's payload."""
+        self.refit_preferences(optimize=True)
+        self._refit_others()
+        return {"pairs": len(self.data.pairs), "items": len(self.data.items),
+                "fit": plain_info(self.preference_model.fit_info)}
+
+    def _refit_others(self) -> None:
+        """Models fitted after the preference model (default: none)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe state of the models for checkpoints."""
+        return {"outcome_model": self.preference_model.to_dict(), "parameter_models": {}}
+
+
+class DualEstimation(RewardEstimation):
+    """Outcome reward model over o plus one context-parameter GP per option (Algorithm 1, Eq. 3.1–3.6)."""
+
+    def __init__(self, outcome_model: PreferenceRewardModel, parameter_models: Mapping[int, RegressionRewardModel],
+                 data: PreferenceData, fit_rng: np.random.Generator):
+        super().__init__(outcome_model, data, fit_rng)
+        self.parameter_models = dict(parameter_models)
+
+    def item_features(self, rollout: Rollout) -> np.ndarray:
+        return rollout.outcome.copy()
+
+    def predict_reward(self, option, S, W):
+        return self.parameter_models[option].predict(np.hstack([S, W]))
+
+    def _refit_others(self) -> None:
+        """Eq. 3.1–3.2: each option's GP regresses the outcome model's predicted means on its items' (s, omega)."""
+        for k, model in self.parameter_models.items():
+            items = self.data.option_items(k)
+            if not items:
+                continue
+            model.fit(np.hstack(self.data.contexts_and_motions(items)), self.outcome_reward(items), rng=self.fit_rng)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"outcome_model": self.preference_model.to_dict(),
+                "parameter_models": {str(k): m.to_dict() for k, m in self.parameter_models.items()}}
+
+
+class JointPreferenceEstimation(RewardEstimation):
+    """The no-ORM baseline: one preference GP over z = (k, (s, omega) scaled), the option index in column 0.
+
+    The (s, omega) columns are scaled once, at the first stored item, so that one kernel fits all options: the
+    motion parameters by the initial policies' mean and spread (averaged over the options), the local context by the
+    first option's policy's :attr:`~prefgrasp_core.interfaces.LowerPolicy.context_scale` (1 if it has none).
+    """
+
+    def __init__(self, model: PreferenceRewardModel, task, options: Sequence[int],
+                 policies: Mapping[int, LowerPolicy], data: PreferenceData, fit_rng: np.random.Generator):
+        super().__init__(model, data, fit_rng)
+        self.task = task
+        self.options = list(options)
+        self.policies = policies  # the learner's policies (made at initialisation, before the first item)
+        self.z_scale: tuple[np.ndarray, np.ndarray] | None = None
+
+    def z(self, option: int, S: np.ndarray, W: np.ndarray) -> np.ndarray:
+        """(q, 1 + d_s + d_omega) joint-model inputs of rows of (S, W) for ``option``."""
+        X = np.hstack([S, W])
+        if self.z_scale is not None:
+            X = (X - self.z_scale[0]) / self.z_scale[1]
+        return np.hstack([np.full((X.shape[0], 1), float(option)), X])
+
+    def item_features(self, rollout: Rollout) -> np.ndarray:
+        if self.z_scale is None:
+            self.z_scale = self._initial_scale()
+        return self.z(rollout.option, rollout.local.s[None], rollout.omega[None])[0]
+
+    def predict_reward(self, option, S, W):
+        return self.preference_model.predict(self.z(option, S, W))
+
+    def _initial_scale(self) -> tuple[np.ndarray, np.ndarray]:
+        """(centre, scale) of the (s, omega) columns."""
+        stds, means = [], []
+        for k in self.options:
+            mean, cov = self.task.initial_policy(k)
+            means.append(np.asarray(mean, float))
+            stds.append(np.sqrt(np.diag(np.asarray(cov, float))))
+        ctx_scale = self.policies[self.options[0]].context_scale
+        ctx_scale = np.ones(self.task.context_dim) if ctx_scale is None else np.asarray(ctx_scale, float)
+        centre = np.concatenate([np.zeros(self.task.context_dim), np.mean(means, axis=0)])
+        scale = np.concatenate([ctx_scale, np.maximum(np.mean(stds, axis=0), 1e-12)])
+        return centre, scale
+
+
+def make_estimation(use_outcome_model: bool, make: Callable[..., Any], task, options: Sequence[int],
+                    policies: Mapping[int, LowerPolicy], data: PreferenceData,
+                    fit_rng: np.random.Generator) -> RewardEstimation:
+    """The configured strategy. ``make(key, input_dim, **options)`` builds the reward model configured under ``key``
+    (``outcome_model`` or ``parameter_model``) for inputs of ``input_dim`` columns."""
+    ds, dw = task.context_dim, task.param_dim
+    if use_outcome_model:
+        outcome_model = make("outcome_model", task.outcome_dim)
+        parameter_models = {k: make("parameter_model", ds + dw) for k in options}
+        return DualEstimation(outcome_model, parameter_models, data, fit_rng)
+    model = make("outcome_model", 1 + ds + dw, option_dim=True)
+    return JointPreferenceEstimation(model, task, options, policies, data, fit_rng)

@@ -1,0 +1,285 @@
+"""The hierarchical learner with dual reward estimation from preferences (thesis Algorithm 1).
+
+Per learning rollout: observe the global context; generate local contexts per option; the upper-level policy picks
+(s*, k*) by expected CGP-UCB (Eq. 3.9–3.11, 3.17); the lower-level policy of k* samples omega, resampled while the task
+says it is infeasible (§3.3.2) — both in :mod:`.planning`; the rollout is executed and its outcome o = phi(tau)
+stored; the query scheme picks a stored outcome to compare with, and the person (oracle) is asked only if the
+expected information gain exceeds lambda (Eq. 3.7); each answer updates the preference model's MAP. Every n rollouts
+of option k its policy is updated by contextual REPS on rewards predicted by the reward model; every m rollouts all
+reward models are refitted with their hyperparameters. How rewards are estimated from preferences — with an outcome
+reward model (the thesis) or without one (its no-ORM baseline) — is the :mod:`.estimation` strategy.
+
+On resume, rollouts and answers already in the event log are taken from it (:mod:`prefgrasp_core.runs.replay`).
+This module imports no backend: everything task-specific comes through the interfaces.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from ..config import ExperimentConfig
+from ..errors import InvalidData, ModelFittingError
+from ..evaluation import Evaluator
+from ..interfaces import EvaluationResult, GlobalContext, LocalContext, Query, QueryView, Rollout
+from ..runs.events import EventLog
+from ..runs.replay import logged_answer, logged_rollout
+from ..runs.serialize import plain_info
+from .data import Item, PreferenceData
+from .estimation import make_estimation
+from .planning import Planner
+from .streams import Streams
+
+__all__ = ["HierarchicalLearner"]
+
+Plan = tuple[GlobalContext, LocalContext, "np.ndarray | None"]
+
+
+class _Components:
+    """The resolved components of a config: ``make(key, *args, **kw)`` calls the factory registered under ``key``;
+    ``params(key)`` is its validated config model (None for a component without one)."""
+
+    def __init__(self, components: dict[str, tuple[Any, Any]]):
+        self._components = components
+
+    def make(self, key: str, *args, **kw) -> Any:
+        return self._components[key][0].load()(*args, **kw)
+
+    def params(self, key: str) -> Any:
+        params = self._components[key][1]
+        return None if isinstance(params, dict) else params
+
+    def reward_model(self, key: str, input_dim: int, **options) -> Any:
+        return self.make(key, input_dim, self.params(key), **options)
+
+
+class HierarchicalLearner:
+    """Algorithm 1. ``components`` is the output of :func:`prefgrasp_core.config.resolve_components`."""
+
+    def __init__(self, cfg: ExperimentConfig, components: dict[str, tuple[Any, Any]], registry, log: EventLog,
+                 seed_seq: np.random.SeedSequence, run_dir=None):
+        self.cfg = cfg
+        self.log = log
+        self.streams = Streams.from_seed(seed_seq, cfg.evaluation.seed)
+        self._components = c = _Components(components)
+        self.task = c.make("task", c.params("task"), registry)
+        self.options = self._checked_options()
+        self.generator = c.make("candidates", c.params("candidates"))
+        self.upper = c.make("upper_policy", c.params("upper_policy"))
+        self.query_scheme = c.make("query", c.params("query"))
+        self.oracle = c.make("oracle", task=self.task, config=c.params("oracle"), seed=self.streams.oracle_seed,
+                             run_dir=run_dir)
+        self.policies: dict[int, Any] = {}
+        self.data = PreferenceData()
+        self.estimation = make_estimation(cfg.use_outcome_model, c.reward_model, self.task, self.options,
+                                          self.policies, self.data, self.streams.fit)
+        self.rollouts: list[Rollout] = []
+        self.n_queries = 0  # questions asked (answered or skipped)
+        self.n_skipped = 0
+        self.counts = {k: 0 for k in self.options}
+        self.valid_since_update = {k: 0 for k in self.options}
+        self.evaluations: list[EvaluationResult] = []
+        self.learning_rollouts = 0
+        self.timing: list[dict[str, float]] = []
+        self.planner = Planner(self.task, self.options, self.generator, self.upper, cfg.candidates_per_option,
+                               cfg.schedule, self.policies, self.estimation.predict_reward, self.counts, log)
+        contexts = self.task.evaluation_contexts(cfg.evaluation.contexts, np.random.default_rng(cfg.evaluation.seed))
+        self.evaluator = Evaluator(self.task, self.planner, self.policies, contexts, self.streams.eval_seed)
+
+    def _checked_options(self) -> list[int]:
+        options = list(self.cfg.options) if self.cfg.options is not None else list(range(self.task.n_options))
+        bad = [k for k in options if k >= self.task.n_options]
+        if bad:
+            raise InvalidData(f"options {bad} do not exist: task {self.task.name!r} has options "
+                              f"{list(enumerate(self.task.option_names))}")
+        return options
+
+    @property
+    def ties(self) -> list[tuple[int, int]]:
+        return self.data.ties
+
+    # ------------------------------------------------------------------------------------------ initialisation --
+    def initialise(self) -> None:
+        """Random initial rollouts (or demonstrations) per option, then a full model and policy update."""
+        plans = {k: self._initial_plans(k) for k in self.options}
+        for k in self.options:
+            S0 = np.stack([local.s for _, local, _ in plans[k]])
+            mean, cov = self.task.initial_policy(k)
+            self.policies[k] = self._components.make(
+                "lower_policy", np.asarray(mean, float), np.asarray(cov, float), S0,
+                self._components.params("lower_policy"), self.streams.policy)
+        longest = max(len(p) for p in plans.values())
+        for i in range(longest):  # interleave options so consecutive comparisons span them, as during learning
+            for k in self.options:
+                if i < len(plans[k]):
+                    ctx, local, omega = plans[k][i]
+                    if omega is None:
+                        omega = self.planner.feasible_omega(k, ctx, local, self.streams.plan)
+                    self._do_rollout(ctx, local, k, omega, phase="init")
+        self._update_models()
+        for k in self.options:
+            self._update_policy(k)
+
+    def _initial_plans(self, k: int) -> list[Plan]:
+        """(context, local context, omega or None: drawn from the initial policy) of option k's initial rollouts."""
+        if self.cfg.init.type == "demonstrations":
+            return [(c, l, np.asarray(w, float)) for c, l, w in self.task.demonstrations(k)]
+        rng = self.streams.plan
+        plans = []
+        for c in self.task.initial_contexts(k, self.cfg.init.rollouts, rng, self.options):
+            cands = self.generator.generate(self.task, c, k, self.cfg.candidates_per_option, rng)
+            plans.append((c, cands[int(rng.integers(len(cands)))], None))
+        return plans
+
+    # ---------------------------------------------------------------------------------------------- learning --
+    def step(self) -> Rollout:
+        """One learning rollout of Algorithm 1."""
+        t0 = time.perf_counter()
+        rng = self.streams.plan
+        ctx = self.task.sample_global_context(rng)
+        k, local = self.planner.choose(ctx, rng, explore=True)
+        omega = self.planner.feasible_omega(k, ctx, local, rng)
+        t_plan = time.perf_counter() - t0
+        rollout = self._do_rollout(ctx, local, k, omega, phase="learn")
+        t1 = time.perf_counter()
+        self.learning_rollouts += 1
+        if self.valid_since_update[k] >= self.cfg.schedule.policy_update_every:
+            self._update_policy(k)
+        t = self.learning_rollouts
+        if t % self.cfg.schedule.model_update_every == 0:
+            self._update_models()
+        t_update = time.perf_counter() - t1 - rollout.info.get("query_wait_s", 0.0)
+        t2 = time.perf_counter()
+        if t % self.cfg.evaluation.every == 0 or t == self.cfg.rollouts:
+            self.evaluate()
+        self.timing.append({"rollout": t, "plan_s": t_plan, "update_s": t_update,
+                            "eval_s": time.perf_counter() - t2})
+        return rollout
+
+    # ---------------------------------------------------------------------------------------------- rollouts --
+    def _do_rollout(self, ctx: GlobalContext, local: LocalContext, k: int, omega: np.ndarray | None,
+                    phase: str) -> Rollout:
+        index = len(self.rollouts)
+        rollout = self._obtain_rollout(index, ctx, local, k, omega, phase)
+        self.log.append("rollout", index=index, phase=phase, option=k, context=ctx.key,
+                        context_features=ctx.features, s=local.s, matching_error=local.matching_error,
+                        omega=rollout.omega if omega is None else omega, outcome=rollout.outcome, valid=rollout.valid,
+                        true_reward=rollout.true_reward, success=rollout.success, info=plain_info(rollout.info))
+        self.rollouts.append(rollout)
+        self.counts[k] += 1
+        if rollout.valid:
+            self._store(rollout)
+        return rollout
+
+    def _obtain_rollout(self, index: int, ctx, local, k: int, omega: np.ndarray | None, phase: str) -> Rollout:
+        """The rollout not executed (no feasible omega), taken from the event log (resume), or executed."""
+        if omega is None:  # nothing feasible was found: nothing is executed, and nothing is learned from it
+            return Rollout(index=index, option=k, context=ctx, local=local,
+                           omega=self.policies[k].mean_action(local.s[None])[0],
+                           outcome=np.full(self.task.outcome_dim, np.nan), valid=False, phase=phase,
+                           success=False, info={"error": "no feasible motion parameters found; not executed"})
+        logged = logged_rollout(self.log, index, ctx, local, k, omega, phase)
+        if logged is not None:
+            return logged
+        seed = int(np.random.SeedSequence([self.streams.sim_seed, index]).generate_state(1)[0])
+        rollout = self.task.execute(index, ctx, local, k, omega, phase=phase, seed=seed)
+        rollout.true_reward = float(self.task.true_reward(rollout)) if rollout.valid else None
+        return rollout
+
+    def _store(self, rollout: Rollout) -> None:
+        """A valid rollout: observed by the candidate generator, stored as an item, maybe compared."""
+        self.generator.observe(self.task, rollout)
+        self.valid_since_update[rollout.option] += 1
+        self.data.items.append(Item.of(rollout, self.estimation.item_features(rollout)))
+        self._maybe_query(len(self.data.items) - 1, rollout)
+
+    # ----------------------------------------------------------------------------------------------- queries --
+    def _query_view(self) -> QueryView:
+        return QueryView(item_options=tuple(it.option for it in self.data.items),
+                         outcome_reward=self.estimation.outcome_reward,
+                         information_gain=self.estimation.information_gain)
+
+    def _maybe_query(self, new: int, rollout: Rollout) -> None:
+        earlier = list(range(new))
+        partner = self.query_scheme.partner(new, earlier, self._query_view(), self.streams.plan) if earlier else None
+        if partner is None:
+            return
+        gain = None
+        always = self.cfg.active.criterion == "always" or (
+            rollout.phase == "init" and self.cfg.active.during_init == "always")
+        if not always:
+            gain = self.estimation.information_gain(new, partner)
+            if not gain > self.cfg.active.threshold:
+                self.log.append("no_query", item=new, partner=partner, info_gain=gain)
+                return
+        answer = self._ask(new, partner, gain, rollout)
+        self._record_answer(new, partner, answer)
+
+    def _ask(self, new: int, partner: int, gain: float | None, rollout: Rollout) -> str:
+        """Ask the oracle (or take the logged answer) whether item ``new`` is better than ``partner``."""
+        qid = self.n_queries
+        first = self.rollouts[self.data.items[new].rollout]
+        second = self.rollouts[self.data.items[partner].rollout]
+        durable = getattr(self.oracle, "durable_answers", True)
+        self.log.append("query", query=qid, first=first.index, second=second.index, info_gain=gain, sync=durable)
+        t0 = time.perf_counter()
+        answer = logged_answer(self.log, qid)
+        if answer is None:
+            answer = self.oracle.ask(Query(id=qid, first=first, second=second, info_gain=gain))
+        rollout.info["query_wait_s"] = time.perf_counter() - t0
+        self.log.append("answer", query=qid, answer=answer, sync=durable)
+        self.n_queries += 1
+        return answer
+
+    def _record_answer(self, new: int, partner: int, answer: str) -> None:
+        if answer == "skip":
+            self.n_skipped += 1
+            return
+        if answer == "equal":
+            self.data.ties.append((new, partner))
+            return
+        self.data.pairs.append((new, partner) if answer == "first" else (partner, new))
+        self.estimation.refit_preferences(optimize=False)
+
+    # ----------------------------------------------------------------------------------------------- updates --
+    def _update_models(self) -> None:
+        self.log.append("model_update", **self.estimation.update_models())
+
+    def _update_policy(self, k: int) -> None:
+        items = self.data.option_items(k)[-self.cfg.schedule.policy_window:]
+        self.valid_since_update[k] = 0
+        if len(items) < 2:
+            return
+        S, W = self.data.contexts_and_motions(items)
+        try:
+            info = self.policies[k].update(S, W, self.estimation.outcome_reward(items))
+        except ModelFittingError as exc:
+            info = {"error": str(exc)}
+        self.log.append("policy_update", option=k, samples=len(items), info=plain_info(info))
+
+    # -------------------------------------------------------------------------------------------- evaluation --
+    def evaluate(self) -> EvaluationResult:
+        """Learning-free evaluation on the fixed test contexts (:mod:`prefgrasp_core.evaluation`)."""
+        res = self.evaluator.evaluate(len(self.evaluations), self.learning_rollouts, self.n_queries - self.n_skipped)
+        self.evaluations.append(res)
+        self.log.append("evaluation", **vars(res))
+        return res
+
+    # ------------------------------------------------------------------------------------------- checkpoint --
+    def state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        """(JSON-safe state, arrays) describing the learner now: for inspection and exporting trained policies."""
+        meta = {
+            "learning_rollouts": self.learning_rollouts, "queries": self.n_queries, "skipped": self.n_skipped,
+            "counts": self.counts, "options": self.options,
+            "policies": {str(k): p.to_dict() for k, p in self.policies.items()},
+            **self.estimation.to_dict(),
+        }
+        arrays = {
+            "items": self.data.item_matrix() if self.data.items else np.zeros((0, 0)),
+            "item_rollouts": np.array([it.rollout for it in self.data.items], dtype=np.int64),
+            "pairs": self.data.pair_array(),
+            "ties": self.data.tie_array(),
+        }
+        return meta, arrays

@@ -1,0 +1,83 @@
+"""Choosing a rollout: the upper-level choice of (s*, k*) and a feasible omega from the lower-level policy.
+
+Thesis §3.2.1 (expected CGP-UCB over every option's candidates, Eq. 3.9–3.11, 3.17) and §3.3.2 (infeasible motion
+parameters are resampled; candidates for which an option's policy has no feasible motion are left out).
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Mapping, Sequence
+
+import numpy as np
+
+from ..config import ScheduleConfig
+from ..interfaces import CandidateGenerator, GlobalContext, LocalContext, LowerPolicy, UpperPolicy
+from ..runs.events import EventLog
+
+__all__ = ["Planner"]
+
+Predictor = Callable[[int, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+class Planner:
+    """Plans rollouts with the learner's current policies and context-parameter reward models.
+
+    ``policies`` and ``counts`` (rollouts per option) are the learner's own, read when a plan is made.
+    """
+
+    def __init__(self, task, options: Sequence[int], generator: CandidateGenerator, upper: UpperPolicy,
+                 n_candidates: int, schedule: ScheduleConfig, policies: Mapping[int, LowerPolicy],
+                 predict_reward: Predictor, counts: Mapping[int, int], log: EventLog):
+        self.task = task
+        self.options = list(options)
+        self.generator = generator
+        self.upper = upper
+        self.n_candidates = n_candidates
+        self.schedule = schedule
+        self.policies = policies
+        self.predict_reward = predict_reward
+        self.counts = counts
+        self.log = log
+
+    def choose(self, ctx: GlobalContext, rng: np.random.Generator, explore: bool) -> tuple[int, LocalContext]:
+        """(option k*, local context s*) for ``ctx``: exploring (learning) or greedy (evaluation)."""
+        cands = {k: self.generator.generate(self.task, ctx, k, self.n_candidates, rng) for k in self.options}
+        cands = self.screen(ctx, cands, rng if explore else None)
+        sel = self.upper.select(cands, self.predict_reward, self._sample_omegas, self.counts, rng, explore=explore)
+        return sel.option, cands[sel.option][sel.candidate]
+
+    def _sample_omegas(self, k: int, S: np.ndarray, m: int, rng) -> np.ndarray:
+        return self.policies[k].sample(S, rng)
+
+    def screen(self, ctx, cands: dict[int, list[LocalContext]], rng) -> dict[int, list[LocalContext]]:
+        """§3.3.2 at the upper level: the candidates for which option k's policy has a feasible motion -- its mean
+        action, or (``rng`` given, while learning) one of ``screen_samples`` samples. Options left with none are
+        dropped; if no candidate of any option passes, all are kept (the rollout is then logged as infeasible)."""
+        if not self.schedule.screen_candidates:
+            return cands
+        out = {}
+        for k, cs in cands.items():
+            keep = [c for c in cs if self._has_feasible_motion(k, ctx, c, rng)]
+            if keep:
+                out[k] = keep
+        return out or cands
+
+    def _has_feasible_motion(self, k: int, ctx, local, rng) -> bool:
+        if self.task.is_feasible(ctx, local, k, self.policies[k].mean_action(local.s[None])[0]):
+            return True  # no random draw: tasks without infeasible motions keep their random streams
+        if rng is None:
+            return False
+        return any(self.task.is_feasible(ctx, local, k, self.policies[k].sample(local.s[None], rng)[0])
+                   for _ in range(self.schedule.screen_samples))
+
+    def feasible_omega(self, k: int, ctx, local, rng) -> np.ndarray | None:
+        """§3.3.2: draw omega ~ pi^k(.|s) until the task accepts it; then the policy mean; None if neither is."""
+        for _ in range(self.schedule.max_resample):
+            omega = self.policies[k].sample(local.s[None], rng)[0]
+            if self.task.is_feasible(ctx, local, k, omega):
+                return omega
+        mean = self.policies[k].mean_action(local.s[None])[0]
+        if self.task.is_feasible(ctx, local, k, mean):
+            return mean
+        self.log.append("infeasible", option=k, context=ctx.key, attempts=self.schedule.max_resample)
+        return None
