@@ -1,0 +1,97 @@
+"""The learner's parts on the toy task: the reward-estimation strategy, the query view, the toy task itself."""
+
+import numpy as np
+import pytest
+
+from prefgrasp_core.config import parse_config, resolve_components
+from prefgrasp_core.errors import InvalidData
+from prefgrasp_core.interfaces import GlobalContext, QueryScheme, QueryView
+from prefgrasp_core.learner import DualEstimation, HierarchicalLearner, JointPreferenceEstimation
+from prefgrasp_core.runs.events import EventLog
+from prefgrasp_core.testing import TaskChecks, isolated_registry, toy
+
+
+def _learner(tmp_path, cfg):
+    registry = isolated_registry([toy])
+    parsed = parse_config(cfg)
+    log = EventLog(tmp_path / "events.jsonl")
+    return HierarchicalLearner(parsed, resolve_components(parsed, registry), registry, log,
+                               np.random.SeedSequence([0, 0]))
+
+
+class TestToyTask(TaskChecks):
+    def make_task(self):
+        return toy.ToyTask()
+
+
+def test_toy_optimum_is_the_closed_form():
+    task = toy.ToyTask()
+    rng = np.random.default_rng(0)
+    for s in (0.1, 0.45, 0.9):
+        ctx = GlobalContext(key="g", features=np.array([s]))
+        local = task.candidates(ctx, 0, 1, rng)[0]
+        for k in range(2):
+            best = task.true_reward(task.execute(0, ctx, local, k, task.best_motion(k, s)))
+            assert best == pytest.approx(task.best_rewards(ctx)[k], abs=1e-12)
+            for _ in range(20):  # no motion does better
+                omega = task.best_motion(k, s) + 0.3 * rng.standard_normal(2)
+                assert task.true_reward(task.execute(0, ctx, local, k, omega)) <= best + 1e-12
+        assert task.correct_options(ctx) == {0 if s < 0.5 else 1}
+
+
+def test_toy_switches():
+    task = toy.ToyTask(toy.ToyConfig(infeasible_option=1, feasible_above=0.2, invalid_every=3, invalid_offset=1))
+    ctx = task.sample_global_context(np.random.default_rng(0))
+    local = task.candidates(ctx, 0, 1, None)[0]
+    assert task.is_feasible(ctx, local, 0, np.array([-5.0, 0.0]))
+    assert not task.is_feasible(ctx, local, 1, np.array([0.1, 0.0]))
+    assert task.is_feasible(ctx, local, 1, np.array([0.3, 0.0]))
+    assert [task.execute(i, ctx, local, 0, np.zeros(2)).valid for i in range(4)] == [True, False, True, True]
+
+
+@pytest.mark.parametrize("use_outcome_model, strategy", [(True, DualEstimation), (False, JointPreferenceEstimation)])
+def test_the_config_picks_the_reward_estimation(tmp_path, short, use_outcome_model, strategy):
+    learner = _learner(tmp_path, dict(short, use_outcome_model=use_outcome_model))
+    assert type(learner.estimation) is strategy
+    learner.initialise()
+    features = learner.data.item_matrix()
+    first = learner.rollouts[learner.data.items[0].rollout]
+    if use_outcome_model:
+        assert features.shape[1] == learner.task.outcome_dim and np.array_equal(features[0], first.outcome)
+        assert set(learner.estimation.parameter_models) == {0, 1}
+    else:  # z = (k, scaled s, scaled omega)
+        assert features.shape[1] == 1 + learner.task.context_dim + learner.task.param_dim
+        assert features[0, 0] == first.option
+        centre, scale = learner.estimation.z_scale
+        assert np.allclose(scale[0], learner.policies[0].context_scale)
+        assert np.allclose(features[0, 1:], (np.concatenate([first.local.s, first.omega]) - centre) / scale)
+    mean, var = learner.estimation.predict_reward(0, np.array([[0.3]]), np.zeros((1, 2)))
+    assert mean.shape == (1,) and var.shape == (1,) and var[0] >= 0
+    meta, _ = learner.state()
+    assert "outcome_model" in meta and len(meta["parameter_models"]) == (2 if use_outcome_model else 0)
+
+
+def test_query_schemes_see_a_read_only_view(tmp_path, short):
+    learner = _learner(tmp_path, short)
+    seen = []
+
+    class Recording(QueryScheme):
+        def partner(self, new, candidates, view, rng):
+            seen.append((new, list(candidates), view))
+            return candidates[-1]
+
+    learner.query_scheme = Recording()
+    learner.initialise()
+    assert seen and all(isinstance(view, QueryView) for _, _, view in seen)
+    for new, candidates, view in seen:
+        assert view.n_items == new + 1 and candidates == list(range(new))
+        assert list(view.item_options) == [it.option for it in learner.data.items[:new + 1]]
+    new, candidates, view = seen[-1]
+    assert np.array_equal(view.outcome_reward(candidates), learner.estimation.outcome_reward(candidates))
+    assert view.information_gain(new, 0) == learner.estimation.information_gain(new, 0)
+    assert not hasattr(view, "data") and not hasattr(view, "oracle")
+
+
+def test_unknown_options_are_refused(tmp_path, short):
+    with pytest.raises(InvalidData, match="do not exist"):
+        _learner(tmp_path, dict(short, options=[0, 2]))

@@ -1,0 +1,81 @@
+"""Runs of the learner end to end on the toy task: reproducibility, resume after a kill, workers."""
+
+import json
+import shutil
+
+import pytest
+
+from prefgrasp_core.errors import RunDirectoryError
+from prefgrasp_core.runs.events import read_events
+
+
+def _kill_mid_run(full, killed):
+    """A copy of run ``full`` killed mid-way: events up to the middle answer, then a torn line."""
+    killed.mkdir()
+    shutil.copy(full / "config.toml", killed / "config.toml")
+    lines = (full / "events.jsonl").read_text().splitlines(keepends=True)
+    answers = [i for i, line in enumerate(lines) if '"type": "answer"' in line]
+    cut = answers[len(answers) // 2] + 1
+    (killed / "events.jsonl").write_text("".join(lines[:cut]) + lines[cut][: len(lines[cut]) // 2])
+
+
+def _event_keys(path):
+    return [(e["type"], e.get("index"), e.get("query"), e.get("answer")) for e in read_events(path)]
+
+
+@pytest.mark.parametrize("use_outcome_model", [True, False])
+def test_seed_reproduces_and_resume_after_kill_matches(tmp_path, short, run, resume, use_outcome_model):
+    cfg = dict(short, use_outcome_model=use_outcome_model)
+    full = tmp_path / "full"
+    run(cfg, full)
+    assert any(e["type"] == "answer" for e in read_events(full / "events.jsonl"))
+    killed = tmp_path / "killed"
+    _kill_mid_run(full, killed)
+    resume(killed)
+    a = json.loads((full / "summary.json").read_text())
+    assert json.loads((killed / "summary.json").read_text()) == a
+    assert _event_keys(full / "events.jsonl") == _event_keys(killed / "events.jsonl")  # nothing lost or doubled
+    run(cfg, tmp_path / "again")
+    assert json.loads((tmp_path / "again" / "summary.json").read_text()) == a
+
+
+def test_resume_with_another_seed_is_refused(tmp_path, short, run, resume):
+    full = tmp_path / "full"
+    run(short, full)
+    killed = tmp_path / "killed"
+    _kill_mid_run(full, killed)
+    config = (killed / "config.toml").read_text()
+    (killed / "config.toml").write_text(config.replace("seed = 3", "seed = 4"))
+    with pytest.raises(RunDirectoryError, match="cannot be resumed"):
+        resume(killed)
+
+
+def test_results_do_not_depend_on_the_number_of_workers(tmp_path, short, run):
+    cfg = dict(short, rollouts=10, trials=2, init={"type": "random", "rollouts": 6},
+               evaluation={"every": 10, "contexts": 4},
+               variants={"ours": {}, "lambda": {"active": {"criterion": "laplace-kl", "threshold": 0.3}},
+                         "no_orm": {"use_outcome_model": False}})
+    one = run(cfg, tmp_path / "one", workers=1)
+    two = run(cfg, tmp_path / "two", workers=2)
+    assert one == two
+    for variant in ("ours", "lambda", "no_orm"):
+        for trial in (0, 1):
+            a = json.loads((tmp_path / "one" / "variants" / variant / f"trial-{trial}" / "summary.json").read_text())
+            b = json.loads((tmp_path / "two" / "variants" / variant / f"trial-{trial}" / "summary.json").read_text())
+            assert a == b
+    t0 = json.loads((tmp_path / "one" / "variants" / "ours" / "trial-0" / "summary.json").read_text())
+    t1 = json.loads((tmp_path / "one" / "variants" / "ours" / "trial-1" / "summary.json").read_text())
+    assert t0["curve"] != t1["curve"]  # independent trials get independent streams
+    assert (tmp_path / "one" / "figures" / "learning_curves.png").exists()
+    assert (tmp_path / "one" / "figures" / "table.md").exists()
+
+
+def test_run_directory_layout(tmp_path, short, run):
+    cfg = dict(short, rollouts=20)
+    agg = run(cfg, tmp_path / "run")["default"]
+    assert agg["queries"] > 0 and agg["final"]["correct_option_rate"] is not None
+    files = {p.name for p in (tmp_path / "run").iterdir()}
+    assert {"config.toml", "events.jsonl", "metrics.csv", "summary.json", "timing.json", "checkpoints"} <= files
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["task"] == "toy" and summary["rollouts"] == 20
+    assert [c["rollouts"] for c in summary["curve"]] == [0, 10, 20]
