@@ -28,7 +28,7 @@ class RandomRecentScheme(QueryScheme):
     def __init__(self, config: RandomRecentConfig | None = None):
         self.config = config or RandomRecentConfig()
 
-    def partner(self, new, candidates, learner, rng: np.random.Generator):
+    def partner(self, new, candidates, view, rng: np.random.Generator):
         if not len(candidates):
             return None
         recent = list(candidates)[-self.config.window:]
