@@ -24,7 +24,8 @@ from pydantic_core import PydanticCustomError, core_schema
 
 from .errors import ConfigError, PluginNotFound
 
-__all__ = ["ComponentSpec", "ComponentOf", "component_field", "resolve_component", "format_validation_error"]
+__all__ = ["ComponentSpec", "ComponentOf", "component_field", "resolve_component", "validate_config",
+           "format_validation_error"]
 
 _NESTED = "prefgrasp_component"  # pydantic error type carrying a nested component's errors
 
@@ -144,6 +145,16 @@ def _resolve(kind: str, spec: Any, registry) -> ComponentSpec:
     return ComponentSpec(kind, type_, config, entry)
 
 
+def _raise(exc: _Invalid, path: str, what: str) -> None:
+    """``exc`` as the typed error of ``path``: PluginNotFound / PluginNotInstalled for a missing component, else
+    ConfigError with one ``  dotted.path: message`` line per error under the header ``{path}{what} is invalid:``."""
+    for loc, msg, plugin_error, _ in exc.errors:
+        if plugin_error is not None:  # keeps PluginNotInstalled (also a DependencyNotInstalled)
+            raise type(plugin_error)(f"{'.'.join([path] + loc)}: {msg}") from None
+    lines = "\n".join(f"  {'.'.join([path] + loc)}: {msg}" for loc, msg, *_ in exc.errors)
+    raise ConfigError(f"{path}{what} is invalid:\n{lines}") from None
+
+
 def resolve_component(kind: str, spec: Any, *, registry=None, path: str) -> ComponentSpec:
     """Look ``spec`` (a name or ``{type = name, ...params}``) up in the registry's ``kind`` and validate its params
     with the entry's config model (nested components included); errors name ``path`` (see the module docstring).
@@ -155,13 +166,19 @@ def resolve_component(kind: str, spec: Any, *, registry=None, path: str) -> Comp
     try:
         return _resolve(kind, spec, _registry(registry))
     except _Invalid as exc:
-        for loc, msg, plugin_error, _ in exc.errors:
-            if plugin_error is not None:  # keeps PluginNotInstalled (also a DependencyNotInstalled)
-                raise type(plugin_error)(f"{'.'.join([path] + loc)}: {msg}") from None
-        if exc.entry is None:  # a malformed spec, or params for a component that takes none: one error
+        if exc.entry is None and all(e[2] is None for e in exc.errors):  # malformed, or params for none: one error
             raise ConfigError(f"{path}: {exc.errors[0][1]}") from None
-        lines = "\n".join(f"  {'.'.join([path] + loc)}: {msg}" for loc, msg, *_ in exc.errors)
-        raise ConfigError(f"{path} (type {exc.type!r}, from {exc.entry.distribution}) is invalid:\n{lines}") from None
+        _raise(exc, path, f" (type {exc.type!r}, from {exc.entry.distribution})" if exc.entry is not None else "")
+
+
+def validate_config(model: type[BaseModel], data: Mapping[str, Any], *, registry=None, path: str) -> BaseModel:
+    """``model.model_validate(data)`` with nested components looked up in ``registry`` (default: the installed
+    plugins') and the errors of :func:`resolve_component` (for a component built from a dict outside a config file,
+    e.g. ``GraspingTask({"simulator": "mujoco"})``)."""
+    try:
+        return model.model_validate(data, context={"registry": _registry(registry)})
+    except ValidationError as exc:
+        _raise(_Invalid(_flatten(exc, data)), path, "")
 
 
 def _validate_nested(kind: str, value: Any, info: ValidationInfo) -> ComponentSpec:
@@ -197,6 +214,11 @@ class ComponentOf:
         return core_schema.with_info_plain_validator_function(
             partial(_validate_nested, self.kind),
             serialization=core_schema.plain_serializer_function_ser_schema(ComponentSpec.to_spec))
+
+    def __get_pydantic_json_schema__(self, schema: Any, handler: Any) -> dict[str, Any]:
+        table = {"type": "object", "properties": {"type": {"type": "string"}}, "required": ["type"],
+                 "additionalProperties": True}
+        return {"anyOf": [{"type": "string"}, table], "title": f"a registered {_singular(self.kind)}"}
 
     def __repr__(self) -> str:
         return f"ComponentOf({self.kind!r})"

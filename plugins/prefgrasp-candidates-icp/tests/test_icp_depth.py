@@ -2,7 +2,6 @@
 surface clouds; a finger on an unseen side keeps the mapped template contact."""
 
 import ctypes.util
-import sys
 
 import numpy as np
 import pytest
@@ -52,7 +51,7 @@ def test_depth_camera_config_is_checked(prefgrasp_plugin_registry):
     import prefgrasp_sim_mujoco.plugin as mujoco_plugin
     from prefgrasp_core.config import parse_config, resolve_components
 
-    with pytest.raises(ValidationError, match="depth_camera"):
+    with pytest.raises(ValidationError, match='depth_camera now belongs to a nested table: write cloud = '):
         ICPConfig(depth_camera={"views": 2})  # the camera is the depth cloud's: cloud = {type = "depth", camera = ...}
     with pytest.raises(ValidationError, match="camera"):
         ICPConfig(cloud={"type": "surface", "camera": "mujoco"})

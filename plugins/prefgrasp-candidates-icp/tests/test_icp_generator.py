@@ -133,7 +133,8 @@ def test_config_is_strict():
         ICPConfig(engine={"type": "kiss-icp", "voxel_sise": 0.002})
     with pytest.raises(ValidationError):
         ICPConfig(engine={"type": "kiss-icp", "voxel_size": float("nan")})
-    with pytest.raises(ValidationError):
+    with pytest.raises(ValidationError, match=r'voxel_size now belongs to a nested table: write engine = '
+                                              r'\{type = "kiss-icp", voxel_size = ...\}'):
         ICPConfig(voxel_size=0.002)  # a kiss-icp setting: it lives in engine = {type = "kiss-icp", ...}
     with pytest.raises(ValidationError):
         ICPConfig(n_patches=0)

@@ -8,6 +8,7 @@ import pytest
 import prefgrasp_candidates_antipodal.plugin as antipodal_plugin
 import prefgrasp_candidates_icp.plugin as icp_plugin
 import prefgrasp_grasping.plugin as grasping_plugin
+import prefgrasp_kernels_additive.plugin as additive_plugin
 import prefgrasp_sim_mujoco.plugin as mujoco_plugin
 import prefgrasp_sim_pybullet.plugin as pybullet_plugin
 import prefgrasp_sim_sapien.plugin as sapien_plugin
@@ -25,7 +26,8 @@ SLOW_VARIANTS = {"icp"}  # cold ICP pools cost a minute or two even for a shorte
 
 
 def _smoke(name, tmp_path, registry, only):
-    registry(grasping_plugin, mujoco_plugin, pybullet_plugin, sapien_plugin, antipodal_plugin, icp_plugin)
+    registry(grasping_plugin, mujoco_plugin, pybullet_plugin, sapien_plugin, antipodal_plugin, icp_plugin,
+             additive_plugin)
     path = EXAMPLES / name
     cfg, raw = load_config(path)
     schedule, reference, init = SETUP[name]

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from pydantic import ValidationError
 from grasping_test_helpers import REGISTRY, make_task
 
 from prefgrasp_core.errors import ConfigError, DependencyNotInstalled, InvalidData, InvalidRollout, PluginNotFound
@@ -168,18 +169,23 @@ def test_unknown_object_in_config_is_a_config_error():
 
 def test_unknown_simulator_names_the_installed_ones():
     with pytest.raises(PluginNotFound, match="mujoco"):
-        GraspingTask(GraspingConfig(simulator={"type": "mujocoo"}), REGISTRY)
+        GraspingTask({"simulator": {"type": "mujocoo"}}, REGISTRY)
+    with pytest.raises(PluginNotFound, match=r"^task\.simulator\.type: no simulator named 'mujocoo'.*Did you mean"):
+        GraspingTask({"simulator": "mujocoo"}, REGISTRY)
+    with pytest.raises(ValidationError, match="no simulator named 'mujocoo'"):  # a model built directly
+        GraspingConfig(simulator="mujocoo")
 
 
 def test_a_known_backend_that_is_not_installed_gives_the_pip_command():
     """REGISTRY holds only mujoco: pybullet is a known plugin (registry.toml) that this registry lacks."""
     with pytest.raises(DependencyNotInstalled, match=r"task.simulator.type: .*pip install plugins/prefgrasp-sim-pybullet"):
-        GraspingTask(GraspingConfig(simulator={"type": "pybullet"}), REGISTRY)
+        GraspingTask({"simulator": {"type": "pybullet"}}, REGISTRY)
 
 
 def test_simulator_params_are_validated_by_the_backend_model():
-    with pytest.raises(ConfigError, match="timestep"):
-        GraspingTask(GraspingConfig(simulator={"type": "mujoco", "timestep": -1.0}), REGISTRY)
+    with pytest.raises(ConfigError, match=r"task\.simulator\.timestep: Input should be greater than 0 \(simulator "
+                                          r"'mujoco', from "):
+        GraspingTask({"simulator": {"type": "mujoco", "timestep": -1.0}}, REGISTRY)
 
 
 def test_familiar_objects_run(task):

@@ -28,9 +28,10 @@ Registration (``engine``, :mod:`.engines`): "kiss-icp" or "trimesh", or a table 
 Point clouds (``cloud``, :mod:`.clouds`): "surface" -- P is the contact database's cloud of the object (uniform on its
 outer surface, the cloud the templates were cut from); ``{type = "depth", camera = {type = "mujoco", ...}}`` -- P is
 the partial cloud a simulated depth camera of the component registry sees of the object standing on the table (the
-MuJoCo plugin's camera by default), rendered once per object and pose; patch centres are then uniform over the seen points, and the grasp part and s come from the
-seen points too (a finger on an unseen side keeps its mapped template contact, see :mod:`.matching`). The
-templates stay cut from the surface clouds, so their matching error includes the template's unseen share.
+MuJoCo plugin's camera by default), rendered once per object and pose; patch centres are then uniform over the
+seen points, and the grasp part and s come from the seen points too (a finger on an unseen side keeps its mapped
+template contact, see :mod:`.matching`). The templates stay cut from the surface clouds, so their matching error
+includes the template's unseen share.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ import zlib
 from typing import Mapping
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from prefgrasp_core.config import StrictModel
 from prefgrasp_core.errors import InvalidData
@@ -56,6 +57,13 @@ from .pool import CandidatePool, to_world
 from .templates import FINGERS_OF_S, Template, templates_from_database
 
 __all__ = ["ICPConfig", "ICPCandidates", "Template", "templates_from_database", "FINGERS_OF_S"]
+
+
+#: keys that moved into a nested table, and where to
+_MOVED = {"voxel_size": 'engine = {type = "kiss-icp", voxel_size = ...}',
+          "levels": 'engine = {type = "kiss-icp", levels = ...}',
+          "max_correspondence_distance": 'engine = {type = "kiss-icp", max_correspondence_distance = ...}',
+          "depth_camera": 'cloud = {type = "depth", camera = {type = "mujoco", ...its settings}}'}
 
 
 class ICPConfig(StrictModel):
@@ -90,6 +98,14 @@ class ICPConfig(StrictModel):
                                                     "the task's demonstrations on first use")
     seed: int = Field(0, ge=0, description="seed of the object point clouds of seeded databases and of the "
                                            "candidate pools (each call's draw uses the rng passed in)")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _moved_keys(cls, data):
+        moved = [key for key in _MOVED if isinstance(data, dict) and key in data]
+        if moved:
+            raise ValueError("; ".join(f"{key} now belongs to a nested table: write {_MOVED[key]}" for key in moved))
+        return data
 
 
 class _TaskState:

@@ -32,6 +32,7 @@ from typing import Annotated, Any, Literal, Sequence
 import numpy as np
 from pydantic import Field, field_validator
 
+from prefgrasp_core.component_spec import validate_config
 from prefgrasp_core.config import ComponentOf, ComponentSpec, StrictModel, component_field
 from prefgrasp_core.errors import ConfigError, InvalidData
 from prefgrasp_core.interfaces import GlobalContext, LocalContext, Rollout, Task
@@ -89,7 +90,7 @@ class GraspingTask(Task):
 
     def __init__(self, config: GraspingConfig | dict | None = None, registry=None, simulator=None):
         if isinstance(config, dict):  # the simulator is looked up in ``registry`` (default: the installed plugins')
-            config = GraspingConfig.model_validate(config, context={"registry": registry})
+            config = validate_config(GraspingConfig, config, registry=registry, path="task")
         self.config = config or GraspingConfig()
         self.library = default_library(self.config.include_extras)
         self.objects = [self.library.get(n) for n in self.config.objects]  # unknown names: ConfigError
