@@ -1,6 +1,6 @@
 """The core's own components, registered through the same hooks as any plugin.
 
-Factory conventions (what the learner passes), per kind:
+Factory conventions (what the learner passes), per kind (documented per hook in :mod:`prefgrasp_core.hookspecs`):
 
 =====================  ==================================================================
 tasks                  ``factory(config, registry)`` -> Task
@@ -64,4 +64,4 @@ def prefgrasp_register_query_schemes(register):
 
 @hookimpl
 def prefgrasp_register_executors(register):
-    register("local", "prefgrasp_core.experiment:LocalExecutor", summary="process pool on this machine")
+    register("local", f"{C}.executors:LocalExecutor", summary="process pool on this machine")

@@ -9,11 +9,9 @@ from __future__ import annotations
 
 import copy
 import math
-import multiprocessing as mp
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -21,6 +19,7 @@ from .config import ExperimentConfig, apply_overrides, dump_toml, load_config, p
 from .errors import ConfigError, RunDirectoryError
 from .runs.directory import summary, trial_dir, write_checkpoint, write_json, write_metrics
 from .runs.events import EventLog
+from .components.executors import LocalExecutor  # noqa: F401  (re-export: its old import path)
 
 __all__ = ["run_experiment", "resume_experiment", "run_trial", "expand_variants", "LocalExecutor", "aggregate"]
 
@@ -49,31 +48,6 @@ def expand_variants(raw: dict[str, Any]) -> dict[str, dict[str, Any]]:
         parse_config(merged, source=f"variant {name!r}")
         out[name] = merged
     return out
-
-
-class LocalExecutor:
-    """Runs trials in a local process pool (``spawn`` start method: safe with BLAS threads)."""
-
-    def __init__(self, config=None):
-        self.config = config
-
-    def map(self, fn: Callable, jobs: list[tuple], workers: int, on_done: Callable[[Any], None] | None = None):
-        if workers <= 1 or len(jobs) <= 1:
-            results = []
-            for job in jobs:
-                results.append(fn(*job))
-                if on_done:
-                    on_done(results[-1])
-            return results
-        ctx = mp.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as pool:
-            futures = [pool.submit(fn, *job) for job in jobs]
-            results = []
-            for fut in futures:
-                results.append(fut.result())
-                if on_done:
-                    on_done(results[-1])
-            return results
 
 
 def run_trial(raw: dict[str, Any], trial: int, out: str, resume: bool = False, progress: bool = False) -> dict:

@@ -1,11 +1,14 @@
 """Reads ``registry.toml``, the checked index of first-party and known plugins.
 
-The file is looked up at ``$PREFGRASP_REGISTRY``, else at the source tree's root (editable installs and checkouts).
-Entry points remain the runtime truth; this index only tells users what else exists and how to install it.
+The file is looked up at ``$PREFGRASP_REGISTRY``, else at the source tree's root (editable installs and checkouts),
+else in the copy shipped as package data (``prefgrasp_core/data/registry.toml``, for installs from an index; a test
+keeps it byte-equal to the top-level file). Entry points remain the runtime truth; this index only tells users what
+else exists and how to install it.
 """
 
 from __future__ import annotations
 
+import importlib
 import os
 import tomllib
 from functools import lru_cache
@@ -16,7 +19,11 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from .errors import ConfigError
 
-__all__ = ["KnownPlugin", "load_known_plugins", "known_by_kind", "registry_path"]
+__all__ = ["KnownPlugin", "PACKAGED_REGISTRY", "load_known_plugins", "known_by_kind", "registry_path",
+           "resolve_conformance_class"]
+
+#: the copy of the top-level registry.toml shipped with the core
+PACKAGED_REGISTRY = Path(__file__).resolve().parent / "data" / "registry.toml"
 
 
 class KnownPlugin(BaseModel):
@@ -27,12 +34,32 @@ class KnownPlugin(BaseModel):
     summary: str = ""
     provides: dict[str, list[str]] = Field(default_factory=dict)
     entry_point: str
-    conformance: str = "n/a"
-    expected_failures: list[str] = Field(default_factory=list)
+    #: conformance classes the plugin's tests subclass: names in :mod:`prefgrasp_core.testing` or "module:Class"
+    conformance: list[str] = Field(default_factory=list)
+    #: "kind:name" -> why that component is not run through its kind's conformance class
+    unchecked: dict[str, str] = Field(default_factory=dict)
+    notes: str = ""
 
     @property
     def install(self) -> str:
         return f"pip install {self.path}" if self.path else f"pip install {self.distribution}"
+
+    def conformance_classes(self) -> list[type]:
+        """The classes named in ``conformance`` (imports :mod:`prefgrasp_core.testing`, hence pytest)."""
+        return [resolve_conformance_class(name) for name in self.conformance]
+
+
+def resolve_conformance_class(name: str) -> type:
+    """``"TaskChecks"`` (a name in :mod:`prefgrasp_core.testing`) or ``"package.module:Class"`` -> the class."""
+    from .registry import resolve_object
+
+    try:
+        if ":" in name:
+            return resolve_object(name)
+        return getattr(importlib.import_module("prefgrasp_core.testing"), name)
+    except (ImportError, AttributeError) as exc:
+        raise ConfigError(f"conformance class {name!r} does not exist ({exc}); use a name exported by "
+                          "prefgrasp_core.testing or 'package.module:Class'") from None
 
 
 def registry_path() -> Path | None:
@@ -40,7 +67,9 @@ def registry_path() -> Path | None:
     if env:
         return Path(env)
     candidate = Path(__file__).resolve().parent.parent / "registry.toml"
-    return candidate if candidate.exists() else None
+    if candidate.exists():
+        return candidate
+    return PACKAGED_REGISTRY if PACKAGED_REGISTRY.exists() else None
 
 
 @lru_cache(maxsize=4)

@@ -9,8 +9,8 @@ Switches (environment variables):
 
 from __future__ import annotations
 
+import importlib
 import os
-from functools import partial
 from importlib import metadata
 from typing import Any, Iterable
 
@@ -21,7 +21,7 @@ from .errors import PrefGraspError
 from .known_plugins import known_by_kind
 from .registry import ComponentRegistry, Entry
 
-__all__ = ["DEFAULT_PLUGINS", "ENTRY_POINT_GROUP", "PluginManager", "get_plugin_manager", "get_registry", "reset"]
+__all__ = ["BoundRegister", "DEFAULT_PLUGINS", "ENTRY_POINT_GROUP", "PluginManager", "get_plugin_manager", "get_registry", "reset"]
 
 ENTRY_POINT_GROUP = "prefgrasp"
 DEFAULT_PLUGINS = ("prefgrasp_core.builtins",)
@@ -43,9 +43,8 @@ class PluginManager:
         self.distributions: dict[str, tuple[str, str]] = {}
         self.failed: dict[str, str] = {}
         for modname in DEFAULT_PLUGINS:
-            import importlib
-
-            self.register(importlib.import_module(modname), name=modname, distribution=("prefgrasp-core", _version("prefgrasp-core")))
+            self.register(importlib.import_module(modname), name=modname,
+                          distribution=("prefgrasp-core", _version("prefgrasp-core")))
         if load_entrypoints:
             self._load_entrypoints()
         for plugin in extra_plugins:
@@ -76,19 +75,44 @@ class PluginManager:
             self.register(plugin, name=ep.name, distribution=dist)
 
     def build_registry(self) -> ComponentRegistry:
+        """Call every ``prefgrasp_register_<kind>`` hook through pluggy and collect what is registered.
+
+        Each entry must record the distribution it comes from, and a pluggy hook call passes the same arguments to
+        every implementation. So the hook is called once per implementing plugin, through
+        ``pm.subset_hook_caller`` with the other *implementers* removed, and a :class:`BoundRegister` bound to that
+        plugin's distribution. Plugins that only wrap the hook (``wrapper=True`` / ``hookwrapper=True``) are kept in
+        every subset, so tracing, hookwrappers and ``pm.add_hookcall_monitoring`` see each registration call.
+        Plugins are called in pluggy's registration order (built-ins first), as ``get_hookimpls`` lists them.
+        """
         registry = ComponentRegistry(hookspecs.KINDS, known=known_by_kind())
         for kind in hookspecs.KINDS:
-            hook = getattr(self.pm.hook, f"prefgrasp_register_{kind}")
-            for impl in hook.get_hookimpls():
+            hook_name = f"prefgrasp_register_{kind}"
+            impls = getattr(self.pm.hook, hook_name).get_hookimpls()
+            implementers = [impl.plugin for impl in impls if not (impl.hookwrapper or impl.wrapper)]
+            for impl in impls:
+                if impl.hookwrapper or impl.wrapper:
+                    continue
+                others = [p for p in implementers if p is not impl.plugin]
                 dist, version = self.distributions.get(impl.plugin_name, ("?", ""))
-                impl.function(register=partial(_register, registry, kind, dist, version))
+                self.pm.subset_hook_caller(hook_name, remove_plugins=others)(
+                    register=BoundRegister(registry, kind, dist, version))
         return registry
 
 
-def _register(registry: ComponentRegistry, kind: str, dist: str, version: str, name: str, factory: Any, *,
-              config: Any = None, requires: Iterable[str] = (), summary: str = "", install_hint: str = "") -> None:
-    registry[kind].add(Entry(kind=kind, name=name, factory=factory, config=config, requires=tuple(requires),
-                             summary=summary, distribution=dist, version=version, install_hint=install_hint))
+class BoundRegister:
+    """The :class:`~prefgrasp_core.hookspecs.Register` callback of one plugin for one kind."""
+
+    def __init__(self, registry: ComponentRegistry, kind: str, distribution: str, version: str):
+        self.registry, self.kind, self.distribution, self.version = registry, kind, distribution, version
+
+    def __call__(self, name: str, factory: Any, *, config: Any = None, requires: Iterable[str] = (),
+                 summary: str = "", install_hint: str = "") -> None:
+        self.registry[self.kind].add(Entry(
+            kind=self.kind, name=name, factory=factory, config=config, requires=tuple(requires), summary=summary,
+            distribution=self.distribution, version=self.version, install_hint=install_hint))
+
+    def __repr__(self) -> str:
+        return f"<register {self.kind} from {self.distribution}>"
 
 
 def _version(dist: str) -> str:

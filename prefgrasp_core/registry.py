@@ -143,6 +143,3 @@ class ComponentRegistry:
 
     def all_entries(self) -> list[Entry]:
         return [e for kind in self._by_kind for e in self._by_kind[kind].entries()]
-
-    def create(self, kind: str, name: str, *args: Any, **kwargs: Any) -> Any:
-        return self[kind].get(name).load()(*args, **kwargs)

@@ -1,0 +1,39 @@
+"""Executor ``local``: the trials of an experiment in a process pool on this machine."""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any, Callable
+
+from ..interfaces.executor import Executor
+
+__all__ = ["LocalExecutor"]
+
+
+class LocalExecutor(Executor):
+    """Runs trials in a local process pool (``spawn`` start method: safe with BLAS threads).
+
+    One worker, or a single job, runs in this process without a pool.
+    """
+
+    def __init__(self, config=None):
+        self.config = config
+
+    def map(self, fn: Callable, jobs: list[tuple], workers: int, on_done: Callable[[Any], None] | None = None):
+        if workers <= 1 or len(jobs) <= 1:
+            results = []
+            for job in jobs:
+                results.append(fn(*job))
+                if on_done:
+                    on_done(results[-1])
+            return results
+        ctx = mp.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as pool:
+            futures = [pool.submit(fn, *job) for job in jobs]
+            results = []
+            for fut in futures:
+                results.append(fut.result())
+                if on_done:
+                    on_done(results[-1])
+            return results
