@@ -17,6 +17,7 @@ __all__ = [
     "InvalidData",
     "InvalidRollout",
     "RunDirectoryError",
+    "ConformanceUnavailable",
 ]
 
 
@@ -63,3 +64,8 @@ class InvalidRollout(InvalidData):
 
 class RunDirectoryError(PrefGraspError, OSError):
     """A run directory that is missing, foreign, or inconsistent with its event log."""
+
+
+class ConformanceUnavailable(PrefGraspError, LookupError):
+    """A component that cannot be run through its kind's conformance checks from the registry alone (its kind has no
+    conformance class, or the checks need something only its plugin's own tests can provide)."""

@@ -19,9 +19,11 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from .errors import ConfigError
 
-__all__ = ["KnownPlugin", "PACKAGED_REGISTRY", "load_known_plugins", "known_by_kind", "registry_path",
+__all__ = ["KnownPlugin", "PACKAGED_REGISTRY", "SOURCE_REGISTRY", "load_known_plugins", "known_by_kind", "registry_path",
            "resolve_conformance_class"]
 
+#: the top-level registry.toml of a source checkout (absent when the core is installed from an index)
+SOURCE_REGISTRY = Path(__file__).resolve().parent.parent / "registry.toml"
 #: the copy of the top-level registry.toml shipped with the core
 PACKAGED_REGISTRY = Path(__file__).resolve().parent / "data" / "registry.toml"
 
@@ -66,9 +68,8 @@ def registry_path() -> Path | None:
     env = os.environ.get("PREFGRASP_REGISTRY")
     if env:
         return Path(env)
-    candidate = Path(__file__).resolve().parent.parent / "registry.toml"
-    if candidate.exists():
-        return candidate
+    if SOURCE_REGISTRY.exists():
+        return SOURCE_REGISTRY
     return PACKAGED_REGISTRY if PACKAGED_REGISTRY.exists() else None
 
 

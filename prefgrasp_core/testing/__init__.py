@@ -12,6 +12,8 @@ The fixtures (``prefgrasp_registry``, ``prefgrasp_plugin_registry``) come from t
 :mod:`prefgrasp_core.testing.pytest_plugin`, installed with the core as a ``pytest11`` entry point.
 Grasp simulator backends subclass :class:`prefgrasp_core.testing.grasp_checks.GraspSimulatorChecks` (imported
 explicitly: it pulls in the grasp scene, which other tasks do not need).
+Which class checks which component kind: :data:`CONFORMANCE_BY_KIND`
+(:mod:`prefgrasp_core.testing.kind_checks`); :func:`conformance_class` binds a registered component to it.
 Expected failures are declared in ``expected_failures = {"test_name": "reason"}`` and become xfail, never skips.
 """
 
@@ -27,9 +29,12 @@ from .conformance import (
     TaskChecks,
     UpperPolicyChecks,
 )
+from .executor_checks import ExecutorChecks
+from .kind_checks import CONFORMANCE_BY_KIND, conformance_class
 from .registries import isolated_registry
 
 __all__ = [
-    "CandidateGeneratorChecks", "OracleChecks", "ConformanceBase", "LowerPolicyChecks", "PreferenceModelChecks", "QuerySchemeChecks", "RegressionModelChecks",
+    "CONFORMANCE_BY_KIND", "CandidateGeneratorChecks", "ExecutorChecks", "OracleChecks", "ConformanceBase",
+    "conformance_class", "LowerPolicyChecks", "PreferenceModelChecks", "QuerySchemeChecks", "RegressionModelChecks",
     "SimulatorChecks", "TaskChecks", "UpperPolicyChecks", "isolated_registry",
 ]
