@@ -1,4 +1,4 @@
-"""``prefgrasp`` command line: run | resume | plot | plugins | schema."""
+"""``prefgrasp`` command line: run | resume | plot | plugins | check | schema."""
 
 from __future__ import annotations
 
@@ -99,6 +99,36 @@ def _cmd_plugins(args) -> int:
     return 0
 
 
+def _cmd_check(args) -> int:
+    from .plugins import get_plugin_manager, get_registry
+    from .testing.run_checks import find_components, run_conformance
+
+    registry = get_registry()
+    plugins = {name: dist for name, (dist, _) in get_plugin_manager().distributions.items()
+               if dist not in ("prefgrasp-core", "(in-process)")}
+    entries = [e for spec in args.names for e in find_components(spec, registry, plugins)]
+    results = run_conformance(entries, registry)
+    current = None
+    for r in results:
+        if r.component != current:
+            current = r.component
+            print(current)
+        if r.outcome == "unavailable":
+            print(f"  not checked: {r.message}")
+            continue
+        print(f"  {r.outcome:8} {r.check}")
+        if r.message and r.outcome == "failed":
+            print("\n".join("           " + line for line in r.message.splitlines()))
+    counts = {o: sum(r.outcome == o for r in results) for o in ("passed", "failed", "xfailed", "unavailable")}
+    print(", ".join(f"{n} {o}" for o, n in counts.items() if n) or "nothing to check")
+    ran = counts["passed"] + counts["failed"] + counts["xfailed"]
+    if counts["failed"] or not ran:
+        if not ran:
+            print("error: no conformance check could run for " + ", ".join(args.names), file=sys.stderr)
+        return 1
+    return 0
+
+
 def _cmd_schema(args) -> int:
     from .config import ExperimentConfig
 
@@ -130,6 +160,11 @@ def build_parser() -> argparse.ArgumentParser:
     pg.add_argument("--available", action="store_true", help="also list known plugins that are not installed")
     pg.add_argument("--json", action="store_true")
     pg.set_defaults(func=_cmd_plugins)
+    ck = sub.add_parser("check", help="run the conformance checks of installed components or plugins",
+                        description="NAME is kind:name (e.g. query_schemes:best), a component name, or an installed "
+                                    "plugin (entry-point or distribution name: all its components).")
+    ck.add_argument("names", nargs="+", metavar="NAME")
+    ck.set_defaults(func=_cmd_check)
     sc = sub.add_parser("schema", help="print the JSON schema of experiment configs")
     sc.set_defaults(func=_cmd_schema)
     return p
