@@ -1,0 +1,1 @@
+"""prefgrasp plugin template: the ``worst`` query scheme."""
