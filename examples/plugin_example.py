@@ -6,7 +6,8 @@ To ship it, put it in a package with this in its ``pyproject.toml``::
     random-recent = "my_package.plugin_example"
 
 and select it in an experiment config with ``query = {type = "random-recent", window = 20}``.
-``tests/test_plugin_example.py`` runs this file through the conformance kit.
+``tests/test_plugin_example.py`` runs this file through the conformance kit. A complete installable plugin (package,
+entry point, tests) to copy is ``examples/plugin_template``; the contract of every kind is ``docs/plugins.md``.
 """
 
 from __future__ import annotations

@@ -138,8 +138,5 @@ class ComponentRegistry:
         except KeyError:
             raise PrefGraspError(f"unknown component kind {kind!r}; kinds: {sorted(self._by_kind)}") from None
 
-    def kinds(self) -> list[str]:
-        return list(self._by_kind)
-
     def all_entries(self) -> list[Entry]:
         return [e for kind in self._by_kind for e in self._by_kind[kind].entries()]

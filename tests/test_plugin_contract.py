@@ -52,7 +52,7 @@ def test_kinds_and_hooks_agree():
 def test_hook_documents_its_contract(kind):
     doc = inspect.getdoc(getattr(hookspecs, f"prefgrasp_register_{kind}"))
     assert "-> " in _factory_signature(kind) and "called" in doc, "say what the factory returns and when it is called"
-    for checks in CONFORMANCE_BY_KIND[kind].checks:
+    for checks in kind_conformance(kind).checks:
         assert checks in doc, f"name the conformance class {checks} in the hook's docstring"
 
 
@@ -64,7 +64,7 @@ def test_hook_is_documented_in_docs_plugins_md(kind):
     section = sections[kind]
     assert f"prefgrasp_register_{kind}" in section
     assert _factory_signature(kind) in section, "the factory signature must match the hookspec's docstring"
-    for checks in CONFORMANCE_BY_KIND[kind].checks:
+    for checks in kind_conformance(kind).checks:
         assert checks in section
     assert "```python" in section, "give an example"
 
@@ -90,6 +90,19 @@ def test_hook_is_called_through_pluggy(kind):
     core = ["prefgrasp-core"] if any(e.distribution == "prefgrasp-core" for e in registry[kind].entries()) else []
     assert wrapped == core + ["(in-process)"]
     assert monitored == [(hook_name, d) for d in core + ["(in-process)"]]
+
+
+def test_bound_register_implements_the_register_protocol():
+    from prefgrasp_core.hookspecs import Register
+    from prefgrasp_core.plugins import BoundRegister
+
+    assert inspect.signature(BoundRegister.__call__) == inspect.signature(Register.__call__)
+
+
+@pytest.mark.parametrize("kind", hookspecs.KINDS)
+def test_contributing_guide_gives_the_factory_convention(kind):
+    text = (ROOT / "CONTRIBUTING.md").read_text()
+    assert f"| `{kind}`" in text and _factory_signature(kind) in text
 
 
 def test_duplicate_names_report_the_first_registration_first():
@@ -127,7 +140,7 @@ def test_core_components_are_all_checked():
     undeclared = {k: why for k, why in _CORE_UNAVAILABLE.items() if k not in UNCHECKED_CORE}
     assert not undeclared, f"core components that no conformance class checks: {undeclared}"
     generated = {name for name in globals() if name.startswith("Test_")}
-    assert len(generated) == len(_CORE_ENTRIES) - len(_CORE_UNAVAILABLE) + len(_plugin_classes())
+    assert len(generated) == len(_CORE_ENTRIES) - len(_CORE_UNAVAILABLE) + len(_PLUGIN_CLASSES)
 
 
 class TestTerminalOracleConformance(OracleChecks):
@@ -183,12 +196,14 @@ def _plugin_classes() -> list[type]:
         for entry in _PLUGIN_REGISTRY.all_entries():
             if entry.distribution != plugin.distribution or f"{entry.kind}:{entry.name}" in plugin.unchecked:
                 continue
-            if kind_conformance(entry.kind).partner is None:
+            contract = CONFORMANCE_BY_KIND.get(entry.kind)  # a kind without a row fails its own test above
+            if contract is not None and contract.partner is None:
                 out.append(conformance_class(entry, _PLUGIN_REGISTRY))
     return out
 
 
-for _cls in _plugin_classes():
+_PLUGIN_CLASSES = _plugin_classes()
+for _cls in _PLUGIN_CLASSES:
     globals()[_cls.__name__ + "_plugin"] = _cls
 
 

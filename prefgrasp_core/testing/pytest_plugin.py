@@ -1,4 +1,8 @@
-"""pytest plugin (entry point ``pytest11``): fixtures for testing prefgrasp plugins."""
+"""pytest plugin (entry point ``pytest11``): fixtures for testing prefgrasp plugins.
+
+Each fixture builds its registry with :func:`~prefgrasp_core.testing.isolated_registry`: installed entry-point plugins
+are never loaded, so a plugin's tests see the core's built-ins plus exactly the plugin modules they pass.
+"""
 
 from __future__ import annotations
 
