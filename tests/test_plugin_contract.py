@@ -268,3 +268,11 @@ def test_packaged_registry_is_used_without_a_source_tree(monkeypatch, tmp_path):
 def test_unknown_conformance_name_is_refused():
     with pytest.raises(PrefGraspError, match="does not exist"):
         resolve_conformance_class("TaskCheks")
+
+
+def test_packaged_registry_is_package_data():
+    import tomllib
+
+    data = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    package_data = data["tool"]["setuptools"]["package-data"]["prefgrasp_core"]
+    assert PACKAGED_REGISTRY.relative_to(ROOT / "prefgrasp_core").as_posix() in package_data
