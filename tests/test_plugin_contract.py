@@ -22,7 +22,7 @@ from prefgrasp_core.testing import CONFORMANCE_BY_KIND, ExecutorChecks, OracleCh
 from prefgrasp_core.testing.conformance import ConformanceBase
 from prefgrasp_core.testing.kind_checks import UNCHECKED_CORE, kind_conformance
 from prefgrasp_core.testing.registries import isolated_registry
-from prefgrasp_core.testing.toys import ToyTask, toy_query
+from prefgrasp_core.testing.toy import ToyTask, toy_query
 
 ROOT = Path(__file__).resolve().parents[1]
 HOOKS = [f"prefgrasp_register_{kind}" for kind in hookspecs.KINDS]
@@ -31,7 +31,7 @@ HOOKS = [f"prefgrasp_register_{kind}" for kind in hookspecs.KINDS]
 # -- the hooks ---------------------------------------------------------------------------------------------------
 def _probe_plugin(kind: str, name: str = "probe"):
     def impl(register):
-        register(name, "prefgrasp_core.testing.toys:ToyTask", summary="a probe")
+        register(name, "prefgrasp_core.testing.toy:ToyTask", summary="a probe")
 
     return type(f"Probe_{kind}", (), {f"prefgrasp_register_{kind}": hookimpl(impl)})
 

@@ -5,7 +5,7 @@ function that builds the class's ``make_*`` methods from a registry entry (with 
 its kind's factory convention), and ``partner``: what the checks need besides the component —
 
 * ``None``: nothing; every registered component of the kind is checked from the registry alone;
-* ``"toy task"``: a task, for which the small :class:`~prefgrasp_core.testing.toys.ToyTask` stands in (fits
+* ``"toy task"``: a task, for which the small :class:`~prefgrasp_core.testing.toy.ToyTask` stands in (fits
   task-agnostic components such as the core's; a component tied to its own task is checked by its plugin's tests);
 * ``"plugin"``: something only the component's plugin can make (a simulator's setup); ``bind`` is None and the
   plugin's own tests subclass the conformance class.
@@ -43,7 +43,7 @@ def default_params(entry: Entry) -> Any:
 
 
 def _toy_task():
-    from .toys import ToyTask
+    from .toy import ToyTask
 
     return ToyTask()
 
@@ -81,7 +81,7 @@ def _bind_upper(entry, registry):
 
 
 def _bind_oracle(entry, registry):
-    from .toys import toy_query
+    from .toy import toy_query
 
     return "OracleChecks", {
         "make_oracle": lambda self: entry.load()(task=_toy_task(), config=default_params(entry), seed=3, run_dir=None),

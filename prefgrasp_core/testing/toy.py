@@ -24,9 +24,9 @@ from pydantic import Field
 
 from ..config import StrictModel
 from ..hookspecs import hookimpl
-from ..interfaces import GlobalContext, LocalContext, Rollout, Task
+from ..interfaces import GlobalContext, LocalContext, Query, Rollout, Task
 
-__all__ = ["ToyConfig", "ToyTask", "BASES", "GAIN"]
+__all__ = ["ToyConfig", "ToyTask", "BASES", "GAIN", "toy_query", "toy_rollout"]
 
 BASES = (0.0, 1.0)
 GAIN = np.array([1.0, 0.5])
@@ -113,6 +113,18 @@ class ToyTask(Task):
         delta = float(context.features[0]) - np.asarray(BASES)
         c = self.config.effort_cost
         return -c * delta ** 2 / (GAIN @ GAIN + c)
+
+
+def toy_rollout(index: int, miss: float) -> Rollout:
+    """A rollout of the toy task that missed the goal by ``miss`` with no effort (true reward ``-miss^2``)."""
+    ctx = ToyTask._context(0.5)
+    return Rollout(index=index, option=0, context=ctx, local=LocalContext(s=ctx.features.copy()),
+                   omega=np.zeros(ToyTask.param_dim), outcome=np.array([miss, 0.0]))
+
+
+def toy_query(query_id: int) -> Query:
+    """Question ``query_id`` for oracle checks: a miss of 0.2 * id against a miss of 0.5."""
+    return Query(id=query_id, first=toy_rollout(0, 0.2 * query_id), second=toy_rollout(1, 0.5))
 
 
 @hookimpl
