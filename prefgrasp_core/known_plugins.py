@@ -41,10 +41,13 @@ class KnownPlugin(BaseModel):
     #: "kind:name" -> why that component is not run through its kind's conformance class
     unchecked: dict[str, str] = Field(default_factory=dict)
     notes: str = ""
+    #: source paths of libraries it depends on that no package index has (installed in the same pip call, first)
+    needs: list[str] = Field(default_factory=list)
 
     @property
     def install(self) -> str:
-        return f"pip install {self.path}" if self.path else f"pip install {self.distribution}"
+        target = self.path or self.distribution
+        return "pip install " + " ".join([*self.needs, target])
 
     def conformance_classes(self) -> list[type]:
         """The classes named in ``conformance`` (imports :mod:`prefgrasp_core.testing`, hence pytest)."""

@@ -50,7 +50,7 @@ def test_uninstalled_backend_from_an_experiment_config(prefgrasp_use_registry, t
 
     prefgrasp_use_registry()
     cfg = {"name": "x", "rollouts": 1, "task": {"type": "grasping", "simulator": {"type": "sapien"}}}
-    with pytest.raises(DependencyNotInstalled, match="task.type: .*pip install plugins/prefgrasp-grasping"):
+    with pytest.raises(DependencyNotInstalled, match="task.type: .*pip install plugins/prefgrasp-scene plugins/prefgrasp-grasping"):
         run_experiment(cfg, out=tmp_path / "run", progress=False)
     assert not (tmp_path / "run" / "events.jsonl").exists()
 
@@ -133,3 +133,23 @@ def test_registry_toml_matches_installed_entry_points():
             assert sorted(names) == sorted(e.name for e in reg[kind].entries() if e.distribution == "(in-process)"), kind
     # and every installed prefgrasp entry point is indexed
     assert set(eps) <= {p.entry_point for p in known}
+
+
+def test_install_hints_bring_the_first_party_libraries_a_plugin_depends_on():
+    """`pip install plugins/X` fails where X depends on a first-party library that no index has (the grasp scene):
+    the hint must install it in the same call."""
+    import re
+    import tomllib
+
+    from prefgrasp_core.known_plugins import SOURCE_REGISTRY, load_known_plugins
+
+    root = SOURCE_REGISTRY.parent
+    libraries = {p.parent.name: f"plugins/{p.parent.name}" for p in (root / "plugins").glob("*/pyproject.toml")}
+    for plugin in load_known_plugins():
+        if not plugin.path:
+            continue
+        deps = tomllib.loads((root / plugin.path / "pyproject.toml").read_text())["project"]["dependencies"]
+        names = {re.match(r"[A-Za-z0-9._-]+", d).group(0) for d in deps}
+        needed = sorted(libraries[n] for n in names if n in libraries)
+        assert sorted(plugin.needs) == needed, plugin.distribution
+        assert plugin.install == "pip install " + " ".join([*needed, plugin.path])

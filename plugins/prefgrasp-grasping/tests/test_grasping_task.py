@@ -178,7 +178,7 @@ def test_unknown_simulator_names_the_installed_ones():
 
 def test_a_known_backend_that_is_not_installed_gives_the_pip_command():
     """REGISTRY holds only mujoco: pybullet is a known plugin (registry.toml) that this registry lacks."""
-    with pytest.raises(DependencyNotInstalled, match=r"task.simulator.type: .*pip install plugins/prefgrasp-sim-pybullet"):
+    with pytest.raises(DependencyNotInstalled, match=r"task.simulator.type: .*pip install plugins/prefgrasp-scene plugins/prefgrasp-sim-pybullet"):
         GraspingTask({"simulator": {"type": "pybullet"}}, REGISTRY)
 
 
