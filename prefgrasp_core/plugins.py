@@ -21,7 +21,8 @@ from .errors import PrefGraspError
 from .known_plugins import known_by_kind
 from .registry import ComponentRegistry, Entry
 
-__all__ = ["BoundRegister", "DEFAULT_PLUGINS", "ENTRY_POINT_GROUP", "PluginManager", "get_plugin_manager", "get_registry", "reset"]
+__all__ = ["BoundRegister", "DEFAULT_PLUGINS", "ENTRY_POINT_GROUP", "PluginManager", "get_plugin_manager",
+           "get_registry", "reset"]
 
 ENTRY_POINT_GROUP = "prefgrasp"
 DEFAULT_PLUGINS = ("prefgrasp_core.builtins",)

@@ -215,7 +215,8 @@ def _subclassed_checks(tests_dir: Path) -> set[type]:
 
     known = {}
     for namespace in (t, g, d):
-        known.update({k: v for k, v in vars(namespace).items() if isinstance(v, type) and issubclass(v, ConformanceBase)})
+        known.update({k: v for k, v in vars(namespace).items()
+                      if isinstance(v, type) and issubclass(v, ConformanceBase)})
     found = set()
     for path in tests_dir.rglob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):

@@ -18,7 +18,8 @@ from .task import Simulator, Task, Trajectory
 from .types import ANSWERS, Answer, EvaluationResult, GlobalContext, LocalContext, Query, Rollout, finite_vector
 
 __all__ = [
-    "ANSWERS", "Answer", "CandidateGenerator", "EvaluationResult", "Executor", "GlobalContext", "LocalContext", "LowerPolicy",
+    "ANSWERS", "Answer", "CandidateGenerator", "EvaluationResult", "Executor", "GlobalContext", "LocalContext",
+    "LowerPolicy",
     "PreferenceOracle", "PreferenceRewardModel", "Query", "QueryScheme", "RegressionRewardModel", "RewardModel",
     "Rollout", "Selection", "Simulator", "Task", "Trajectory", "UpperPolicy", "as_matrix", "as_pairs", "finite_vector",
 ]
