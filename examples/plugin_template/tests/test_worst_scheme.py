@@ -19,9 +19,9 @@ def test_registered_through_the_hook(prefgrasp_plugin_registry):
 
 
 def test_picks_the_lowest_rated_of_the_pool():
-    learner = QuerySchemeChecks._Learner()  # rates item i as i
-    assert WorstScheme().partner(9, [4, 2, 7], learner, None) == 2
-    assert WorstScheme(WorstConfig(pool=1)).partner(9, [4, 2, 7], learner, None) == 7
+    view = QuerySchemeChecks.make_view(10)  # rates item i as i
+    assert WorstScheme().partner(9, [4, 2, 7], view, None) == 2
+    assert WorstScheme(WorstConfig(pool=1)).partner(9, [4, 2, 7], view, None) == 7
 
 
 def test_pool_must_be_positive():

@@ -1,4 +1,4 @@
-"""Query scheme ``worst``: compare the newest outcome with the stored one the learner currently rates lowest.
+"""Query scheme ``worst``: compare the newest outcome with the stored one the outcome model currently rates lowest.
 
 Select it in an experiment config with ``query = {type = "worst", pool = 30}``.
 """
@@ -9,6 +9,7 @@ import numpy as np
 from pydantic import Field
 
 from prefgrasp_core import QueryScheme
+from prefgrasp_core.interfaces import QueryView
 from prefgrasp_core.config import StrictModel
 
 __all__ = ["WorstConfig", "WorstScheme"]
@@ -26,8 +27,9 @@ class WorstScheme(QueryScheme):
     def __init__(self, config: WorstConfig | None = None):
         self.config = config or WorstConfig()
 
-    def partner(self, new, candidates, learner, rng: np.random.Generator):
+    def partner(self, new, candidates, view: QueryView, rng: np.random.Generator):
+        """``view`` is a read-only look at the stored items (their options, predicted rewards, information gain)."""
         if not len(candidates):
             return None
         pool = list(candidates)[-self.config.pool:]
-        return pool[int(np.argmin(learner.outcome_reward(pool)))]
+        return pool[int(np.argmin(view.outcome_reward(pool)))]
