@@ -382,11 +382,20 @@ def test_block_cholesky_extension_equals_direct_factor():
 
 
 @pytest.mark.parametrize("n_before", [0, 25])
-def test_adding_pairs_equals_solving_from_scratch(n_before):
+def test_adding_pairs_equals_solving_from_scratch(n_before, monkeypatch):
+    import prefgrasp_core.gp.laplace as laplace_module
+
     _, K, pairs = _small_problem(seed=4, m=30)
     before = laplace_posterior(K, pairs[:n_before], 0.8, tol=1e-12)
     new = np.array([[3, 7], [1, 2]])
+    extended = []
+    extend = laplace_module._extend_cholesky
+    monkeypatch.setattr(laplace_module, "_extend_cholesky",
+                        lambda L11, B12, B22: extended.append(L11) or extend(L11, B12, B22))
     after = laplace_add_pairs(K, before, new, tol=1e-12)
+    # the first factor was extended from the old one, not recomputed (how many refactorisations Newton needs after
+    # that depends on rounding near the chord threshold, i.e. on the CPU's BLAS kernels and threads)
+    assert len(extended) == 1 and extended[0] is before.chol_B
     fresh = laplace_posterior(K, np.vstack([pairs[:n_before], new]), 0.8, tol=1e-12)
     assert after.converged
     np.testing.assert_array_equal(after.pairs, fresh.pairs)
@@ -394,10 +403,6 @@ def test_adding_pairs_equals_solving_from_scratch(n_before):
     np.testing.assert_allclose(after.gram, fresh.gram, atol=1e-12)
     assert after.logdet_B == pytest.approx(fresh.logdet_B, abs=1e-9)
     assert after.log_evidence == pytest.approx(fresh.log_evidence, abs=1e-9)
-    from_a = laplace_posterior(K, fresh.pairs, 0.8, tol=1e-12, a_init=before.a)
-    # the first factor was extended, not recomputed: never more factorisations than a warm solve from scratch (the
-    # exact count depends on rounding near the chord threshold, i.e. on the CPU's BLAS kernels)
-    assert after.n_factor <= from_a.n_factor
     assert laplace_add_pairs(K, after, np.zeros((0, 2), dtype=int)) is after
 
 
