@@ -48,11 +48,11 @@ from importlib import metadata  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from prefgrasp_candidates_icp.registration import Registrar, transform  # noqa: E402
+from prefgrasp_candidates_icp.trimesh_engine import TrimeshRegistrar  # noqa: E402
 from prefgrasp_core.errors import InvalidData  # noqa: E402
 from prefgrasp_scene.contact_db import DEFAULT_DENSITY, ContactDatabase  # noqa: E402
 from prefgrasp_scene.grasp import GRASP_TYPES  # noqa: E402
-from prefgrasp_candidates_icp.registration import Registrar, transform  # noqa: E402
-from prefgrasp_candidates_icp.trimesh_engine import TrimeshRegistrar  # noqa: E402
 
 PATCH_RADIUS = 0.025  # m, target patch
 SOURCE_RADIUS = 0.020  # m, the noisy source's region (inside the target patch)
@@ -174,7 +174,7 @@ def registration_table(matches, engines, objects) -> None:
         for name, res in results.items():
             r = [res[i] for i in idx]
             col = {k: np.array([x[k] for x in r], float) for k in ("rot", "trans", "d", "ms", "ok")}
-            q = lambda k, p: float(np.percentile(col[k], p))  # noqa: E731
+            q = lambda k, p, col=col: float(np.percentile(col[k], p))  # noqa: E731
             print(f"{condition:9} {name:9} | {q('rot', 50):8.3f} {q('rot', 90):7.3f} | {q('trans', 50):9.3f} "
                   f"{q('trans', 90):7.3f} | {q('d', 50):6.3f} {q('d', 90):6.3f} | {col['ok'].mean():7.0%} | "
                   f"{q('ms', 50):8.1f}")
@@ -293,8 +293,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     per_object = args.matches or (2 if args.quick else 10)
 
-    from prefgrasp_scene.objects import default_library
     from prefgrasp_grasping.task import KNOWN_OBJECTS
+    from prefgrasp_scene.objects import default_library
 
     library = default_library(False)
     objects = [library.get(n) for n in KNOWN_OBJECTS]

@@ -15,12 +15,12 @@ import os
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import argparse  # noqa: E402
-import time  # noqa: E402
+import argparse
+import time
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from prefgrasp_scene.grasp import GRASP_TYPES  # noqa: E402
+from prefgrasp_scene.grasp import GRASP_TYPES
 
 
 def main(argv=None) -> None:

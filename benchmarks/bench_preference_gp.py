@@ -134,7 +134,9 @@ def with_pairwise_gp_prior() -> GPPreference:
     unit-square inputs (so no standardisation), started at that prior's mode, and the signal
     variance in PairwiseGP's outputscale box (our variance is twice its outputscale, because its
     likelihood is ``Phi(f_a - f_b)`` where ours is ``Phi((f_a - f_b) / (sqrt 2 sigma_n))``)."""
-    kernel = SquaredExponential(lengthscale=[1.4 / 2.7] * 2, variance=2.0, variance_bounds=(1e-2, 4e2), lengthscale_bounds=(1e-4, 1e2))
+    kernel = SquaredExponential(
+        lengthscale=[1.4 / 2.7] * 2, variance=2.0, variance_bounds=(1e-2, 4e2), lengthscale_bounds=(1e-4, 1e2)
+    )
     return default_model(kernel=kernel, standardize_x=False, hyperprior={"lengthscale": (2.4, 2.7)})
 
 

@@ -85,7 +85,7 @@ def main() -> None:
                 if q["id"] >= args.at and not shot:
                     driver = chromium_driver(Path(tmp) / "profile", width=1400, height=820)
                     driver.get(client.base + f"/?token={client.token}")
-                    body = lambda: driver.find_element("tag name", "body")  # noqa: E731
+                    body = lambda driver=driver: driver.find_element("tag name", "body")  # noqa: E731
                     deadline = time.monotonic() + 30
                     while time.monotonic() < deadline and not (
                             body().get_attribute("data-question-id") == str(q["id"])

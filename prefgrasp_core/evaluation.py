@@ -8,8 +8,8 @@ Evaluation ``i`` draws from its own stream ``SeedSequence([eval_seed, i])``: it 
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Mapping, Sequence
 
 import numpy as np
 

@@ -11,18 +11,19 @@ import copy
 import json
 import math
 import time
-from pathlib import Path
+from collections.abc import Mapping, Sequence
 from functools import partial
+from pathlib import Path
 from types import ModuleType
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
+from .components.executors import LocalExecutor  # re-export: its old import path
 from .config import ExperimentConfig, apply_overrides, dump_toml, load_config, parse_config, resolve_components
 from .errors import ConfigError, RunDirectoryError
 from .runs.directory import summary, trial_dir, write_checkpoint, write_json, write_metrics
 from .runs.events import EventLog
-from .components.executors import LocalExecutor  # noqa: F401  (re-export: its old import path)
 
 __all__ = ["run_experiment", "resume_experiment", "run_trial", "expand_variants", "LocalExecutor", "aggregate"]
 
@@ -63,8 +64,8 @@ def run_trial(raw: dict[str, Any], trial: int, out: str, resume: bool = False, p
     BLAS runs on one thread inside a trial, whatever the process: a trial's floating-point results then do not
     depend on how many workers share the machine, and parallel trials do not oversubscribe the cores.
     """
-    import scipy.linalg  # noqa: F401  (load every BLAS before limiting it: threadpoolctl limits loaded libraries only)
-    import scipy.optimize  # noqa: F401
+    import scipy.linalg  # load every BLAS before limiting it: threadpoolctl limits loaded libraries only
+    import scipy.optimize
     import scipy.sparse.linalg  # noqa: F401
     from threadpoolctl import threadpool_limits
 
@@ -214,13 +215,15 @@ def run_experiment(config: str | Path | dict, out: str | Path | None = None, ove
         resolve_components(parse_config(vraw), registry)
     if not resume:
         if out.exists() and any(out.iterdir()):
-            raise RunDirectoryError(f"run directory {out} is not empty; choose another --out or `prefgrasp resume {out}`")
+            raise RunDirectoryError(
+                f"run directory {out} is not empty; choose another --out or `prefgrasp resume {out}`"
+            )
         out.mkdir(parents=True, exist_ok=True)
         (out / "config.toml").write_text(dump_toml(raw))
     executor = registry["executors"].get(cfg0.executor.type).load()(cfg0.executor.params or None)
     results = _run_jobs(executor, jobs, workers or cfg0.workers, progress, plugin_names)
     by_variant: dict[str, list[dict]] = {}
-    for (vraw, i, *_), summ in zip(jobs, results):
+    for (vraw, _i, *_), summ in zip(jobs, results):
         name = next(n for n, v in variants.items() if v is vraw)
         by_variant.setdefault(name, []).append(summ)
     agg = {name: aggregate(s) for name, s in by_variant.items()}

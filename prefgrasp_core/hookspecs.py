@@ -19,7 +19,8 @@ contract is checked by the conformance class named in its hook (see ``docs/plugi
 
 from __future__ import annotations
 
-from typing import Any, Iterable, Protocol
+from collections.abc import Iterable
+from typing import Any, Protocol
 
 import pluggy
 

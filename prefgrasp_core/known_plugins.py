@@ -19,8 +19,8 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from .errors import ConfigError
 
-__all__ = ["KnownPlugin", "PACKAGED_REGISTRY", "SOURCE_REGISTRY", "load_known_plugins", "known_by_kind", "registry_path",
-           "resolve_conformance_class"]
+__all__ = ["KnownPlugin", "PACKAGED_REGISTRY", "SOURCE_REGISTRY", "load_known_plugins", "known_by_kind",
+           "registry_path", "resolve_conformance_class"]
 
 #: the top-level registry.toml of a source checkout (absent when the core is installed from an index)
 SOURCE_REGISTRY = Path(__file__).resolve().parent.parent / "registry.toml"

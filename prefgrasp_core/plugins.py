@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import importlib
 import os
+from collections.abc import Iterable
 from importlib import metadata
-from typing import Any, Iterable
+from typing import Any
 
 import pluggy
 
@@ -21,7 +22,10 @@ from .errors import PrefGraspError
 from .known_plugins import known_by_kind
 from .registry import ComponentRegistry, Entry
 
-__all__ = ["BoundRegister", "DEFAULT_PLUGINS", "ENTRY_POINT_GROUP", "PluginManager", "get_plugin_manager", "get_registry", "reset"]
+__all__ = [
+    "BoundRegister", "DEFAULT_PLUGINS", "ENTRY_POINT_GROUP", "PluginManager", "get_plugin_manager", "get_registry",
+    "reset",
+]
 
 ENTRY_POINT_GROUP = "prefgrasp"
 DEFAULT_PLUGINS = ("prefgrasp_core.builtins",)

@@ -10,9 +10,10 @@ from __future__ import annotations
 import difflib
 import importlib
 import re
-from dataclasses import dataclass, field
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from importlib import metadata
-from typing import Any, Callable, Iterable
+from typing import Any
 
 from .errors import DependencyNotInstalled, PluginNotFound, PluginNotInstalled, PrefGraspError
 
@@ -58,8 +59,8 @@ class Entry:
             except metadata.PackageNotFoundError:
                 hint = self.install_hint or f"pip install '{req}'"
                 raise DependencyNotInstalled(
-                    f"{self.kind[:-1] if self.kind.endswith('s') else self.kind} {self.name!r} (from {self.distribution}) "
-                    f"needs {req!r}, which is not installed. Install it with: {hint}"
+                    f"{self.kind[:-1] if self.kind.endswith('s') else self.kind} {self.name!r} "
+                    f"(from {self.distribution}) needs {req!r}, which is not installed. Install it with: {hint}"
                 ) from None
 
     def load(self) -> Callable[..., Any]:
@@ -91,8 +92,8 @@ class Registry:
         if entry.name in self._entries:
             other = self._entries[entry.name]
             raise PrefGraspError(
-                f"{self.kind}: {entry.name!r} is registered twice, by {other.distribution} and by {entry.distribution}; "
-                "uninstall one of them or disable it with PREFGRASP_DISABLE_PLUGINS"
+                f"{self.kind}: {entry.name!r} is registered twice, by {other.distribution} and by "
+                f"{entry.distribution}; uninstall one of them or disable it with PREFGRASP_DISABLE_PLUGINS"
             )
         self._entries[entry.name] = entry
 

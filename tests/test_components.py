@@ -7,12 +7,21 @@ from prefgrasp_core.components.lower import CREPSConfig, CREPSPolicy
 from prefgrasp_core.components.oracles import SyntheticOracle, SyntheticOracleConfig
 from prefgrasp_core.components.queries import BestScheme, ConsecutiveScheme, MostInformativeScheme
 from prefgrasp_core.components.reward_models import (
-    GPPreferenceConfig, GPPreferenceModel, GPRegressionConfig, GPRegressionModel,
+    GPPreferenceConfig,
+    GPPreferenceModel,
+    GPRegressionConfig,
+    GPRegressionModel,
 )
 from prefgrasp_core.components.upper import GPUCB, GPUCBConfig, ucb_beta
 from prefgrasp_core.interfaces import GlobalContext, LocalContext, Query, Rollout
 from prefgrasp_core.testing import (
-    CandidateGeneratorChecks, LowerPolicyChecks, OracleChecks, PreferenceModelChecks, QuerySchemeChecks, RegressionModelChecks, UpperPolicyChecks,
+    CandidateGeneratorChecks,
+    LowerPolicyChecks,
+    OracleChecks,
+    PreferenceModelChecks,
+    QuerySchemeChecks,
+    RegressionModelChecks,
+    UpperPolicyChecks,
 )
 
 
@@ -106,7 +115,9 @@ def test_gp_ucb_explores_the_uncertain_option_and_untried_first():
 
 def test_matching_error_term_prefers_well_matched_candidates():
     up = GPUCB(GPUCBConfig(samples=2, gamma=1.0))
-    cands = {0: [LocalContext(s=np.array([0.0]), matching_error=0.5), LocalContext(s=np.array([1.0]), matching_error=0.1)]}
+    cands = {
+        0: [LocalContext(s=np.array([0.0]), matching_error=0.5), LocalContext(s=np.array([1.0]), matching_error=0.1)]
+    }
     predict = lambda k, S, W: (np.zeros(len(S)), np.zeros(len(S)))  # noqa: E731
     sample = lambda k, S, m, rng: np.zeros((len(S), 1))  # noqa: E731
     assert up.select(cands, predict, sample, {0: 3}, np.random.default_rng(0)).candidate == 1

@@ -221,7 +221,9 @@ def _subclassed_checks(tests_dir: Path) -> set[type]:
         pass
     known = {}
     for namespace in namespaces:
-        known.update({k: v for k, v in vars(namespace).items() if isinstance(v, type) and issubclass(v, ConformanceBase)})
+        known.update(
+            {k: v for k, v in vars(namespace).items() if isinstance(v, type) and issubclass(v, ConformanceBase)}
+        )
     found = set()
     for path in tests_dir.rglob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):

@@ -63,7 +63,9 @@ def test_plugins_command_reports_missing_dependencies_with_the_pip_command(prefg
     out = capsys.readouterr().out
     row = next(line for line in out.splitlines() if "needs-missing" in line and "(in-process)" in line)
     assert "missing dependency" in row
-    assert "tasks/needs-missing: task 'needs-missing' (from (in-process)) needs 'definitely-not-installed-dist>=1'" in out
+    assert (
+        "tasks/needs-missing: task 'needs-missing' (from (in-process)) needs 'definitely-not-installed-dist>=1'" in out
+    )
     assert "Install it with: pip install definitely-not-installed-dist" in out
     assert "always-first" in out and "ok" in next(line for line in out.splitlines() if "always-first" in line)
 
@@ -130,6 +132,7 @@ def test_registry_toml_matches_installed_entry_points():
         assert ep.dist.name == p.distribution
         reg = PluginManager(load_entrypoints=False, extra_plugins=[ep.load()]).build_registry()
         for kind, names in p.provides.items():
-            assert sorted(names) == sorted(e.name for e in reg[kind].entries() if e.distribution == "(in-process)"), kind
+            in_process = sorted(e.name for e in reg[kind].entries() if e.distribution == "(in-process)")
+            assert sorted(names) == in_process, kind
     # and every installed prefgrasp entry point is indexed
     assert set(eps) <= {p.entry_point for p in known}

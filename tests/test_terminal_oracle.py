@@ -2,17 +2,20 @@
 
 import io
 import os
-import select
-import tty
 import pty
+import select
 import signal
 import sys
+import tty
 
 import numpy as np
 import pytest
 
 from prefgrasp_core.components.terminal_oracle import (
-    TerminalOracle, TerminalOracleConfig, format_question, split_keys,
+    TerminalOracle,
+    TerminalOracleConfig,
+    format_question,
+    split_keys,
 )
 from prefgrasp_core.errors import PrefGraspError
 from prefgrasp_core.interfaces import GlobalContext, LocalContext, Query, Rollout

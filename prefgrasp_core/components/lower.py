@@ -18,7 +18,7 @@ __all__ = ["CREPSConfig", "CREPSPolicy"]
 class CREPSConfig(StrictModel):
     """Settings of the contextual-REPS lower policy. Their defaults live here only: the numerics
     (:class:`~prefgrasp_core.policies.creps.ContextualREPS`, :class:`~prefgrasp_core.policies.features.RBFContextFeatures`)
-    have none for them, and :class:`CREPSPolicy` passes every one explicitly."""
+    have none for them, and :class:`CREPSPolicy` passes every one explicitly."""  # noqa: E501  (the schema's description)
 
     epsilon: float = Field(1.0, gt=0, description="KL bound of the REPS update (Eq. 2.18)")
     cecer_alpha: float | None = Field(0.02, ge=0, description="CECER entropy reduction per effective sample; None: off")

@@ -17,8 +17,9 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Callable
 from contextlib import contextmanager
-from typing import Callable, TextIO
+from typing import TextIO
 
 import numpy as np
 from pydantic import Field

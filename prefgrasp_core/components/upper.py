@@ -31,7 +31,8 @@ Algorithm 1 always executes; a run that is resumed replays the learner from the 
 
 from __future__ import annotations
 
-from typing import Literal, Mapping
+from collections.abc import Mapping
+from typing import Literal
 
 import numpy as np
 from pydantic import Field

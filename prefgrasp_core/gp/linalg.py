@@ -144,7 +144,7 @@ class Standardizer:
     def is_fitted(self) -> bool:
         return self.mean_ is not None
 
-    def fit(self, X: Any) -> "Standardizer":
+    def fit(self, X: Any) -> Standardizer:
         X = check_finite_2d(X, "X")
         self.mean_ = X.mean(axis=0)
         std = X.std(axis=0)
@@ -181,7 +181,7 @@ class Standardizer:
         }
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Standardizer":
+    def from_dict(cls, d: dict) -> Standardizer:
         s = cls()
         if d.get("mean") is not None:
             s.mean_ = np.asarray(d["mean"], dtype=float)

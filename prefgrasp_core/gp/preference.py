@@ -204,7 +204,7 @@ class GPPreference:
         rng: np.random.Generator | None = None,
         f_init: Any = None,
         optimize: bool | None = None,
-    ) -> "GPPreference":
+    ) -> GPPreference:
         """Fit the latent posterior and (if ``optimize``) the hyperparameters by evidence maximisation.
 
         Args:
@@ -390,7 +390,7 @@ class GPPreference:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict) -> "GPPreference":
+    def from_dict(cls, d: dict) -> GPPreference:
         """Rebuild a model written by :meth:`to_dict` (the posterior is re-factorised at the stored solution)."""
         if not isinstance(d, dict) or d.get("type") != "gp_preference":
             raise ConfigError("not a GPPreference dict (expected type 'gp_preference').")

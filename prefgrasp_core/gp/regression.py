@@ -132,7 +132,7 @@ class GPRegression:
         return np.append(self.kernel_.theta, np.log(self.noise_variance_))
 
     # ---- fitting ---------------------------------------------------------------------------
-    def fit(self, X: Any, y: Any, rng: np.random.Generator | None = None) -> "GPRegression":
+    def fit(self, X: Any, y: Any, rng: np.random.Generator | None = None) -> GPRegression:
         """Fit to ``X`` (n, d) and ``y`` (n,), maximising Eq. 2.6 when ``optimize``.
 
         Starts from the previous fit's hyperparameters when refitting on inputs of the same
@@ -363,7 +363,7 @@ class GPRegression:
         }
 
     @classmethod
-    def from_dict(cls, d: dict) -> "GPRegression":
+    def from_dict(cls, d: dict) -> GPRegression:
         if not isinstance(d, dict) or d.get("type") != "gp_regression":
             raise ConfigError("from_dict expects a dict written by GPRegression.to_dict (type 'gp_regression').")
         model = cls(
@@ -392,7 +392,9 @@ class GPRegression:
 
     def __repr__(self) -> str:
         state = f"fitted on {self.n_train} points" if self.is_fitted else "not fitted"
-        return f"GPRegression(kernel={self.kernel_ or self.kernel!r}, noise_variance={self.noise_variance_:.3g}, {state})"
+        return (
+            f"GPRegression(kernel={self.kernel_ or self.kernel!r}, noise_variance={self.noise_variance_:.3g}, {state})"
+        )
 
 
 def _json_safe(value: Any) -> Any:

@@ -6,14 +6,15 @@ Public methods validate shapes and finiteness and then call the protected method
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
 from ..errors import InvalidData, InvalidPreference
 from ..validation import as_matrix, as_pairs  # re-exported: one rule for items and pairs
-from .types import Answer, ANSWERS, GlobalContext, LocalContext, Query, Rollout
+from .types import ANSWERS, Answer, GlobalContext, LocalContext, Query
 
 __all__ = [
     "CandidateGenerator",
@@ -34,7 +35,9 @@ __all__ = [
 class CandidateGenerator(ABC):
     """Proposes local contexts s^k_i (with matching errors d) for an option given the global context."""
 
-    def generate(self, task, context: GlobalContext, option: int, n: int, rng: np.random.Generator) -> list[LocalContext]:
+    def generate(
+        self, task, context: GlobalContext, option: int, n: int, rng: np.random.Generator
+    ) -> list[LocalContext]:
         if n < 1:
             raise InvalidData(f"number of candidates must be >= 1, got {n}")
         cands = self._generate(task, context, option, n, rng)
@@ -46,10 +49,12 @@ class CandidateGenerator(ABC):
         return cands
 
     @abstractmethod
-    def _generate(self, task, context: GlobalContext, option: int, n: int, rng: np.random.Generator) -> list[LocalContext]:
+    def _generate(
+        self, task, context: GlobalContext, option: int, n: int, rng: np.random.Generator
+    ) -> list[LocalContext]:
         ...
 
-    def observe(self, task, rollout) -> None:
+    def observe(self, task, rollout) -> None:  # noqa: B027  (an optional hook: empty by default)
         """Called by the learner after every executed, valid rollout (demonstrations and initial rollouts included,
         and again for each rollout replayed on resume, in the same order), so a generator can learn from outcomes
         (e.g. add the contacts of a successful grasp to a template database). Default: nothing."""
@@ -208,7 +213,7 @@ class PreferenceOracle(ABC):
     @abstractmethod
     def _ask(self, query: Query) -> Answer: ...
 
-    def close(self) -> None:
+    def close(self) -> None:  # noqa: B027  (an optional hook: empty by default)
         """Release resources (servers, terminals)."""
 
 

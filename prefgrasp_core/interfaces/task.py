@@ -12,7 +12,8 @@ Base classes own the checks in public methods and call protected hooks that a pl
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import Any, ClassVar, Sequence
+from collections.abc import Sequence
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -52,7 +53,7 @@ class Simulator(ABC):
     def _execute(self, setup: Any, omega: np.ndarray, *, record: bool, seed: int | None) -> Trajectory:
         """Run one rollout; return the trajectory summary the task's outcome features need."""
 
-    def close(self) -> None:  # pragma: no cover - backends with resources override
+    def close(self) -> None:  # noqa: B027  # pragma: no cover - backends with resources override
         """Release backend resources."""
 
 

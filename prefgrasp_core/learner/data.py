@@ -26,7 +26,7 @@ class Item:
     features: np.ndarray
 
     @classmethod
-    def of(cls, rollout: Rollout, features: np.ndarray) -> "Item":
+    def of(cls, rollout: Rollout, features: np.ndarray) -> Item:
         return cls(rollout.index, rollout.option, rollout.local.s, rollout.omega, features)
 
 

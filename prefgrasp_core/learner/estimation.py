@@ -13,7 +13,8 @@ are learned from. The learner picks one from the config once (``use_outcome_mode
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import Any, Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -63,7 +64,7 @@ class RewardEstimation(ABC):
         return {"pairs": len(self.data.pairs), "items": len(self.data.items),
                 "fit": plain_info(self.preference_model.fit_info)}
 
-    def _refit_others(self) -> None:
+    def _refit_others(self) -> None:  # noqa: B027  (an optional hook: empty by default)
         """Models fitted after the preference model (default: none)."""
 
     def to_dict(self) -> dict[str, Any]:

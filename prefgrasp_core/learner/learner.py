@@ -125,7 +125,7 @@ class HierarchicalLearner:
     def _initial_plans(self, k: int) -> list[Plan]:
         """(context, local context, omega or None: drawn from the initial policy) of option k's initial rollouts."""
         if self.cfg.init.type == "demonstrations":
-            return [(c, l, np.asarray(w, float)) for c, l, w in self.task.demonstrations(k)]
+            return [(c, loc, np.asarray(w, float)) for c, loc, w in self.task.demonstrations(k)]
         rng = self.streams.plan
         plans = []
         for c in self.task.initial_contexts(k, self.cfg.init.rollouts, rng, self.options):

@@ -6,7 +6,7 @@ parameters are resampled; candidates for which an option's policy has no feasibl
 
 from __future__ import annotations
 
-from typing import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 

@@ -26,7 +26,7 @@ class Streams:
     eval_seed: int
 
     @classmethod
-    def from_seed(cls, seed_seq: np.random.SeedSequence, eval_seed: int) -> "Streams":
+    def from_seed(cls, seed_seq: np.random.SeedSequence, eval_seed: int) -> Streams:
         plan, fit, policy, oracle, sim = seed_seq.spawn(5)
         return cls(
             plan=np.random.default_rng(plan), fit=np.random.default_rng(fit), policy=np.random.default_rng(policy),

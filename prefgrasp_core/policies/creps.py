@@ -340,7 +340,7 @@ class ContextualREPS:
         }
 
     @classmethod
-    def from_dict(cls, d: dict) -> "ContextualREPS":
+    def from_dict(cls, d: dict) -> ContextualREPS:
         try:
             features = RBFContextFeatures.from_dict(d["features"])
             vf = d.get("value_features")

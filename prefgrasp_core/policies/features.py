@@ -116,7 +116,7 @@ class RBFContextFeatures:
         rng: np.random.Generator,
         variance: float,
         bias: bool,
-    ) -> "RBFContextFeatures":
+    ) -> RBFContextFeatures:
         """Features centred on a random subset of observed contexts S (n, ds).
 
         Centres are drawn without replacement, or with replacement only when ``n < n_centres``
@@ -145,7 +145,7 @@ class RBFContextFeatures:
         }
 
     @classmethod
-    def from_dict(cls, d: dict) -> "RBFContextFeatures":
+    def from_dict(cls, d: dict) -> RBFContextFeatures:
         try:
             return cls(
                 centres=d["centres"],

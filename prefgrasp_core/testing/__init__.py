@@ -17,11 +17,12 @@ Which class checks which component kind: :data:`CONFORMANCE_BY_KIND`
 Expected failures are declared in ``expected_failures = {"test_name": "reason"}`` and become xfail, never skips.
 """
 
+from .camera_checks import DepthCameraChecks
 from .conformance import (
     CandidateGeneratorChecks,
     ConformanceBase,
-    OracleChecks,
     LowerPolicyChecks,
+    OracleChecks,
     PreferenceModelChecks,
     QuerySchemeChecks,
     RegressionModelChecks,
@@ -29,14 +30,14 @@ from .conformance import (
     TaskChecks,
     UpperPolicyChecks,
 )
-from .camera_checks import DepthCameraChecks
 from .executor_checks import ExecutorChecks
 from .kernel_checks import KernelChecks
 from .kind_checks import CONFORMANCE_BY_KIND, conformance_class
 from .registries import isolated_registry
 
 __all__ = [
-    "CONFORMANCE_BY_KIND", "CandidateGeneratorChecks", "DepthCameraChecks", "ExecutorChecks", "KernelChecks", "OracleChecks", "ConformanceBase",
-    "conformance_class", "LowerPolicyChecks", "PreferenceModelChecks", "QuerySchemeChecks", "RegressionModelChecks",
+    "CONFORMANCE_BY_KIND", "CandidateGeneratorChecks", "DepthCameraChecks", "ExecutorChecks", "KernelChecks",
+    "OracleChecks", "ConformanceBase", "conformance_class", "LowerPolicyChecks", "PreferenceModelChecks",
+    "QuerySchemeChecks", "RegressionModelChecks",
     "SimulatorChecks", "TaskChecks", "UpperPolicyChecks", "isolated_registry",
 ]

@@ -6,13 +6,13 @@ check is run and reported as xfail (strict: an unexpected pass fails, so stale d
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 import pytest
 
-from ..errors import InvalidData, InvalidPreference, PrefGraspError
-from ..interfaces import ANSWERS, GlobalContext, LocalContext, Query, Rollout
+from ..errors import InvalidData, InvalidPreference
+from ..interfaces import ANSWERS, GlobalContext, LocalContext, Rollout
 
 __all__ = [
     "ConformanceBase", "TaskChecks", "SimulatorChecks", "PreferenceModelChecks", "RegressionModelChecks",

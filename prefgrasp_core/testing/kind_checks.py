@@ -17,8 +17,9 @@ its kind's factory convention), and ``partner``: what the checks need besides th
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 from ..errors import ConformanceUnavailable
 from ..registry import Entry

@@ -17,7 +17,7 @@ The module is also a plugin: ``isolated_registry([toy])``, ``prefgrasp_use_regis
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from pydantic import Field

@@ -27,8 +27,8 @@ from prefgrasp_core.gp.preference import (
     laplace_posterior,
 )
 from prefgrasp_core.gp.probit import _probit_terms
-from prefgrasp_kernels_additive import additive_se
 from prefgrasp_core.gp.quasi_newton import _bounded_quasi_newton
+from prefgrasp_kernels_additive import additive_se
 
 
 def _gp(**settings) -> GPPreference:
@@ -153,7 +153,10 @@ def test_predictive_matches_dense_formulas():
     rng = np.random.default_rng(5)
     X, pairs = rng.uniform(0, 3, (15, 2)), _random_pairs(rng, 15, 30)
     model = _gp(
-        kernel=SquaredExponential(lengthscale=[1.0, 1.2], variance=1.5), optimize=False, standardize_x=False, jitter=1e-3
+        kernel=SquaredExponential(lengthscale=[1.0, 1.2], variance=1.5),
+        optimize=False,
+        standardize_x=False,
+        jitter=1e-3,
     ).fit(X, pairs)
     Xs = rng.uniform(0, 3, (6, 2))
     k = model.kernel_

@@ -9,9 +9,9 @@ import pytest
 import scipy.optimize
 from scipy.stats import multivariate_normal
 
+from prefgrasp_core.components.reward_models import GPRegressionConfig
 from prefgrasp_core.errors import InvalidData, ModelFittingError
 from prefgrasp_core.gp.kernels import OptionKernel, SquaredExponential
-from prefgrasp_core.components.reward_models import GPRegressionConfig
 from prefgrasp_core.gp.regression import GPRegression
 from prefgrasp_kernels_additive import additive_se
 
@@ -48,7 +48,11 @@ def test_prediction_equals_closed_form_raw_units():
     Xs = np.array([[0.2, 0.1], [3.0, 3.0]])
     ls, var, noise = np.array([0.8, 1.5]), 1.3, 0.05
     gp = _gp(
-        SquaredExponential(lengthscale=ls, variance=var), noise_variance=noise, optimize=False, normalize_y=False, standardize_x=False
+        SquaredExponential(lengthscale=ls, variance=var),
+        noise_variance=noise,
+        optimize=False,
+        normalize_y=False,
+        standardize_x=False,
     ).fit(X, y)
     Ky = _se_matrix(X, X, ls, var) + noise * np.eye(4)
     kappa = _se_matrix(X, Xs, ls, var)
@@ -218,7 +222,8 @@ def test_predict_before_fit_returns_prior():
 
 def test_variance_is_latent_and_reverts_to_prior_far_away():
     X, y = _sine_data(n=20)
-    gp = _gp(SquaredExponential(lengthscale=1.0, variance=1.0, input_dim=1), noise_variance=0.5, optimize=False).fit(X, y)
+    kernel = SquaredExponential(lengthscale=1.0, variance=1.0, input_dim=1)
+    gp = _gp(kernel, noise_variance=0.5, optimize=False).fit(X, y)
     _, var = gp.predict(np.array([[1e3]]))
     assert var[0] == pytest.approx(1.0 * gp.y_std_**2, rel=1e-9)  # prior variance, no noise term
 

@@ -21,7 +21,6 @@ from prefgrasp_core.policies.creps import (
 )
 from prefgrasp_core.policies.features import RBFContextFeatures
 
-
 _CONFIG = CREPSConfig()
 
 

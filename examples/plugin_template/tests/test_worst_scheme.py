@@ -1,8 +1,8 @@
 """The plugin's tests: the project's conformance class, the registration, and the scheme's own behaviour."""
 
 import pytest
-
 from pydantic import ValidationError
+
 from prefgrasp_core.testing import QuerySchemeChecks
 from prefgrasp_worst_scheme import plugin
 from prefgrasp_worst_scheme.scheme import WorstConfig, WorstScheme

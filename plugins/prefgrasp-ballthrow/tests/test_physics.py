@@ -11,12 +11,12 @@ import pytest
 from prefgrasp_ballthrow import optimum
 from prefgrasp_ballthrow.physics import (
     BASES,
-    C,
     ENERGY_SCALE,
-    G,
     LANDSCAPE_FLOOR,
     MASS,
     PARAM_BOUNDS,
+    C,
+    G,
     forward_kinematics,
     jacobian,
     landscape,

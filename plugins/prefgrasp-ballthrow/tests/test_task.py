@@ -23,7 +23,7 @@ class TestBallThrowSimulator(SimulatorChecks):
 def test_initial_policies_throw_towards_the_goals():
     task = BallThrowTask()
     rng = np.random.default_rng(0)
-    for k, (lo, hi) in enumerate([(2, 6), (6, 10)]):
+    for k, (_lo, _hi) in enumerate([(2, 6), (6, 10)]):
         mean, cov = task.initial_policy(k)
         W = rng.multivariate_normal(mean, cov, size=50)
         hits = [task.simulator.execute((k, 6.0), w)["hit"][0] for w in W]

@@ -12,18 +12,22 @@ import trimesh
 from pydantic import ValidationError
 
 import prefgrasp_candidates_antipodal.plugin as antipodal_plugin
-from prefgrasp_candidates_antipodal.generator import (DEFAULT_GRASP_TYPES, LABEL_AXES, AntipodalCandidates,
-                                                      AntipodalConfig)
+from prefgrasp_candidates_antipodal.generator import (
+    DEFAULT_GRASP_TYPES,
+    LABEL_AXES,
+    AntipodalCandidates,
+    AntipodalConfig,
+)
 from prefgrasp_candidates_antipodal.geometry import thumb_first
 from prefgrasp_core.errors import ConfigError, InvalidData
 from prefgrasp_core.interfaces import GlobalContext
+from prefgrasp_core.testing import CandidateGeneratorChecks, isolated_registry
 from prefgrasp_scene.grasp import GRASP_TYPES
 from prefgrasp_scene.objects import revolved
-from prefgrasp_core.testing import CandidateGeneratorChecks, isolated_registry
 
 pytest.importorskip("prefgrasp_grasping")
-from prefgrasp_grasping.scripted import CANDIDATE_HEIGHTS, approach_kind  # noqa: E402
-from prefgrasp_grasping.task import NOMINAL_APERTURE, GraspingConfig, GraspingTask  # noqa: E402
+from prefgrasp_grasping.scripted import CANDIDATE_HEIGHTS, approach_kind
+from prefgrasp_grasping.task import NOMINAL_APERTURE, GraspingConfig, GraspingTask
 
 PINCH, POWER, WRAP = range(3)
 POS, YAW = (0.1, -0.05, 0.0), 0.6

@@ -5,9 +5,15 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from prefgrasp_candidates_antipodal.geometry import (cone_angles, hand_opening, opposite_points, opposition_angle,
-                                                     score_terms, thumb_first)
-from prefgrasp_scene.hand import FINGER_LENGTHS, PALM_HALF, THUMB_ROOT, FINGER_Y, PHALANX_RADII, default_hand
+from prefgrasp_candidates_antipodal.geometry import (
+    cone_angles,
+    hand_opening,
+    opposite_points,
+    opposition_angle,
+    score_terms,
+    thumb_first,
+)
+from prefgrasp_scene.hand import FINGER_LENGTHS, FINGER_Y, PALM_HALF, PHALANX_RADII, THUMB_ROOT, default_hand
 
 X, Y, Z = np.eye(3)
 

@@ -6,7 +6,7 @@ from icp_fixtures import POS, YAW, side_grasp
 from prefgrasp_scene.contact_db import ContactDatabase
 
 pytest.importorskip("prefgrasp_grasping")
-from prefgrasp_grasping.task import GraspingConfig, GraspingTask  # noqa: E402
+from prefgrasp_grasping.task import GraspingConfig, GraspingTask
 
 
 @pytest.fixture(scope="session")

@@ -6,11 +6,11 @@ from pydantic import ValidationError
 
 import prefgrasp_candidates_icp.generator as generator_module
 import prefgrasp_candidates_icp.plugin as icp_plugin
-from prefgrasp_candidates_icp.generator import ICPCandidates, ICPConfig, templates_from_database
 from icp_fixtures import POS, POWER, YAW
+from prefgrasp_candidates_icp.generator import ICPCandidates, ICPConfig, templates_from_database
 from prefgrasp_core.errors import InvalidData
-from prefgrasp_scene.contact_db import ContactDatabase
 from prefgrasp_core.testing import isolated_registry
+from prefgrasp_scene.contact_db import ContactDatabase
 
 
 def _generator(db, **cfg):
@@ -163,10 +163,10 @@ def test_the_example_icp_variant_validates(prefgrasp_plugin_registry):
     import tomllib
     from pathlib import Path
 
-    from prefgrasp_core.config import parse_config, resolve_components
-    from prefgrasp_core.experiment import expand_variants
     import prefgrasp_grasping.plugin as grasping_plugin
     import prefgrasp_sim_mujoco.plugin as mujoco_plugin
+    from prefgrasp_core.config import parse_config, resolve_components
+    from prefgrasp_core.experiment import expand_variants
 
     example = Path(__file__).resolve().parents[3] / "examples" / "grasp_known.toml"
     raw = expand_variants(tomllib.loads(example.read_text()))["icp"]
@@ -182,7 +182,8 @@ def test_plugin_registers_icp():
 
 
 def test_a_wrap_without_the_thumb_gives_a_palm_index_template(task):
-    """Medium wraps hold with the palm and the curled fingertips, the thumb adducted: the palm takes the thumb's slot."""
+    """Medium wraps hold with the palm and the curled fingertips, the thumb adducted: the palm takes the thumb's
+    slot."""
     from prefgrasp_scene.contacts import GraspContacts
 
     rod = task.library.get("rod")

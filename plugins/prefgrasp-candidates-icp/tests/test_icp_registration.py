@@ -4,11 +4,18 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from icp_fixtures import (
+    BOX,
+    CAN,
+    CENTRE,
+    moved as _moved,
+    patch as _patch,
+    pose_errors as _pose_errors,
+    rotation as _rotation,
+)
+from prefgrasp_candidates_icp.registration import Registrar, check_cloud, matching_error, starting_poses, transform
 from prefgrasp_core.errors import InvalidData
-from icp_fixtures import BOX, CAN, CENTRE
-from icp_fixtures import moved as _moved, patch as _patch, pose_errors as _pose_errors, rotation as _rotation
-from prefgrasp_candidates_icp.registration import (Registrar, check_cloud, matching_error, starting_poses,
-                                                   transform)
+
 
 @pytest.mark.parametrize("axis, degrees, shift_mm", [((0.3, 0.5, 0.8), 10, 5), ((1, 0, 0), 25, 12), ((0, 0, 1), 40, 8)])
 def test_recovers_known_transform_clean(axis, degrees, shift_mm):

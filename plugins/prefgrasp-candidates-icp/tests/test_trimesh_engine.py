@@ -5,12 +5,20 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from prefgrasp_core.errors import InvalidData
-from icp_fixtures import BOX, CAN, CENTRE
-from icp_fixtures import moved as _moved, patch as _patch, pose_errors as _pose_errors, rotation as _rotation
 import prefgrasp_candidates_icp.registration as registration
+from icp_fixtures import (
+    BOX,
+    CAN,
+    CENTRE,
+    moved as _moved,
+    patch as _patch,
+    pose_errors as _pose_errors,
+    rotation as _rotation,
+)
 from prefgrasp_candidates_icp.registration import Match, matching_error, starting_poses, transform
 from prefgrasp_candidates_icp.trimesh_engine import PointTarget, TrimeshRegistrar
+from prefgrasp_core.errors import InvalidData
+
 
 @pytest.fixture(scope="module")
 def can_patch():

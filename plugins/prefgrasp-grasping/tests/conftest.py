@@ -1,6 +1,7 @@
 """Session fixtures of the grasping tests: the default task and its 36 demonstration rollouts (run once)."""
 
 import pytest
+
 from grasping_test_helpers import make_task
 
 

@@ -4,11 +4,16 @@ import json
 
 import numpy as np
 import pytest
-from grasping_test_helpers import make_task, point_triangle_distance
 
+from grasping_test_helpers import make_task, point_triangle_distance
 from prefgrasp_core.errors import InvalidData
-from prefgrasp_scene.contact_db import (ContactDatabase, databases_from_rollouts, load_databases, save_databases,
-                                             seed_from_demonstrations)
+from prefgrasp_scene.contact_db import (
+    ContactDatabase,
+    databases_from_rollouts,
+    load_databases,
+    save_databases,
+    seed_from_demonstrations,
+)
 from prefgrasp_scene.contacts import MAX_POINTS, GraspContacts
 from prefgrasp_scene.grasp import GRASP_TYPES
 

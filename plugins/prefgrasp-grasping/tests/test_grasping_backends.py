@@ -7,9 +7,9 @@ import prefgrasp_grasping.plugin as grasping_plugin
 import prefgrasp_sim_mujoco.plugin as mujoco_plugin
 import prefgrasp_sim_pybullet.plugin as pybullet_plugin
 import prefgrasp_sim_sapien.plugin as sapien_plugin
-from prefgrasp_scene.grasp import GRASP_TYPES
 from prefgrasp_core.testing import isolated_registry
 from prefgrasp_grasping.task import GraspingConfig
+from prefgrasp_scene.grasp import GRASP_TYPES
 
 BACKENDS = {"mujoco": mujoco_plugin, "pybullet": pybullet_plugin, "sapien": sapien_plugin}
 

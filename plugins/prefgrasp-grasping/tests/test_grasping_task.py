@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 from pydantic import ValidationError
-from grasping_test_helpers import REGISTRY, make_task
 
+from grasping_test_helpers import REGISTRY, make_task
 from prefgrasp_core.errors import ConfigError, DependencyNotInstalled, InvalidData, InvalidRollout, PluginNotFound
-from prefgrasp_scene.grasp import GRASP_TYPES
 from prefgrasp_core.testing import TaskChecks
 from prefgrasp_grasping.task import KNOWN_OBJECTS, GraspingConfig, GraspingTask
+from prefgrasp_scene.grasp import GRASP_TYPES
 
 
 class TestGraspingTask(TaskChecks):
@@ -178,7 +178,9 @@ def test_unknown_simulator_names_the_installed_ones():
 
 def test_a_known_backend_that_is_not_installed_gives_the_pip_command():
     """REGISTRY holds only mujoco: pybullet is a known plugin (registry.toml) that this registry lacks."""
-    with pytest.raises(DependencyNotInstalled, match=r"task.simulator.type: .*pip install plugins/prefgrasp-sim-pybullet"):
+    with pytest.raises(
+        DependencyNotInstalled, match=r"task.simulator.type: .*pip install plugins/prefgrasp-sim-pybullet"
+    ):
         GraspingTask({"simulator": {"type": "pybullet"}}, REGISTRY)
 
 

@@ -4,8 +4,13 @@ import numpy as np
 import pytest
 
 from prefgrasp_core.errors import InvalidData
-from prefgrasp_scene.contacts import (CONTACT_KEYS, GraspContacts, compact_contacts, contacts_from_trajectory,
-                                           to_object_frame)
+from prefgrasp_scene.contacts import (
+    CONTACT_KEYS,
+    GraspContacts,
+    compact_contacts,
+    contacts_from_trajectory,
+    to_object_frame,
+)
 from prefgrasp_scene.hand import default_hand
 from prefgrasp_scene.objects import ObjectSpec, cylinder
 from prefgrasp_scene.shapes import Shape, quat_from_axis_angle, quat_to_matrix

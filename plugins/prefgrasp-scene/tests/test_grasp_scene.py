@@ -5,13 +5,37 @@ import pytest
 import trimesh
 
 from prefgrasp_core.errors import ConfigError, InvalidData
-from prefgrasp_scene.grasp import (FINGER_TARGETS, GRASP_TYPES, GraspProtocol, GraspSetup, Timings,
-                                        make_local_context, parse_omega, split_local_context)
+from prefgrasp_scene.grasp import (
+    FINGER_TARGETS,
+    GRASP_TYPES,
+    GraspProtocol,
+    GraspSetup,
+    Timings,
+    make_local_context,
+    parse_omega,
+    split_local_context,
+)
 from prefgrasp_scene.hand import default_hand
-from prefgrasp_scene.objects import (ObjectSpec, box, cylinder, default_library, object_from_mesh, revolved,
-                                          superquadric, validate_mesh)
-from prefgrasp_scene.outcome import (C1, C2, MIN_LIFT_LINKS, GraspSummary, contact_term, lift_flag,
-                                          outcome_features, true_reward)
+from prefgrasp_scene.objects import (
+    ObjectSpec,
+    box,
+    cylinder,
+    default_library,
+    object_from_mesh,
+    revolved,
+    superquadric,
+    validate_mesh,
+)
+from prefgrasp_scene.outcome import (
+    C1,
+    C2,
+    MIN_LIFT_LINKS,
+    GraspSummary,
+    contact_term,
+    lift_flag,
+    outcome_features,
+    true_reward,
+)
 from prefgrasp_scene.shapes import Shape, quat_angle, quat_from_axis_angle
 
 

@@ -6,8 +6,8 @@ import ctypes.util
 import numpy as np
 import pytest
 
-from prefgrasp_scene.objects import default_library
 from prefgrasp_core.testing.camera_checks import DepthCameraChecks
+from prefgrasp_scene.objects import default_library
 from prefgrasp_sim_mujoco import depth as D
 
 needs_osmesa = pytest.mark.skipif(ctypes.util.find_library("OSMesa") is None,

@@ -1,7 +1,6 @@
 """The plugin registers the ``mujoco`` simulator lazily and the registry builds it."""
 
 import prefgrasp_sim_mujoco.plugin as plugin
-
 from prefgrasp_core.testing import isolated_registry
 from prefgrasp_sim_mujoco.backend import MujocoConfig, MujocoGraspSimulator
 

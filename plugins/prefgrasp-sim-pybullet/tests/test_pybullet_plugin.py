@@ -3,12 +3,12 @@
 import numpy as np
 import pybullet
 import pytest
-from prefgrasp_scene.testing.grasps import top_omega
 
 import prefgrasp_sim_pybullet.plugin as plugin
 from prefgrasp_core.errors import BackendError
-from prefgrasp_scene.grasp import GraspSetup
 from prefgrasp_core.testing import isolated_registry
+from prefgrasp_scene.grasp import GraspSetup
+from prefgrasp_scene.testing.grasps import top_omega
 from prefgrasp_sim_pybullet.backend import PyBulletConfig, PyBulletGraspSimulator
 
 

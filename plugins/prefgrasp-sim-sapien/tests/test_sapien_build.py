@@ -132,7 +132,6 @@ def test_joint_drives_limits_and_links_carry_the_hand_spec():
 
 def test_hand_links_do_not_collide_with_each_other_but_with_the_table():
     """Medium-wrap targets curl the fingers into the palm; the palm box rests 5 mm into the table."""
-    hand = default_hand()
     closed = FINGER_TARGETS["medium_wrap"][1]
     _, scene, system, art = _hand_scene(closed, palm_pos=(0.0, 0.0, 0.01), gravity=0.0)
     table = build.add_static(scene, Table(), -0.75, MAT, CONTACT)[0]

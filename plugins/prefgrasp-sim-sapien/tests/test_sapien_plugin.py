@@ -9,8 +9,8 @@ from pydantic import ValidationError
 
 import prefgrasp_sim_sapien.plugin as plugin
 from prefgrasp_core.errors import BackendError
-from prefgrasp_scene.grasp import GraspSetup
 from prefgrasp_core.testing import isolated_registry
+from prefgrasp_scene.grasp import GraspSetup
 from prefgrasp_scene.testing.grasps import top_omega
 from prefgrasp_sim_sapien.backend import SapienConfig, SapienGraspSimulator
 

@@ -35,7 +35,7 @@ def test_a_person_answers_by_click_and_key(tmp_path, webui_registry, live_oracle
         wait = WebDriverWait(driver, 30, poll_frequency=0.05)
         driver.get(url)
         for i, (how, what, expected) in enumerate(ACTIONS):
-            wait.until(lambda d: body(d, "question-id") == str(i) and body(d, "state") == "question")
+            wait.until(lambda d, i=i: body(d, "question-id") == str(i) and body(d, "state") == "question")
             if i == 1:
                 wait.until(lambda d: body(d, "playing") == "0")  # the animation has run to its end
                 driver.save_screenshot(str(tmp_path / "question.png"))
@@ -48,7 +48,7 @@ def test_a_person_answers_by_click_and_key(tmp_path, webui_registry, live_oracle
                 driver.find_element("id", what).click()
             else:
                 ActionChains(driver).send_keys(keys[what]).perform()
-            wait.until(lambda d: body(d, "answered-id") == str(i))
+            wait.until(lambda d, i=i: body(d, "answered-id") == str(i))
             assert body(driver, "last-answer") == expected
         assert body(driver, "draw-error") is None and body(driver, "js-error") is None
         run.join(60)

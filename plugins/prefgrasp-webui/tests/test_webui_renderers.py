@@ -11,8 +11,13 @@ from prefgrasp_core import hookimpl
 from prefgrasp_core.errors import PrefGraspError
 from prefgrasp_core.interfaces import GlobalContext, LocalContext, Rollout
 from prefgrasp_core.plugins import PluginManager
-from prefgrasp_webui.renderers import (GenericRenderer, check_drawer_name, get_renderer, registered_renderers,
-                                       to_json_frames)
+from prefgrasp_webui.renderers import (
+    GenericRenderer,
+    check_drawer_name,
+    get_renderer,
+    registered_renderers,
+    to_json_frames,
+)
 
 
 def rollout(task, option=0, goal=4.0, seed=0):

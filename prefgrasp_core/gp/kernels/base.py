@@ -127,20 +127,20 @@ class Kernel(ABC):
         return np.tensordot(G, dK, axes=([0, 1], [0, 1]))
 
     # ---- composition and copies ------------------------------------------------------------
-    def clone_with_theta(self, theta: Any) -> "Kernel":
+    def clone_with_theta(self, theta: Any) -> Kernel:
         """Deep copy of this kernel with ``theta`` (log space) replaced."""
         clone = copy.deepcopy(self)
         clone.theta = theta
         return clone
 
-    def __add__(self, other: "Kernel") -> "Kernel":
+    def __add__(self, other: Kernel) -> Kernel:
         from .algebra import Sum
 
         if not isinstance(other, Kernel):
             return NotImplemented
         return Sum(self, other)
 
-    def __mul__(self, other: "Kernel") -> "Kernel":
+    def __mul__(self, other: Kernel) -> Kernel:
         from .algebra import Product
 
         if not isinstance(other, Kernel):
@@ -153,7 +153,7 @@ class Kernel(ABC):
         """JSON-safe description (natural units) from which :meth:`from_dict` rebuilds the kernel."""
 
     @staticmethod
-    def from_dict(d: dict) -> "Kernel":
+    def from_dict(d: dict) -> Kernel:
         """Rebuild a kernel written by :meth:`to_dict` (types ``se``, ``option``, ``sum``, ``product``)."""
         from .spec import kernel_from_dict
 

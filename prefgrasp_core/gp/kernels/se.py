@@ -220,7 +220,7 @@ class SquaredExponential(Kernel):
         }
 
     @classmethod
-    def _from_dict(cls, d: dict) -> "SquaredExponential":
+    def _from_dict(cls, d: dict) -> SquaredExponential:
         ls = d["lengthscale"]
         if not d.get("ard", True):
             ls = ls[0] if isinstance(ls, list) else ls

@@ -15,7 +15,7 @@ better: of the 25 test goals this concerns s = 6.32 (best rewards 1.200 and 1.19
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from pydantic import Field

@@ -5,7 +5,8 @@ simulated depth camera from the component registry (kind ``depth_cameras``; the 
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Callable, Literal, Union
+from collections.abc import Callable
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import BeforeValidator, Field
@@ -32,7 +33,7 @@ class DepthCloud(StrictModel):
         "mujoco", description="depth camera: name or {type = name, ...its params}")
 
 
-Cloud = Annotated[Union[SurfaceCloud, DepthCloud], Field(discriminator="type"), BeforeValidator(shorthand)]
+Cloud = Annotated[SurfaceCloud | DepthCloud, Field(discriminator="type"), BeforeValidator(shorthand)]
 
 
 def surface_cloud(db, obj) -> ObjectCloud:

@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Literal
 
 from pydantic import BeforeValidator, Field
 
@@ -50,4 +50,4 @@ class TrimeshEngine(StrictModel):
                                 max_iterations=max_iterations)
 
 
-Engine = Annotated[Union[KissICPEngine, TrimeshEngine], Field(discriminator="type"), BeforeValidator(shorthand)]
+Engine = Annotated[KissICPEngine | TrimeshEngine, Field(discriminator="type"), BeforeValidator(shorthand)]

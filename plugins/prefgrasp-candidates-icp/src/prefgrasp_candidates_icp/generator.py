@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import weakref
 import zlib
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 from pydantic import Field, model_validator
@@ -216,8 +216,8 @@ class ICPCandidates(CandidateGenerator):
             raise InvalidData(f"no contact database for grasp type {gtype!r} (have {sorted(state.dbs)}) and no "
                               "template learned yet")
         if not lib.templates:
-            raise InvalidData(f"the contact database of grasp type {gtype!r} holds no template with thumb (or palm) and index "
-                              "contacts: no successful demonstration of that type to match against"
+            raise InvalidData(f"the contact database of grasp type {gtype!r} holds no template with thumb (or palm) "
+                              "and index contacts: no successful demonstration of that type to match against"
                               + (f" ({lib.pending} learned successes wait for the next refresh)" if lib.pending
                                  else ""))
         obj = task.object_for(context)

@@ -20,7 +20,7 @@ with M well above m this matters little, and a template refresh starts a new poo
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 

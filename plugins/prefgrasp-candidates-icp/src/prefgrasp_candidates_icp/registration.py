@@ -25,8 +25,8 @@ from scipy.spatial import cKDTree
 
 from prefgrasp_core.errors import InvalidData
 
-__all__ = ["MIN_POINTS", "Match", "RegistrationTarget", "Registrar", "best_over_starts", "check_cloud", "matching_error",
-           "starting_poses", "transform"]
+__all__ = ["MIN_POINTS", "Match", "RegistrationTarget", "Registrar", "best_over_starts", "check_cloud",
+           "matching_error", "starting_poses", "transform"]
 
 MIN_POINTS = 10
 _COLLINEAR_RATIO = 1e-3  # 2nd / 1st principal spread below this: a line (rotation about it is undetermined)

@@ -19,7 +19,7 @@ import numpy as np
 
 from prefgrasp_core.errors import InvalidData
 from prefgrasp_scene.grasp import make_local_context, make_omega, palm_quat_from_axes
-from prefgrasp_scene.hand import PALM_HALF, FINGER_Y
+from prefgrasp_scene.hand import FINGER_Y, PALM_HALF
 from prefgrasp_scene.shapes import quat_to_matrix
 
 from .geometry import PlacedObject

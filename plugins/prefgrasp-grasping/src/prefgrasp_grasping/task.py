@@ -27,7 +27,8 @@ change] is what preferences are about.
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal, Sequence
+from collections.abc import Sequence
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import Field, field_validator
@@ -37,12 +38,17 @@ from prefgrasp_core.config import ComponentOf, ComponentSpec, StrictModel, compo
 from prefgrasp_core.errors import ConfigError, InvalidData
 from prefgrasp_core.interfaces import GlobalContext, LocalContext, Rollout, Task
 from prefgrasp_scene.contacts import contacts_from_trajectory
-from prefgrasp_scene.grasp import (FINGER_TARGETS, GRASP_TYPES, START_PENETRATION_TOLERANCE, GraspSetup, Timings,
-                                        parse_omega)
+from prefgrasp_scene.grasp import (
+    FINGER_TARGETS,
+    GRASP_TYPES,
+    START_PENETRATION_TOLERANCE,
+    GraspSetup,
+    Timings,
+    parse_omega,
+)
 from prefgrasp_scene.hand import default_hand
 from prefgrasp_scene.objects import ObjectSpec, Table, default_library
-from prefgrasp_scene.outcome import (C1, C2, OUTCOME_NAMES, GraspSummary, contact_term, lift_flag,
-                                          outcome_features)
+from prefgrasp_scene.outcome import C1, C2, OUTCOME_NAMES, GraspSummary, contact_term, lift_flag, outcome_features
 from prefgrasp_scene.shapes import quat_angle, quat_to_matrix
 
 from .geometry import PlacedObject, hand_sample_points
@@ -69,7 +75,8 @@ class GraspingConfig(StrictModel):
     demo_objects: Literal["known", "random"] | list[str] = Field(
         "known", description='objects the demonstrations are given on, two per grasp type: "known" (the library\'s '
                              'known objects, §4.2.2), "random" (drawn from the configured objects of each type with '
-                             '`demo_seed`, §4.2.3: "assign objects used for initialization randomly") or a list of names')
+                             '`demo_seed`, §4.2.3: "assign objects used for initialization randomly") or a list of '
+                             'names')
     demo_seed: int = Field(0, description='seed of demo_objects = "random"')
 
     @field_validator("objects")
@@ -157,7 +164,6 @@ class GraspingTask(Task):
         """12 hand-fixed grasps: six variants on each of the two demonstration objects of the type (§4.2.2)."""
         if option not in self._demos:
             gtype = GRASP_TYPES[option]
-            base = np.asarray(self.config.object_pos, float)
             demos = []
             for obj in self.demo_objects(gtype):
                 demos += [(self.context_for(obj), LocalContext(s=s, info={"demo": params}), omega)

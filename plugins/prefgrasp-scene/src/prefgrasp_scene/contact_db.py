@@ -23,13 +23,15 @@ from __future__ import annotations
 
 import json
 import zlib
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator, Mapping
+from typing import Any
 
 import numpy as np
 
 from prefgrasp_core.errors import InvalidData
+
 from .contacts import GraspContacts
 from .grasp import GRASP_TYPES
 
@@ -152,7 +154,7 @@ class ContactDatabase:
         return jpath, npath
 
     @classmethod
-    def load(cls, path: str | Path) -> "ContactDatabase":
+    def load(cls, path: str | Path) -> ContactDatabase:
         path = Path(path)
         jpath, npath = path.with_suffix(".json"), path.with_suffix(".npz")
         try:

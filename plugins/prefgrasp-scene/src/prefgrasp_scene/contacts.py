@@ -27,12 +27,14 @@ the finger's most distal touching phalanx; None if the finger does not touch at 
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
 from prefgrasp_core.errors import InvalidData
+
 from .hand import FINGERS, PHALANGES
 from .shapes import quat_to_matrix
 
@@ -135,7 +137,7 @@ class GraspContacts:
                 "thumb": finger("thumb"), "index": finger("index")}
 
     @classmethod
-    def from_json(cls, data: Mapping[str, Any]) -> "GraspContacts":
+    def from_json(cls, data: Mapping[str, Any]) -> GraspContacts:
         if not isinstance(data, Mapping) or data.get("frame") != "object":
             raise InvalidData("a contact record must be a mapping with frame = 'object' (from GraspContacts.to_json)")
         try:

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from prefgrasp_core.errors import InvalidData
+
 from .shapes import normalise_quat
 
 __all__ = [

@@ -21,12 +21,13 @@ from __future__ import annotations
 import difflib
 import functools
 import os
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Iterable, Sequence
 
 import numpy as np
 
 from prefgrasp_core.errors import ConfigError, InvalidData
+
 from .grasp import GRASP_TYPES
 from .shapes import Shape, quat_from_axis_angle
 
@@ -191,11 +192,11 @@ class ObjectSpec:
             raise InvalidData(f"object {self.name!r}: its pieces cover (almost) all of each other's surface")
         return np.concatenate(pts_out)[:n], np.concatenate(nrm_out)[:n]
 
-    def with_mass(self, mass: float) -> "ObjectSpec":
+    def with_mass(self, mass: float) -> ObjectSpec:
         return ObjectSpec(self.name, self.grasp_type, self.shapes, float(mass), self.friction, self.category,
                           self.known, self.source)
 
-    def with_friction(self, friction: float) -> "ObjectSpec":
+    def with_friction(self, friction: float) -> ObjectSpec:
         return ObjectSpec(self.name, self.grasp_type, self.shapes, self.mass, float(friction), self.category,
                           self.known, self.source)
 
@@ -295,9 +296,9 @@ def superquadric(name, grasp_type, a, b, c, e1, e2, mass, n=16, **kw) -> ObjectS
     f = lambda w, m: np.sign(w) * np.abs(w) ** m  # noqa: E731
     eta = np.linspace(-np.pi / 2, np.pi / 2, n)[1:-1]  # the poles are added once: rings of near-equal points
     om = np.linspace(-np.pi, np.pi, 2 * n, endpoint=False)  # there break the hull's manifoldness
-    E, O = np.meshgrid(eta, om)
-    pts = np.column_stack([(a * f(np.cos(E), e1) * f(np.cos(O), e2)).ravel(),
-                           (b * f(np.cos(E), e1) * f(np.sin(O), e2)).ravel(), (c * f(np.sin(E), e1)).ravel()])
+    E, Om = np.meshgrid(eta, om)
+    pts = np.column_stack([(a * f(np.cos(E), e1) * f(np.cos(Om), e2)).ravel(),
+                           (b * f(np.cos(E), e1) * f(np.sin(Om), e2)).ravel(), (c * f(np.sin(E), e1)).ravel()])
     pts = np.vstack([pts, [[0.0, 0.0, c], [0.0, 0.0, -c]]])
     hull = trimesh.convex.convex_hull(pts)
     hull.apply_translation([0, 0, c])

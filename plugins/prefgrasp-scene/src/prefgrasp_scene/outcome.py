@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from prefgrasp_core.errors import InvalidData
+
 from .shapes import quat_angle
 
 __all__ = ["C1", "C2", "MIN_LIFT_LINKS", "MIN_RISE_FRACTION", "OUTCOME_NAMES", "GraspSummary", "outcome_features",
@@ -68,7 +69,7 @@ class GraspSummary:
     lift_height: float
 
     @classmethod
-    def from_trajectory(cls, traj) -> "GraspSummary":
+    def from_trajectory(cls, traj) -> GraspSummary:
         missing = [k for k in SUMMARY_KEYS if k not in traj]
         if missing:
             raise InvalidData(f"grasp trajectory lacks {missing}; a grasp backend must report {SUMMARY_KEYS}")

@@ -9,11 +9,13 @@ frames) is then the same on every such backend by construction. The keys are tho
 
 from __future__ import annotations
 
-from typing import Any, Callable, Protocol, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any, Protocol
 
 import numpy as np
 
 from prefgrasp_core.interfaces import Trajectory
+
 from .contacts import compact_contacts
 from .grasp import GraspProtocol
 

@@ -62,12 +62,12 @@ from pydantic import Field
 from prefgrasp_core.config import StrictModel
 from prefgrasp_core.errors import BackendError, InvalidRollout
 from prefgrasp_core.interfaces import Simulator, Trajectory
-from prefgrasp_scene.stepping import run_protocol
 from prefgrasp_scene.grasp import START_PENETRATION_TOLERANCE, GraspSetup, rollout_protocol
 from prefgrasp_scene.hand import default_hand
 from prefgrasp_scene.mjcf import FLOOR_DEPTH, TIMESTEP, TORSIONAL
 from prefgrasp_scene.objects import Table
 from prefgrasp_scene.shapes import quat_to_matrix
+from prefgrasp_scene.stepping import run_protocol
 from prefgrasp_scene.urdf import hand_urdf, object_urdf, table_urdf
 
 __all__ = ["PyBulletConfig", "PyBulletGraspSimulator", "validate_urdf", "TOUCH_DISTANCE", "PALM_MAX_FORCE",
@@ -196,7 +196,7 @@ class PyBulletGraspSimulator(Simulator):
                                f"{exc}") from exc
 
     # -- scene -------------------------------------------------------------------------------------------------
-    def _build(self, setup: GraspSetup, pose, q0) -> "_Scene":
+    def _build(self, setup: GraspSetup, pose, q0) -> _Scene:
         p = self._client
         if p is None:
             raise BackendError("the PyBullet simulator has been closed")

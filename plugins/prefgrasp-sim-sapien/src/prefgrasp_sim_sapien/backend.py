@@ -36,8 +36,8 @@ but only MuJoCo's holds it at 1.5 kg (the scripted pinch holds the small box at 
 neither). Hand-table friction is the object's coefficient (MuJoCo: 1.0). PhysX cooks a convex piece with more than
 255 vertices (the superquadric objects) into a simpler hull of about 100-130 vertices, up to 1 mm inside the
 original surface. The palm follows a target moving at 0.25 m/s (the lift) 5.0 mm behind, the critically damped
-``2 tau v`` (MuJoCo's weld: 4.5 mm). On the grasping task's 36 demonstrations both lift every object; the outcome features differ
-by 2.4 mm, 1.2 mm and 0.03 rad on average (PyBullet from MuJoCo: 3.8 mm, 3.0 mm, 0.07 rad).
+``2 tau v`` (MuJoCo's weld: 4.5 mm). On the grasping task's 36 demonstrations both lift every object; the outcome
+features differ by 2.4 mm, 1.2 mm and 0.03 rad on average (PyBullet from MuJoCo: 3.8 mm, 3.0 mm, 0.07 rad).
 
 Contacts (:mod:`.contacts`): PhysX reports contact points up to the shapes' contact offset *before* they touch,
 so a hand link counts as touching the object (:mod:`prefgrasp_scene.outcome`) when one of its points has a
@@ -55,19 +55,17 @@ Numbers: PhysX works in single precision; poses are returned as float64 (quatern
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 from pydantic import Field
 
 from prefgrasp_core.config import StrictModel
 from prefgrasp_core.errors import BackendError, InvalidRollout
 from prefgrasp_core.interfaces import Simulator, Trajectory
-from prefgrasp_scene.stepping import run_protocol
 from prefgrasp_scene.grasp import START_PENETRATION_TOLERANCE, GraspSetup, rollout_protocol
 from prefgrasp_scene.hand import default_hand
 from prefgrasp_scene.mjcf import FLOOR_DEPTH, TIMESTEP, WELD_SOLREF
 from prefgrasp_scene.objects import Table
+from prefgrasp_scene.stepping import run_protocol
 
 from . import build
 from .contacts import max_penetration, touching_contacts
@@ -113,7 +111,7 @@ class SapienGraspSimulator(Simulator):
         self._closed = False
 
     # -- scene -------------------------------------------------------------------------------------------------
-    def _build(self, setup: GraspSetup, pose, q0) -> "_Scene":
+    def _build(self, setup: GraspSetup, pose, q0) -> _Scene:
         if self._closed:
             raise BackendError("the SAPIEN simulator has been closed")
         c = self.config

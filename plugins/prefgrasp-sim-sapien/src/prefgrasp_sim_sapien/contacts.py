@@ -11,7 +11,7 @@ PhysX reports points up to the shapes' contact offset before they touch; only po
 
 from __future__ import annotations
 
-from typing import Iterable, Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 
 import numpy as np
 

@@ -10,8 +10,9 @@ import json
 import time
 import urllib.error
 import urllib.request
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 from urllib.parse import parse_qs, urlsplit
 
 from prefgrasp_core.errors import PrefGraspError
@@ -43,7 +44,7 @@ class WebOracleClient:
         self.token = (parse_qs(parts.query).get("token") or [""])[0]
 
     @classmethod
-    def from_run_dir(cls, run_dir: str | Path, timeout_s: float = 60.0, stop=None) -> "WebOracleClient":
+    def from_run_dir(cls, run_dir: str | Path, timeout_s: float = 60.0, stop=None) -> WebOracleClient:
         return cls(wait_for_url(run_dir, timeout_s, stop))
 
     def request(self, method: str, path: str, body: Any = None, headers: dict[str, str] | None = None,

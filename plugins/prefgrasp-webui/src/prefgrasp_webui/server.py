@@ -27,10 +27,11 @@ import ipaddress
 import json
 import socket
 import threading
+from collections.abc import Callable
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
-from typing import Any, Callable
+from typing import Any
 from urllib.parse import parse_qs, urlsplit
 
 from prefgrasp_core.interfaces.types import ANSWERS
@@ -91,7 +92,7 @@ class WebServer:
             host = f"[{host}]"
         return f"http://{host}:{self.port}/?token={self.token}"
 
-    def start(self) -> "WebServer":
+    def start(self) -> WebServer:
         self._thread.start()
         return self
 
@@ -115,7 +116,7 @@ class WebServer:
             server_version = "prefgrasp-webui"
             sys_version = ""
 
-            def log_message(self, format, *args):  # noqa: A002 - keep the learner's terminal clean
+            def log_message(self, format, *args):  # keep the learner's terminal clean
                 pass
 
             # ------------------------------------------------------------------------------ helpers --
@@ -148,7 +149,7 @@ class WebServer:
                                                   "(also in RUN_DIR/webui.url)")
 
             # ------------------------------------------------------------------------------- routes --
-            def do_GET(self):  # noqa: N802
+            def do_GET(self):
                 path, qs = self._query()
                 token = (qs.get("token") or [None])[0]
                 if path == "/":
@@ -185,7 +186,7 @@ class WebServer:
 
             do_HEAD = do_GET
 
-            def do_POST(self):  # noqa: N802
+            def do_POST(self):
                 path, qs = self._query()
                 if path != "/api/answer":
                     return self._error(HTTPStatus.NOT_FOUND, f"no such endpoint {path!r}")
@@ -218,7 +219,7 @@ class WebServer:
                 return self._json(result.http_status, {"status": result.status, "message": result.message,
                                                        "id": qid, "answer": answer})
 
-            def do_PUT(self):  # noqa: N802
+            def do_PUT(self):
                 self._error(HTTPStatus.METHOD_NOT_ALLOWED, "use GET or POST")
 
             do_DELETE = do_PATCH = do_PUT

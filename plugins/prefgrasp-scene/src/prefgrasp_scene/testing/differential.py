@@ -24,8 +24,9 @@ component registry (a :class:`~prefgrasp_core.errors.PluginNotInstalled` error s
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, ClassVar, Sequence
+from typing import ClassVar
 
 import numpy as np
 
@@ -175,7 +176,9 @@ def compare(reference: Sequence[CaseResult], other: Sequence[CaseResult], names=
                     abs(a.outcome[0] - b.outcome[0]) > HORIZONTAL_TOLERANCE:
                 cmp.displacement_mismatches.append(f"{a.case.name}: displacement {a.outcome[:2]} vs {b.outcome[:2]}")
         elif a.status == b.status == "fail" and max(a.outcome[1], b.outcome[1]) > 0.02:
-            cmp.displacement_mismatches.append(f"{a.case.name}: failed grasp rose {a.outcome[1]:.3f}/{b.outcome[1]:.3f} m")
+            cmp.displacement_mismatches.append(
+                f"{a.case.name}: failed grasp rose {a.outcome[1]:.3f}/{b.outcome[1]:.3f} m"
+            )
     return cmp
 
 

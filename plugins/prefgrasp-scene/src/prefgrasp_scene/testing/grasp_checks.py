@@ -38,9 +38,9 @@ from prefgrasp_core.testing import SimulatorChecks
 
 from ..contacts import CONTACT_KEYS, MAX_PER_LINK, MAX_POINTS, contacts_from_trajectory
 from ..grasp import GraspSetup, Timings
-from ..shapes import quat_to_matrix
 from ..objects import default_library
 from ..outcome import SUMMARY_KEYS, GraspSummary, outcome_features
+from ..shapes import quat_to_matrix
 from .grasps import grasp, side_omega, top_omega
 
 __all__ = ["GRASP_TRAJECTORY_KEYS", "GraspSimulatorChecks"]
