@@ -18,7 +18,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import partial
-from typing import Any
+from typing import Any, NoReturn
 
 from pydantic import BaseModel, Field, ValidationError, ValidationInfo
 from pydantic_core import PydanticCustomError, core_schema
@@ -146,7 +146,7 @@ def _resolve(kind: str, spec: Any, registry) -> ComponentSpec:
     return ComponentSpec(kind, type_, config, entry)
 
 
-def _raise(exc: _Invalid, path: str, what: str) -> None:
+def _raise(exc: _Invalid, path: str, what: str) -> NoReturn:
     """``exc`` as the typed error of ``path``: PluginNotFound / PluginNotInstalled for a missing component, else
     ConfigError with one ``  dotted.path: message`` line per error under the header ``{path}{what} is invalid:``."""
     for loc, msg, plugin_error, _ in exc.errors:

@@ -239,7 +239,7 @@ def load_config(path: str | Path, overrides: list[str] | None = None) -> tuple[E
 
 def resolve_components(cfg: ExperimentConfig, registry) -> dict[str, tuple[Any, Any]]:
     """Validate every component's params with its plugin's model: {field: (Entry, params model or dict)}."""
-    out = {}
+    out: dict[str, tuple[Any, Any]] = {}
     for field_name, kind in COMPONENT_KINDS.items():
         comp: Component = getattr(cfg, field_name)
         spec = resolve_component(kind, {"type": comp.type, **comp.params}, registry=registry, path=field_name)

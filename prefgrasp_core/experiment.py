@@ -210,8 +210,8 @@ def run_experiment(config: str | Path | dict, out: str | Path | None = None, ove
     out = Path(out) if out is not None else Path("runs") / f"{cfg.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     plugin_names = tuple(p if isinstance(p, str) else p.__name__ for p in plugins)
     registry = _registry(plugin_names)
-    variants, cfg0, flat, jobs = _prepare(raw, out, resume)
-    for vraw in variants.values():  # fail before anything is written or any trial starts
+    expanded, cfg0, flat, jobs = _prepare(raw, out, resume)
+    for vraw in expanded.values():  # fail before anything is written or any trial starts
         resolve_components(parse_config(vraw), registry)
     if not resume:
         if out.exists() and any(out.iterdir()):
@@ -224,7 +224,7 @@ def run_experiment(config: str | Path | dict, out: str | Path | None = None, ove
     results = _run_jobs(executor, jobs, workers or cfg0.workers, progress, plugin_names)
     by_variant: dict[str, list[dict]] = {}
     for (vraw, _i, *_), summ in zip(jobs, results):
-        name = next(n for n, v in variants.items() if v is vraw)
+        name = next(n for n, v in expanded.items() if v is vraw)
         by_variant.setdefault(name, []).append(summ)
     agg = {name: aggregate(s) for name, s in by_variant.items()}
     if not flat:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import multiprocessing as mp
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
@@ -21,7 +21,10 @@ class LocalExecutor(Executor):
     def __init__(self, config=None):
         self.config = config
 
-    def map(self, fn: Callable, jobs: list[tuple], workers: int, on_done: Callable[[Any], None] | None = None):
+    def map(
+        self, fn: Callable[..., Any], jobs: Sequence[tuple[Any, ...]], workers: int,
+        on_done: Callable[[Any], None] | None = None,
+    ) -> list[Any]:
         if workers <= 1 or len(jobs) <= 1:
             results = []
             for job in jobs:

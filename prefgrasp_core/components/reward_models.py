@@ -7,7 +7,7 @@ name): ``"se"`` (ARD squared exponential, Eq. 2.2, the thesis) or, with the pref
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
 from pydantic import Field, PositiveFloat
@@ -18,6 +18,9 @@ from ..gp.kernels import Kernel, OptionKernel
 from ..gp.preference import GPPreference, laplace_posterior
 from ..gp.regression import GPRegression
 from ..interfaces import PreferenceRewardModel, RegressionRewardModel, as_pairs
+
+if TYPE_CHECKING:
+    from ..gp.laplace_state import LaplaceState
 
 __all__ = ["GPPreferenceConfig", "GPPreferenceModel", "GPRegressionConfig", "GPRegressionModel"]
 
@@ -64,7 +67,8 @@ class GPPreferenceModel(PreferenceRewardModel):
         )
         self._X = np.zeros((0, input_dim))
         self._pairs = np.zeros((0, 2), dtype=np.int64)
-        self._before = None  # (X, pairs, K, state) of the last information-gain call: a query scheme asks many
+        # (X, pairs, K, state) of the last information-gain call: a query scheme asks many
+        self._before: tuple[np.ndarray, np.ndarray, np.ndarray, LaplaceState | None] | None = None
 
     def _kernel(self) -> Kernel:
         if not self.option_dim:
@@ -91,7 +95,9 @@ class GPPreferenceModel(PreferenceRewardModel):
         self._before = None
 
     def _kernel_now(self) -> Kernel:
-        return self.model.kernel_ if self.model.kernel_ is not None else self.model.kernel
+        kernel = self.model.kernel_ if self.model.kernel_ is not None else self.model.kernel
+        assert kernel is not None  # the model is built with one
+        return kernel
 
     def _gram(self, X: np.ndarray) -> np.ndarray:
         K = self._kernel_now()(self.model.transform(X))

@@ -177,7 +177,7 @@ class TerminalOracle(PreferenceOracle):
             import msvcrt
         except ImportError:
             return os.read(self._in.fileno(), 32).decode("utf-8", errors="ignore")
-        return msvcrt.getwch()
+        return msvcrt.getwch()  # type: ignore[attr-defined,unused-ignore]  # Windows only; mypy checks as Linux
 
     def _write(self, text: str) -> None:
         self._out.write(text)

@@ -118,7 +118,7 @@ class GPUCB(UpperPolicy):
 
     def _select(self, candidates, predict, sample, counts, rng, explore) -> Selection:
         scores: dict[int, np.ndarray] = {}
-        best = (-np.inf, None, None)
+        best: tuple[float, int | None, int | None] = (-np.inf, None, None)
         M = self.config.samples
         for k in sorted(candidates):
             cands = candidates[k]
@@ -139,7 +139,9 @@ class GPUCB(UpperPolicy):
             i = int(np.argmax(score))
             if score[i] > best[0] or best[1] is None:
                 best = (score[i], k, i)
+        _, best_k, best_i = best
+        assert best_k is not None and best_i is not None  # select() passes at least one candidate per option
         if explore and self.config.beta == "local":
-            self._history_s.append(np.asarray(candidates[best[1]][best[2]].s, dtype=float))
-            self._history_k.append(int(best[1]))
-        return Selection(option=best[1], candidate=best[2], scores=scores)
+            self._history_s.append(np.asarray(candidates[best_k][best_i].s, dtype=float))
+            self._history_k.append(int(best_k))
+        return Selection(option=best_k, candidate=best_i, scores=scores)

@@ -121,7 +121,8 @@ class _Evidence:
     def __init__(self, model: GPPreference, kernel: Kernel, Z: np.ndarray, pairs: np.ndarray, f_init, a_init=None):
         self.model, self.kernel, self.Z, self.pairs, self.f_init = model, kernel, Z, pairs, f_init
         self.a_init = a_init
-        self.last = None  # (x, state, K, -log Z, -gradient) of the latest successful evaluation
+        # (x, state, K, -log Z, -gradient) of the latest successful evaluation
+        self.last: tuple[np.ndarray, LaplaceState, np.ndarray, float, np.ndarray] | None = None
         self._At = None  # A^T, built on first use
         self.n_evals = 0
         self.n_newton = 0

@@ -10,6 +10,7 @@ below, so that few evaluations on all pairs are needed.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -123,6 +124,7 @@ def _coarse_to_fine(objectives: _LevelObjectives, starts, x0, bounds, f_init, re
     results = []
     for i in chosen:
         from_current = i == 0 and refit
+        climb: Sequence[int]  # the levels to optimise on, in turn
         if from_current:
             x, below, climb = np.clip(x0, bounds[:, 0], bounds[:, 1]), objectives.at(1), [0]
         else:

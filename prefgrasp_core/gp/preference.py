@@ -157,6 +157,12 @@ class GPPreference:
             raise ModelFittingError("GPPreference is not fitted; call fit(X, pairs) first.")
         return self._state
 
+    def _fitted(self) -> tuple[LaplaceState, Kernel, np.ndarray]:
+        """The Laplace solution, the fitted kernel and the standardised training inputs Z (fit sets them together)."""
+        state = self._require_fitted()
+        assert self.kernel_ is not None and self._Z is not None
+        return state, self.kernel_, self._Z
+
     def transform(self, X: Any) -> np.ndarray:
         """The inputs (q, d) as the kernel sees them: standardised with the training statistics.
 
@@ -168,6 +174,7 @@ class GPPreference:
 
     def _transform(self, X: Any, name: str) -> np.ndarray:
         X = check_finite_2d(X, name)
+        assert self._Z is not None  # callers transform only after a fit
         if X.shape[1] != self._Z.shape[1]:
             raise InvalidData(f"{name} has {X.shape[1]} columns but the model was fitted on {self._Z.shape[1]}.")
         return self._scaler.transform(X) if self._scaler is not None else X
@@ -277,6 +284,7 @@ class GPPreference:
         is a refit."""
         refit = self.kernel_ is not None and self._Z is not None and self._Z.shape[1] == d
         if refit:
+            assert self.kernel_ is not None
             kernel, noise0 = self.kernel_, self.noise_  # current hyperparameters
         else:
             kernel = self.kernel if self.kernel is not None else kernel_from_spec("se", d)
@@ -305,34 +313,35 @@ class GPPreference:
     def K_train_(self) -> np.ndarray:
         """Prior covariance (n, n) at the (standardised) training inputs, including the nugget."""
         self._require_fitted()
+        assert self._K is not None  # set with the solution
         return self._K
 
     def posterior(self) -> tuple[np.ndarray, np.ndarray]:
         """Laplace posterior at the training points: mean (n,) and covariance (n, n) (Eq. 2.10c)."""
         state = self._require_fitted()
-        return state.f.copy(), state.covariance(self._K)
+        return state.f.copy(), state.covariance(self.K_train_)
 
     def predict(self, Xs: Any, full_cov: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Predictive latent mean (q,) and variance (q,) or covariance (q, q) (Eq. 3.4, 3.5)."""
-        state = self._require_fitted()
+        state, kernel, Z = self._fitted()
         Zs = self._transform(Xs, "Xs")
-        kappa = self.kernel_(self._Z, Zs)
-        K_test = self.kernel_(Zs) if full_cov else self.kernel_.diag(Zs)
+        kappa = kernel(Z, Zs)
+        K_test = kernel(Zs) if full_cov else kernel.diag(Zs)
         return laplace_predictive(state, kappa, K_test, full_cov)
 
     def prob_prefer(self, Xa: Any, Xb: Any, chunk: int = 512) -> np.ndarray:
         """``p(Xa[i] > Xb[i] | D)`` (q,) from the joint predictive of each pair (Eq. 3.6)."""
-        state = self._require_fitted()
+        state, kernel, Z = self._fitted()
         Za, Zb = self._transform(Xa, "Xa"), self._transform(Xb, "Xb")
         if Za.shape[0] != Zb.shape[0]:
             raise InvalidData(f"Xa has {Za.shape[0]} rows but Xb has {Zb.shape[0]}; give one row per pair.")
         out = np.empty(Za.shape[0])
         for start in range(0, Za.shape[0], chunk):
             sl = slice(start, start + chunk)
-            ka, kb = self.kernel_(self._Z, Za[sl]), self.kernel_(self._Z, Zb[sl])
+            ka, kb = kernel(Z, Za[sl]), kernel(Z, Zb[sl])
             mu_a, mu_b = ka.T @ state.a, kb.T @ state.a
-            kab = np.diag(self.kernel_(Za[sl], Zb[sl]))
-            var_diff = self.kernel_.diag(Za[sl]) + self.kernel_.diag(Zb[sl]) - 2.0 * kab
+            kab = np.diag(kernel(Za[sl], Zb[sl]))
+            var_diff = kernel.diag(Za[sl]) + kernel.diag(Zb[sl]) - 2.0 * kab
             if state.n_pairs:
                 Va, Vb = state.project(ka), state.project(kb)
                 var_diff = var_diff - np.sum((Va - Vb) ** 2, axis=0)
@@ -346,12 +355,12 @@ class GPPreference:
         ``None`` means the fitted values. Returns ``log Z`` or ``(log Z, gradient)``.
         The fitted model is not modified.
         """
-        state = self._require_fitted()
+        state, kernel, Z = self._fitted()
         if theta is None:
-            theta = self.kernel_.theta
+            theta = kernel.theta
             if self.fit_noise:
                 theta = np.append(theta, np.log(self.noise_))
-        logz, grad, _, _ = self._evidence(self.kernel_, self._Z, self.pairs_, theta, state.f, eval_gradient)
+        logz, grad, _, _ = self._evidence(kernel, Z, self.pairs_, theta, state.f, eval_gradient)
         return (logz, grad) if eval_gradient else logz
 
     # ---- serialisation -------------------------------------------------------------------
@@ -378,6 +387,7 @@ class GPPreference:
             "fitted": None,
         }
         if self._state is not None:
+            assert self.kernel_ is not None and self.X_train_ is not None and self.pairs_ is not None  # set with it
             d["fitted"] = {
                 "kernel": self.kernel_.to_dict(),
                 "noise": self.noise_,

@@ -234,7 +234,7 @@ class GPRegression:
             n_ok += 1
             if lml > best_lml:
                 best_theta, best_lml, best_res = theta, lml, res
-        if best_theta is None:
+        if best_theta is None or best_res is None:  # set together
             return start, {
                 "lml": self._safe_lml(start),
                 "n_iter": 0,

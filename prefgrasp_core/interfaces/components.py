@@ -8,13 +8,16 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
 from ..errors import InvalidData, InvalidPreference
 from ..validation import as_matrix, as_pairs  # re-exported: one rule for items and pairs
-from .types import ANSWERS, Answer, GlobalContext, LocalContext, Query
+from .types import ANSWERS, Answer, GlobalContext, LocalContext, Query, Rollout
+
+if TYPE_CHECKING:
+    from .task import Task
 
 __all__ = [
     "CandidateGenerator",
@@ -36,7 +39,7 @@ class CandidateGenerator(ABC):
     """Proposes local contexts s^k_i (with matching errors d) for an option given the global context."""
 
     def generate(
-        self, task, context: GlobalContext, option: int, n: int, rng: np.random.Generator
+        self, task: Task, context: GlobalContext, option: int, n: int, rng: np.random.Generator
     ) -> list[LocalContext]:
         if n < 1:
             raise InvalidData(f"number of candidates must be >= 1, got {n}")
@@ -50,11 +53,11 @@ class CandidateGenerator(ABC):
 
     @abstractmethod
     def _generate(
-        self, task, context: GlobalContext, option: int, n: int, rng: np.random.Generator
+        self, task: Task, context: GlobalContext, option: int, n: int, rng: np.random.Generator
     ) -> list[LocalContext]:
         ...
 
-    def observe(self, task, rollout) -> None:  # noqa: B027  (an optional hook: empty by default)
+    def observe(self, task: Task, rollout: Rollout) -> None:  # noqa: B027  (an optional hook: empty by default)
         """Called by the learner after every executed, valid rollout (demonstrations and initial rollouts included,
         and again for each rollout replayed on resume, in the same order), so a generator can learn from outcomes
         (e.g. add the contacts of a successful grasp to a template database). Default: nothing."""
@@ -78,16 +81,20 @@ class RewardModel(ABC):
         """JSON-safe state for checkpoints."""
 
 
+_Preference = TypeVar("_Preference", bound="PreferenceRewardModel")
+
+
 class PreferenceRewardModel(RewardModel):
     """Learns a latent reward from pairwise preferences (thesis Eq. 2.7–2.12, 3.3–3.6)."""
 
-    def fit(self, X: Any, pairs: Any, rng: np.random.Generator | None = None, optimize: bool = True):
+    def fit(self: _Preference, X: Any, pairs: Any, rng: np.random.Generator | None = None,
+            optimize: bool = True) -> _Preference:
         X = as_matrix(X, "X", self.input_dim, min_rows=1)
         self._fit(X, as_pairs(pairs, X.shape[0]), rng, optimize)
         return self
 
     @abstractmethod
-    def _fit(self, X: np.ndarray, pairs: np.ndarray, rng, optimize: bool) -> None:
+    def _fit(self, X: np.ndarray, pairs: np.ndarray, rng: np.random.Generator | None, optimize: bool) -> None:
         ...
 
     @abstractmethod
@@ -105,10 +112,13 @@ class PreferenceRewardModel(RewardModel):
         return {}
 
 
+_Regression = TypeVar("_Regression", bound="RegressionRewardModel")
+
+
 class RegressionRewardModel(RewardModel):
     """Learns R(x) from noisy reward targets (thesis Eq. 3.1–3.2)."""
 
-    def fit(self, X: Any, y: Any, rng: np.random.Generator | None = None):
+    def fit(self: _Regression, X: Any, y: Any, rng: np.random.Generator | None = None) -> _Regression:
         X = as_matrix(X, "X", self.input_dim, min_rows=1)
         y = np.asarray(y, dtype=float)
         if y.shape != (X.shape[0],) or not np.all(np.isfinite(y)):
@@ -117,7 +127,7 @@ class RegressionRewardModel(RewardModel):
         return self
 
     @abstractmethod
-    def _fit(self, X: np.ndarray, y: np.ndarray, rng) -> None:
+    def _fit(self, X: np.ndarray, y: np.ndarray, rng: np.random.Generator | None) -> None:
         ...
 
 
@@ -191,7 +201,15 @@ class UpperPolicy(ABC):
         return self._select(candidates, predict, sample, counts, rng, explore)
 
     @abstractmethod
-    def _select(self, candidates, predict: Predictor, sample: Sampler, counts, rng, explore: bool) -> Selection: ...
+    def _select(
+        self,
+        candidates: Mapping[int, Sequence[LocalContext]],
+        predict: Predictor,
+        sample: Sampler,
+        counts: Mapping[int, int],
+        rng: np.random.Generator,
+        explore: bool,
+    ) -> Selection: ...
 
 
 class PreferenceOracle(ABC):

@@ -24,6 +24,6 @@ class Executor(ABC):
     """
 
     @abstractmethod
-    def map(self, fn: Callable[..., Any], jobs: Sequence[tuple], workers: int,
-            on_done: Callable[[Any], None] | None = None) -> list:
+    def map(self, fn: Callable[..., Any], jobs: Sequence[tuple[Any, ...]], workers: int,
+            on_done: Callable[[Any], None] | None = None) -> list[Any]:
         """``[fn(*job) for job in jobs]``, run on up to ``workers`` workers."""

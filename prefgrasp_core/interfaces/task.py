@@ -18,12 +18,12 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ..errors import InvalidData, InvalidRollout
-from .types import GlobalContext, LocalContext, Rollout, finite_vector
+from .types import GlobalContext, LocalContext, Phase, Rollout, finite_vector
 
 __all__ = ["Simulator", "Task", "Trajectory"]
 
 
-class Trajectory(dict):
+class Trajectory(dict[str, Any]):
     """What a simulator returns for one rollout: named arrays/scalars (``dict[str, Any]``) plus ``frames``."""
 
     frames: Any = None
@@ -116,7 +116,7 @@ class Task(ABC):
         option: int,
         omega: np.ndarray,
         *,
-        phase: str = "learn",
+        phase: Phase = "learn",
         record: bool = False,
         seed: int | None = None,
     ) -> Rollout:
@@ -139,7 +139,7 @@ class Task(ABC):
     @abstractmethod
     def _execute(
         self, index: int, context: GlobalContext, local: LocalContext, option: int, omega: np.ndarray,
-        *, phase: str, record: bool, seed: int | None,
+        *, phase: Phase, record: bool, seed: int | None,
     ) -> Rollout:
         """Run the rollout and compute its outcome features."""
 

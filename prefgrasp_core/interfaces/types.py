@@ -20,12 +20,14 @@ __all__ = [
     "Query",
     "Answer",
     "ANSWERS",
+    "Phase",
     "EvaluationResult",
     "finite_vector",
 ]
 
 ANSWERS = ("first", "second", "equal", "skip")
 Answer = Literal["first", "second", "equal", "skip"]
+Phase = Literal["init", "learn", "eval"]  # of a rollout: initial, learning, or evaluation
 
 
 def finite_vector(x: Any, name: str, dim: int | None = None) -> np.ndarray:
@@ -86,7 +88,7 @@ class Rollout:
     omega: np.ndarray
     outcome: np.ndarray
     valid: bool = True
-    phase: Literal["init", "learn", "eval"] = "learn"
+    phase: Phase = "learn"
     true_reward: float | None = None
     success: bool | None = None
     info: dict[str, Any] = field(default_factory=dict)

@@ -24,6 +24,7 @@ from ..config import ExperimentConfig
 from ..errors import InvalidData, ModelFittingError
 from ..evaluation import Evaluator
 from ..interfaces import EvaluationResult, GlobalContext, LocalContext, Query, QueryView, Rollout
+from ..interfaces.types import Phase
 from ..runs.events import EventLog
 from ..runs.replay import logged_answer, logged_rollout
 from ..runs.serialize import plain_info
@@ -127,7 +128,7 @@ class HierarchicalLearner:
         if self.cfg.init.type == "demonstrations":
             return [(c, loc, np.asarray(w, float)) for c, loc, w in self.task.demonstrations(k)]
         rng = self.streams.plan
-        plans = []
+        plans: list[Plan] = []
         for c in self.task.initial_contexts(k, self.cfg.init.rollouts, rng, self.options):
             cands = self.generator.generate(self.task, c, k, self.cfg.candidates_per_option, rng)
             plans.append((c, cands[int(rng.integers(len(cands)))], None))
@@ -160,7 +161,7 @@ class HierarchicalLearner:
 
     # ---------------------------------------------------------------------------------------------- rollouts --
     def _do_rollout(self, ctx: GlobalContext, local: LocalContext, k: int, omega: np.ndarray | None,
-                    phase: str) -> Rollout:
+                    phase: Phase) -> Rollout:
         index = len(self.rollouts)
         rollout = self._obtain_rollout(index, ctx, local, k, omega, phase)
         self.log.append("rollout", index=index, phase=phase, option=k, context=ctx.key,
@@ -173,7 +174,7 @@ class HierarchicalLearner:
             self._store(rollout)
         return rollout
 
-    def _obtain_rollout(self, index: int, ctx, local, k: int, omega: np.ndarray | None, phase: str) -> Rollout:
+    def _obtain_rollout(self, index: int, ctx, local, k: int, omega: np.ndarray | None, phase: Phase) -> Rollout:
         """The rollout not executed (no feasible omega), taken from the event log (resume), or executed."""
         if omega is None:  # nothing feasible was found: nothing is executed, and nothing is learned from it
             return Rollout(index=index, option=k, context=ctx, local=local,

@@ -63,7 +63,7 @@ def summary(task: str, evaluations: Sequence[EvaluationResult], rollouts: int, q
 def write_checkpoint(directory: Path, rollouts: int, meta: dict, arrays: dict[str, np.ndarray]) -> Path:
     directory.mkdir(parents=True, exist_ok=True)
     stem = directory / f"rollout-{rollouts:06d}"
-    np.savez(str(stem) + ".npz.tmp.npz", **arrays)
+    np.savez(str(stem) + ".npz.tmp.npz", **arrays)  # type: ignore[arg-type]  # numpy's stub: a key may be allow_pickle
     os.replace(str(stem) + ".npz.tmp.npz", str(stem) + ".npz")
     write_json(Path(str(stem) + ".json"), meta)
     return stem

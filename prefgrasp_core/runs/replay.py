@@ -12,6 +12,7 @@ import numpy as np
 
 from ..errors import RunDirectoryError
 from ..interfaces import Answer, GlobalContext, LocalContext, Rollout
+from ..interfaces.types import Phase
 from .events import EventLog
 from .serialize import from_json_floats
 
@@ -19,7 +20,7 @@ __all__ = ["logged_rollout", "logged_answer"]
 
 
 def logged_rollout(log: EventLog, index: int, context: GlobalContext, local: LocalContext, option: int,
-                   omega: np.ndarray, phase: str) -> Rollout | None:
+                   omega: np.ndarray, phase: Phase) -> Rollout | None:
     """Rollout ``index`` as logged (None if the log does not hold it), checked against what the run plans now."""
     ev = log.rollouts.get(index)
     if ev is None:

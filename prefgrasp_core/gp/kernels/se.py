@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from pydantic import Field, NonNegativeInt, PositiveFloat, PositiveInt
@@ -97,7 +97,8 @@ class SquaredExponential(Kernel):
             raise ConfigError(f"lengthscale must be a scalar or a 1-D array, got shape {ls.shape}.")
         self.input_dim = self._resolve_dim(ls, input_dim)
         if self.ard:
-            ls = np.full(self.input_dim, ls[0]) if ls.size == 1 else ls
+            # an ARD kernel of unknown dimension was refused by _resolve_dim: input_dim is known here
+            ls = np.full(cast(int, self.input_dim), ls[0]) if ls.size == 1 else ls
         elif ls.size != 1:
             raise ConfigError("ard=False takes a single scalar lengthscale; pass ard=True for one per dimension.")
         if not np.all(np.isfinite(ls)) or np.any(ls <= 0):
