@@ -17,8 +17,9 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Callable
 from contextlib import contextmanager
-from typing import Callable, TextIO
+from typing import TextIO
 
 import numpy as np
 from pydantic import Field
@@ -176,7 +177,7 @@ class TerminalOracle(PreferenceOracle):
             import msvcrt
         except ImportError:
             return os.read(self._in.fileno(), 32).decode("utf-8", errors="ignore")
-        return msvcrt.getwch()
+        return msvcrt.getwch()  # type: ignore[attr-defined,unused-ignore]  # Windows only; mypy checks as Linux
 
     def _write(self, text: str) -> None:
         self._out.write(text)

@@ -12,17 +12,18 @@ Base classes own the checks in public methods and call protected hooks that a pl
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import Any, ClassVar, Sequence
+from collections.abc import Sequence
+from typing import Any, ClassVar
 
 import numpy as np
 
 from ..errors import InvalidData, InvalidRollout
-from .types import GlobalContext, LocalContext, Rollout, finite_vector
+from .types import GlobalContext, LocalContext, Phase, Rollout, finite_vector
 
 __all__ = ["Simulator", "Task", "Trajectory"]
 
 
-class Trajectory(dict):
+class Trajectory(dict[str, Any]):
     """What a simulator returns for one rollout: named arrays/scalars (``dict[str, Any]``) plus ``frames``."""
 
     frames: Any = None
@@ -52,7 +53,7 @@ class Simulator(ABC):
     def _execute(self, setup: Any, omega: np.ndarray, *, record: bool, seed: int | None) -> Trajectory:
         """Run one rollout; return the trajectory summary the task's outcome features need."""
 
-    def close(self) -> None:  # pragma: no cover - backends with resources override
+    def close(self) -> None:  # noqa: B027  # pragma: no cover - backends with resources override
         """Release backend resources."""
 
 
@@ -115,7 +116,7 @@ class Task(ABC):
         option: int,
         omega: np.ndarray,
         *,
-        phase: str = "learn",
+        phase: Phase = "learn",
         record: bool = False,
         seed: int | None = None,
     ) -> Rollout:
@@ -138,7 +139,7 @@ class Task(ABC):
     @abstractmethod
     def _execute(
         self, index: int, context: GlobalContext, local: LocalContext, option: int, omega: np.ndarray,
-        *, phase: str, record: bool, seed: int | None,
+        *, phase: Phase, record: bool, seed: int | None,
     ) -> Rollout:
         """Run the rollout and compute its outcome features."""
 
