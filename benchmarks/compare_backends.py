@@ -64,7 +64,10 @@ def main() -> None:
         if hasattr(sim, "close"):
             sim.close()
     if "mujoco" not in results:
-        raise SystemExit("the reference backend mujoco is not installed: pip install plugins/prefgrasp-scene plugins/prefgrasp-sim-mujoco")
+        raise SystemExit(
+            "the reference backend mujoco is not installed: "
+            "pip install plugins/prefgrasp-scene plugins/prefgrasp-sim-mujoco"
+        )
     duration = Timings().duration
     print(f"\n{len(DIFFERENTIAL_CASES)} grid cases, {len(next(iter(demos.values()), []))} demonstrations\n")
     head = f"{'backend':10s} {'rollouts/s':>10s} {'vs mujoco':>9s} {'RTF':>6s} {'grid lifted':>11s} " \

@@ -50,7 +50,8 @@ def test_uninstalled_backend_from_an_experiment_config(prefgrasp_use_registry, t
 
     prefgrasp_use_registry()
     cfg = {"name": "x", "rollouts": 1, "task": {"type": "grasping", "simulator": {"type": "sapien"}}}
-    with pytest.raises(DependencyNotInstalled, match="task.type: .*pip install plugins/prefgrasp-scene plugins/prefgrasp-grasping"):
+    hint = "pip install plugins/prefgrasp-scene plugins/prefgrasp-grasping"
+    with pytest.raises(DependencyNotInstalled, match=f"task.type: .*{hint}"):
         run_experiment(cfg, out=tmp_path / "run", progress=False)
     assert not (tmp_path / "run" / "events.jsonl").exists()
 

@@ -9,8 +9,8 @@ import numpy as np
 from pydantic import Field
 
 from prefgrasp_core import QueryScheme
-from prefgrasp_core.interfaces import QueryView
 from prefgrasp_core.config import StrictModel
+from prefgrasp_core.interfaces import QueryView
 
 __all__ = ["WorstConfig", "WorstScheme"]
 
