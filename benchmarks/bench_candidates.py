@@ -119,8 +119,9 @@ def pose_determined(points: np.ndarray, normals: np.ndarray, revolved: bool) -> 
     return bool(ev[0] > STABILITY * ev[-1])
 
 
-def make_matches(objects, per_object: int, seed: int, max_deg: float, max_shift: float,
-                 density: float = DEFAULT_DENSITY) -> list[dict]:
+def make_matches(
+    objects, per_object: int, seed: int, max_deg: float, max_shift: float, density: float = DEFAULT_DENSITY
+) -> list[dict]:
     """The same list of (object, condition, source, target, true pose) for every engine."""
     clouds = ContactDatabase("pinch", seed=seed, density=density)  # the generator's own kind of cloud
     resampled = ContactDatabase("pinch", seed=seed + 1, density=density)  # an independent sample of each surface
@@ -144,8 +145,16 @@ def make_matches(objects, per_object: int, seed: int, max_deg: float, max_shift:
                 shift = rng.normal(size=3)
                 shift *= rng.uniform(0.0, max_shift) / np.linalg.norm(shift)
                 source, truth = moved(points, random_rotation(rng, max_deg), shift)
-                matches.append({"object": obj.name, "revolved": revolved, "condition": condition,
-                                "source": source, "target": target, "truth": truth})
+                matches.append(
+                    {
+                        "object": obj.name,
+                        "revolved": revolved,
+                        "condition": condition,
+                        "source": source,
+                        "target": target,
+                        "truth": truth,
+                    }
+                )
     return matches
 
 
@@ -157,15 +166,18 @@ def run_engine(engine, matches) -> list[dict]:
         fit = engine.register(m["source"], m["target"])
         ms = 1e3 * (time.perf_counter() - t0)
         rot, trans = pose_errors(fit.pose, m["truth"], m["source"].mean(axis=0), m["revolved"])
-        out.append({"rot": rot, "trans": trans, "d": 1e3 * fit.error, "ms": ms,
-                    "ok": rot < SUCCESS_DEG and trans < SUCCESS_MM})
+        out.append(
+            {"rot": rot, "trans": trans, "d": 1e3 * fit.error, "ms": ms, "ok": rot < SUCCESS_DEG and trans < SUCCESS_MM}
+        )
     return out
 
 
 def registration_table(matches, engines, objects) -> None:
     results = {name: run_engine(engine, matches) for name, engine in engines.items()}
-    head = (f"{'condition':9} {'engine':9} | {'rot med':>8} {'p90':>7} | {'trans med':>9} {'p90':>7} | "
-            f"{'d med':>6} {'p90':>6} | {'success':>7} | {'ms/match':>8}")
+    head = (
+        f"{'condition':9} {'engine':9} | {'rot med':>8} {'p90':>7} | {'trans med':>9} {'p90':>7} | "
+        f"{'d med':>6} {'p90':>6} | {'success':>7} | {'ms/match':>8}"
+    )
     print(head)
     print(f"{'':9} {'':9} | {'(deg)':>16} | {'(mm)':>17} | {'(mm)':>13} | {'':>7} | {'median':>8}")
     print("-" * len(head))
@@ -175,17 +187,22 @@ def registration_table(matches, engines, objects) -> None:
             r = [res[i] for i in idx]
             col = {k: np.array([x[k] for x in r], float) for k in ("rot", "trans", "d", "ms", "ok")}
             q = lambda k, p, col=col: float(np.percentile(col[k], p))  # noqa: E731
-            print(f"{condition:9} {name:9} | {q('rot', 50):8.3f} {q('rot', 90):7.3f} | {q('trans', 50):9.3f} "
-                  f"{q('trans', 90):7.3f} | {q('d', 50):6.3f} {q('d', 90):6.3f} | {col['ok'].mean():7.0%} | "
-                  f"{q('ms', 50):8.1f}")
+            print(
+                f"{condition:9} {name:9} | {q('rot', 50):8.3f} {q('rot', 90):7.3f} | {q('trans', 50):9.3f} "
+                f"{q('trans', 90):7.3f} | {q('d', 50):6.3f} {q('d', 90):6.3f} | {col['ok'].mean():7.0%} | "
+                f"{q('ms', 50):8.1f}"
+            )
     print("\nsuccess by object (clean / noisy):")
     for name, res in results.items():
         parts = []
         for obj in objects:
             rate = []
             for condition in ("clean", "noisy"):
-                ok = [res[i]["ok"] for i, m in enumerate(matches) if m["object"] == obj.name and
-                      m["condition"] == condition]
+                ok = [
+                    res[i]["ok"]
+                    for i, m in enumerate(matches)
+                    if m["object"] == obj.name and m["condition"] == condition
+                ]
                 rate.append(f"{sum(ok)}/{len(ok)}")
             parts.append(f"{obj.name} {' / '.join(rate)}")
         print(f"  {name:9} " + ", ".join(parts))
@@ -254,11 +271,12 @@ def candidates_table(quick: bool, seed: int) -> None:
     t0 = time.perf_counter()
     entry = registry["tasks"].get("grasping")
     task = entry.load()(entry.config_model()(include_extras=False), registry)
-    print(f"grasping task ({len(task.objects)} objects, simulator {type(task.simulator).__name__}) built in "
-          f"{time.perf_counter() - t0:.1f} s; n = {N_CANDIDATES} candidates per call")
+    print(
+        f"grasping task ({len(task.objects)} objects, simulator {type(task.simulator).__name__}) built in "
+        f"{time.perf_counter() - t0:.1f} s; n = {N_CANDIDATES} candidates per call"
+    )
     objects = task.objects[:1] if quick else task.objects
-    head = (f"{'generator':14} {'grasp type':12} | {'first call':>10} | {'other objects':>16} | "
-            f"{'repeat calls':>16} |")
+    head = f"{'generator':14} {'grasp type':12} | {'first call':>10} | {'other objects':>16} | {'repeat calls':>16} |"
     print(head)
     print(f"{'':14} {'':12} | {'(s)':>10} | {'calls x cand/s':>16} | {'calls x cand/s':>16} |")
     print("-" * len(head))
@@ -271,24 +289,36 @@ def candidates_table(quick: bool, seed: int) -> None:
             except InvalidData as exc:
                 print(f"{label:14} {GRASP_TYPES[k]:12} | no candidates: {str(exc)[:100]}")
                 continue
-            print(f"{label:14} {GRASP_TYPES[k]:12} | {t['first'][0]:10.3f} | {_rate(t['new'])} | "
-                  f"{_rate(t['repeat'])} |", flush=True)
+            print(
+                f"{label:14} {GRASP_TYPES[k]:12} | {t['first'][0]:10.3f} | {_rate(t['new'])} | {_rate(t['repeat'])} |",
+                flush=True,
+            )
     if "icp" in names:
-        print("(icp: the first call of a generator also seeds the contact databases from the task's demonstrations"
-              + (f"; --quick: first grasp type only, at most {QUICK_ICP_TEMPLATES} templates)" if quick else ")"))
+        print(
+            "(icp: the first call of a generator also seeds the contact databases from the task's demonstrations"
+            + (f"; --quick: first grasp type only, at most {QUICK_ICP_TEMPLATES} templates)" if quick else ")")
+        )
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true", help="2 matches per object; in the candidates table one object "
-                                                         "and, for icp, one grasp type and 2 templates")
+    ap.add_argument(
+        "--quick",
+        action="store_true",
+        help="2 matches per object; in the candidates table one object and, for icp, one grasp type and 2 templates",
+    )
     ap.add_argument("--seed", type=int, default=0, help="seed of the patches, transforms, noise and candidates")
-    ap.add_argument("--matches", type=int, default=None, help="matches per object and condition (default 10, "
-                                                              "--quick 2)")
+    ap.add_argument(
+        "--matches", type=int, default=None, help="matches per object and condition (default 10, --quick 2)"
+    )
     ap.add_argument("--max-angle", type=float, default=30.0, help="deg, largest rotation of a source")
     ap.add_argument("--max-shift", type=float, default=10.0, help="mm, largest shift of a source")
-    ap.add_argument("--density", type=float, default=DEFAULT_DENSITY,
-                    help=f"points per m^2 of the object clouds (default {DEFAULT_DENSITY:g}, the contact databases')")
+    ap.add_argument(
+        "--density",
+        type=float,
+        default=DEFAULT_DENSITY,
+        help=f"points per m^2 of the object clouds (default {DEFAULT_DENSITY:g}, the contact databases')",
+    )
     ap.add_argument("--no-candidates", action="store_true", help="registration table only")
     args = ap.parse_args(argv)
     per_object = args.matches or (2 if args.quick else 10)
@@ -298,15 +328,19 @@ def main(argv=None) -> int:
 
     library = default_library(False)
     objects = [library.get(n) for n in KNOWN_OBJECTS]
-    print(f"python {platform.python_version()}, numpy {np.__version__}, kiss-icp {metadata.version('kiss-icp')}, "
-          f"trimesh {metadata.version('trimesh')}; threads pinned to 1; seed {args.seed}")
+    print(
+        f"python {platform.python_version()}, numpy {np.__version__}, kiss-icp {metadata.version('kiss-icp')}, "
+        f"trimesh {metadata.version('trimesh')}; threads pinned to 1; seed {args.seed}"
+    )
     if not (np.isfinite(args.density) and args.density > 0):
         ap.error(f"--density must be a positive number of points per m^2, got {args.density}")
     matches = make_matches(objects, per_object, args.seed, args.max_angle, args.max_shift / 1000.0, args.density)
-    print(f"\nregistration: {per_object} matches per object and condition ({len(objects)} objects), rotation "
-          f"U(0, {args.max_angle:g} deg), shift U(0, {args.max_shift:g} mm), target patch {PATCH_RADIUS * 1e3:g} mm, "
-          f"{args.density:g} points/m^2; "
-          f"success = rot < {SUCCESS_DEG:g} deg and trans < {SUCCESS_MM:g} mm")
+    print(
+        f"\nregistration: {per_object} matches per object and condition ({len(objects)} objects), rotation "
+        f"U(0, {args.max_angle:g} deg), shift U(0, {args.max_shift:g} mm), target patch {PATCH_RADIUS * 1e3:g} mm, "
+        f"{args.density:g} points/m^2; "
+        f"success = rot < {SUCCESS_DEG:g} deg and trans < {SUCCESS_MM:g} mm"
+    )
     registration_table(matches, {"kiss-icp": Registrar(), "trimesh": TrimeshRegistrar()}, objects)
     if not args.no_candidates:
         print("\ncandidates per second")

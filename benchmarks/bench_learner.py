@@ -49,7 +49,7 @@ def main() -> None:
     print(f"final: {json.dumps(final)}")
     print(f"{'rollouts':>12} {'plan ms':>9} {'update ms':>10} {'total ms':>9}")
     for start in range(0, len(rows), args.bucket):
-        chunk = rows[start:start + args.bucket]
+        chunk = rows[start : start + args.bucket]
         plan = 1000 * np.mean([r["plan_s"] for r in chunk])
         upd = 1000 * np.mean([r["update_s"] for r in chunk])
         print(f"{chunk[0]['rollout']:>5}-{chunk[-1]['rollout']:<6} {plan:9.1f} {upd:10.1f} {plan + upd:9.1f}")

@@ -46,8 +46,10 @@ def main(argv=None) -> None:
     compile_s = time.perf_counter() - t0
 
     sim_seconds = task.timings.duration
-    print(f"mujoco {mujoco.__version__}, timestep {sim.config.timestep * 1e3:.1f} ms, "
-          f"{sim_seconds:.1f} s simulated per rollout; compiling {len(task.objects)} scenes took {compile_s:.2f} s")
+    print(
+        f"mujoco {mujoco.__version__}, timestep {sim.config.timestep * 1e3:.1f} ms, "
+        f"{sim_seconds:.1f} s simulated per rollout; compiling {len(task.objects)} scenes took {compile_s:.2f} s"
+    )
     total_wall, total_n, successes = 0.0, 0, 0
     for k, demos in plans.items():
         walls = []
@@ -60,10 +62,14 @@ def main(argv=None) -> None:
         walls = np.asarray(walls)
         total_wall += walls.sum()
         total_n += len(walls)
-        print(f"  {GRASP_TYPES[k]:12s} {len(walls):4d} rollouts: {len(walls) / walls.sum():6.1f} rollouts/s, "
-              f"{1e3 * np.median(walls):6.1f} ms median, real-time factor {sim_seconds / np.median(walls):5.1f}x")
-    print(f"  overall      {total_n:4d} rollouts: {total_n / total_wall:6.1f} rollouts/s, real-time factor "
-          f"{total_n * sim_seconds / total_wall:5.1f}x ({successes}/{total_n} held with >= 2 links)")
+        print(
+            f"  {GRASP_TYPES[k]:12s} {len(walls):4d} rollouts: {len(walls) / walls.sum():6.1f} rollouts/s, "
+            f"{1e3 * np.median(walls):6.1f} ms median, real-time factor {sim_seconds / np.median(walls):5.1f}x"
+        )
+    print(
+        f"  overall      {total_n:4d} rollouts: {total_n / total_wall:6.1f} rollouts/s, real-time factor "
+        f"{total_n * sim_seconds / total_wall:5.1f}x ({successes}/{total_n} held with >= 2 links)"
+    )
 
 
 if __name__ == "__main__":

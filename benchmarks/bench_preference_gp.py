@@ -32,7 +32,11 @@ from __future__ import annotations
 import os
 
 _THREAD_VARS = (
-    "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS",
+    "OMP_NUM_THREADS",
+    "OPENBLAS_NUM_THREADS",
+    "MKL_NUM_THREADS",
+    "VECLIB_MAXIMUM_THREADS",
+    "NUMEXPR_NUM_THREADS",
 )
 for _var in _THREAD_VARS:
     os.environ[_var] = "1"
@@ -124,8 +128,14 @@ def default_model(**settings) -> GPPreference:
     standardised inputs, ``sigma_n = 1`` fixed, the thesis's plain evidence; ``fit`` gets no ``rng``, so
     only the deterministic start runs."""
     config = GPPreferenceConfig()
-    base = {"kernel": None, "noise": config.noise, "fit_noise": config.fit_noise, "n_restarts": config.n_restarts,
-            "standardize_x": True, "hyperprior": None}
+    base = {
+        "kernel": None,
+        "noise": config.noise,
+        "fit_noise": config.fit_noise,
+        "n_restarts": config.n_restarts,
+        "standardize_x": True,
+        "hyperprior": None,
+    }
     return GPPreference(**{**base, **settings})
 
 
@@ -292,11 +302,19 @@ def print_mean_accuracy(rows: list[dict], use_botorch: bool) -> None:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--n", type=lambda s: tuple(int(v) for v in s.split(",")), default=None,
-                        help=f"comma-separated N values (default {','.join(map(str, FULL_N))})")
+    parser.add_argument(
+        "--n",
+        type=lambda s: tuple(int(v) for v in s.split(",")),
+        default=None,
+        help=f"comma-separated N values (default {','.join(map(str, FULL_N))})",
+    )
     parser.add_argument("--seeds", type=int, default=None, help="seeds per N (default 5, --quick 2)")
-    parser.add_argument("--cap", type=float, default=60.0,
-                        help="seconds; once a PairwiseGP fit takes longer, PairwiseGP is skipped at larger N")
+    parser.add_argument(
+        "--cap",
+        type=float,
+        default=60.0,
+        help="seconds; once a PairwiseGP fit takes longer, PairwiseGP is skipped at larger N",
+    )
     parser.add_argument("--quick", action="store_true", help="N <= 200 and 2 seeds")
     parser.add_argument("--no-reference", action="store_true", help="run only GPPreference")
     parser.add_argument("--eig-n", type=int, default=500, help="N for the active-learning cost (0 skips it)")
@@ -315,11 +333,15 @@ def main(argv=None) -> int:
         pinned += ", torch.set_num_threads(1)"
     print(f"threads pinned to 1 ({pinned})")
     if _HAVE_BOTORCH:
-        print(f"reference: BoTorch {_BOTORCH_VERSION} PairwiseGP + fit_gpytorch_mll (torch {torch.__version__}); "
-              f"cap {args.cap:g} s per fit")
+        print(
+            f"reference: BoTorch {_BOTORCH_VERSION} PairwiseGP + fit_gpytorch_mll (torch {torch.__version__}); "
+            f"cap {args.cap:g} s per fit"
+        )
     else:
-        print("reference: BoTorch not installed; install it with `pip install torch==2.13.0 botorch==0.18.1` "
-              "to compare against PairwiseGP")
+        print(
+            "reference: BoTorch not installed; install it with `pip install torch==2.13.0 botorch==0.18.1` "
+            "to compare against PairwiseGP"
+        )
 
     for scheme in SCHEMES:
         print_header(scheme, seeds, use_botorch)
@@ -328,8 +350,10 @@ def main(argv=None) -> int:
 
     if args.eig_n > 0:
         ms, fit_s, mean_eig = eig_cost(args.eig_n)
-        print(f"\nactive learning (Eq. 3.7, two warm-started refits per candidate) at N = M = {args.eig_n}: "
-              f"{ms:.1f} ms per decision (mean EIG {mean_eig:.3f} nats; the fit took {fit_s:.2f} s)")
+        print(
+            f"\nactive learning (Eq. 3.7, two warm-started refits per candidate) at N = M = {args.eig_n}: "
+            f"{ms:.1f} ms per decision (mean EIG {mean_eig:.3f} nats; the fit took {fit_s:.2f} s)"
+        )
     return 0
 
 

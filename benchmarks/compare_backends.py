@@ -70,8 +70,10 @@ def main() -> None:
         )
     duration = Timings().duration
     print(f"\n{len(DIFFERENTIAL_CASES)} grid cases, {len(next(iter(demos.values()), []))} demonstrations\n")
-    head = f"{'backend':10s} {'rollouts/s':>10s} {'vs mujoco':>9s} {'RTF':>6s} {'grid lifted':>11s} " \
-           f"{'grid agree':>10s} {'demos lifted':>12s} {'demos agree':>11s}"
+    head = (
+        f"{'backend':10s} {'rollouts/s':>10s} {'vs mujoco':>9s} {'RTF':>6s} {'grid lifted':>11s} "
+        f"{'grid agree':>10s} {'demos lifted':>12s} {'demos agree':>11s}"
+    )
     print(head)
     print("-" * len(head))
     ref_demo = np.array(demos.get("mujoco", []))
@@ -81,8 +83,10 @@ def main() -> None:
         d = np.array(demos.get(name, []))
         dl = f"{d.sum()}/{len(d)}" if len(d) else "-"
         da = f"{(d == ref_demo).sum()}/{len(d)}" if len(d) else "-"
-        print(f"{name:10s} {rates[name]:10.1f} {rates[name] / rates['mujoco']:9.2f} {rates[name] * duration:6.1f} "
-              f"{lifted:>5d}/{len(res):<5d} {cmp.agree:>4d}/{len(res):<5d} {dl:>12s} {da:>11s}")
+        print(
+            f"{name:10s} {rates[name]:10.1f} {rates[name] / rates['mujoco']:9.2f} {rates[name] * duration:6.1f} "
+            f"{lifted:>5d}/{len(res):<5d} {cmp.agree:>4d}/{len(res):<5d} {dl:>12s} {da:>11s}"
+        )
         if args.table and name != "mujoco":
             print(cmp.table())
 

@@ -32,12 +32,16 @@ class RandomRecentScheme(QueryScheme):
     def partner(self, new, candidates, view, rng: np.random.Generator):
         if not len(candidates):
             return None
-        recent = list(candidates)[-self.config.window:]
+        recent = list(candidates)[-self.config.window :]
         return recent[int(rng.integers(len(recent)))]
 
 
 @hookimpl
 def prefgrasp_register_query_schemes(register):
     # a lazy "module:attr" string would avoid importing anything until the scheme is used; a class works too
-    register("random-recent", RandomRecentScheme, config=RandomRecentConfig,
-             summary="compare with a random one of the most recent outcomes")
+    register(
+        "random-recent",
+        RandomRecentScheme,
+        config=RandomRecentConfig,
+        summary="compare with a random one of the most recent outcomes",
+    )

@@ -17,7 +17,9 @@ import time
 from pathlib import Path
 
 CONFIG = {
-    "name": "webui-screenshot", "seed": 2, "rollouts": 40,
+    "name": "webui-screenshot",
+    "seed": 2,
+    "rollouts": 40,
     "task": {"type": "ballthrow"},
     "init": {"type": "random", "rollouts": 6},
     "schedule": {"policy_update_every": 5, "model_update_every": 20},
@@ -88,8 +90,9 @@ def main() -> None:
                     body = lambda driver=driver: driver.find_element("tag name", "body")  # noqa: E731
                     deadline = time.monotonic() + 30
                     while time.monotonic() < deadline and not (
-                            body().get_attribute("data-question-id") == str(q["id"])
-                            and body().get_attribute("data-playing") == "0"):
+                        body().get_attribute("data-question-id") == str(q["id"])
+                        and body().get_attribute("data-playing") == "0"
+                    ):
                         time.sleep(0.05)
                     args.out.parent.mkdir(parents=True, exist_ok=True)
                     driver.save_screenshot(str(args.out))

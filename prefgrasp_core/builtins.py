@@ -30,38 +30,66 @@ def prefgrasp_register_candidate_generators(register):
 
 @hookimpl
 def prefgrasp_register_reward_models(register):
-    register("gp-preference", f"{C}.reward_models:GPPreferenceModel", config=f"{C}.reward_models:GPPreferenceConfig",
-             summary="GP preference learning with Laplace approximation (outcome reward model)")
-    register("gp-regression", f"{C}.reward_models:GPRegressionModel", config=f"{C}.reward_models:GPRegressionConfig",
-             summary="GP regression with evidence maximisation (context-parameter reward model)")
+    register(
+        "gp-preference",
+        f"{C}.reward_models:GPPreferenceModel",
+        config=f"{C}.reward_models:GPPreferenceConfig",
+        summary="GP preference learning with Laplace approximation (outcome reward model)",
+    )
+    register(
+        "gp-regression",
+        f"{C}.reward_models:GPRegressionModel",
+        config=f"{C}.reward_models:GPRegressionConfig",
+        summary="GP regression with evidence maximisation (context-parameter reward model)",
+    )
 
 
 @hookimpl
 def prefgrasp_register_lower_policies(register):
-    register("creps", f"{C}.lower:CREPSPolicy", config=f"{C}.lower:CREPSConfig",
-             summary="contextual REPS with RBF context features and CECER")
+    register(
+        "creps",
+        f"{C}.lower:CREPSPolicy",
+        config=f"{C}.lower:CREPSConfig",
+        summary="contextual REPS with RBF context features and CECER",
+    )
 
 
 @hookimpl
 def prefgrasp_register_upper_policies(register):
-    register("gp-ucb", f"{C}.upper:GPUCB", config=f"{C}.upper:GPUCBConfig",
-             summary="expected contextual GP-UCB with matching-error term")
+    register(
+        "gp-ucb",
+        f"{C}.upper:GPUCB",
+        config=f"{C}.upper:GPUCBConfig",
+        summary="expected contextual GP-UCB with matching-error term",
+    )
 
 
 @hookimpl
 def prefgrasp_register_oracles(register):
-    register("synthetic", f"{C}.oracles:SyntheticOracle", config=f"{C}.oracles:SyntheticOracleConfig",
-             summary="noisy true reward (thesis §4)")
-    register("terminal", f"{C}.terminal_oracle:TerminalOracle", config=f"{C}.terminal_oracle:TerminalOracleConfig",
-             summary="a person at the terminal answers with one key (1/2/e/s)")
+    register(
+        "synthetic",
+        f"{C}.oracles:SyntheticOracle",
+        config=f"{C}.oracles:SyntheticOracleConfig",
+        summary="noisy true reward (thesis §4)",
+    )
+    register(
+        "terminal",
+        f"{C}.terminal_oracle:TerminalOracle",
+        config=f"{C}.terminal_oracle:TerminalOracleConfig",
+        summary="a person at the terminal answers with one key (1/2/e/s)",
+    )
 
 
 @hookimpl
 def prefgrasp_register_query_schemes(register):
     register("consecutive", f"{C}.queries:ConsecutiveScheme", summary="compare with the previous rollout (thesis)")
     register("best", f"{C}.queries:BestScheme", summary="compare with the best stored outcome")
-    register("most-informative", f"{C}.queries:MostInformativeScheme", config=f"{C}.queries:MostInformativeConfig",
-             summary="compare with the stored outcome of largest expected information gain")
+    register(
+        "most-informative",
+        f"{C}.queries:MostInformativeScheme",
+        config=f"{C}.queries:MostInformativeConfig",
+        summary="compare with the stored outcome of largest expected information gain",
+    )
 
 
 @hookimpl
@@ -71,5 +99,9 @@ def prefgrasp_register_executors(register):
 
 @hookimpl
 def prefgrasp_register_kernels(register):
-    register("se", "prefgrasp_core.gp.kernels.se:se_kernel", config="prefgrasp_core.gp.kernels.se:SEKernelConfig",
-             summary="squared exponential with one lengthscale per input dimension (ARD, Eq. 2.2)")
+    register(
+        "se",
+        "prefgrasp_core.gp.kernels.se:se_kernel",
+        config="prefgrasp_core.gp.kernels.se:SEKernelConfig",
+        summary="squared exponential with one lengthscale per input dimension (ARD, Eq. 2.2)",
+    )

@@ -15,8 +15,14 @@ __all__ = ["main"]
 def _cmd_run(args) -> int:
     from .experiment import run_experiment
 
-    agg = run_experiment(args.config, out=args.out, overrides=args.set, workers=args.workers,
-                         progress=not args.quiet, variants=args.variant or None)
+    agg = run_experiment(
+        args.config,
+        out=args.out,
+        overrides=args.set,
+        workers=args.workers,
+        progress=not args.quiet,
+        variants=args.variant or None,
+    )
     _print_result(agg)
     return 0
 
@@ -68,15 +74,27 @@ def _cmd_plugins(args) -> int:
     entries = registry.all_entries()
     status = [_requirement_status(e) for e in entries]
     header = ("kind", "name", "distribution", "version", "status")
-    rows = [(e.kind, e.name, e.distribution, e.version or "-", "ok" if st == "ok" else "missing dependency")
-            for e, st in zip(entries, status)]
+    rows = [
+        (e.kind, e.name, e.distribution, e.version or "-", "ok" if st == "ok" else "missing dependency")
+        for e, st in zip(entries, status)
+    ]
     installed = {e.distribution for e in entries}
     missing = [p for p in load_known_plugins() if p.distribution not in installed]
     if args.json:
         out = [dict(zip(header, r), error=None if st == "ok" else st) for r, st in zip(rows, status)]
-        out += [{"kind": k, "name": n, "distribution": p.distribution, "version": None, "status": "not installed",
-                 "error": f"{p.distribution} is not installed. Install it with: {p.install}"}
-                for p in missing for k, names in p.provides.items() for n in names]
+        out += [
+            {
+                "kind": k,
+                "name": n,
+                "distribution": p.distribution,
+                "version": None,
+                "status": "not installed",
+                "error": f"{p.distribution} is not installed. Install it with: {p.install}",
+            }
+            for p in missing
+            for k, names in p.provides.items()
+            for n in names
+        ]
         print(json.dumps(out, indent=2))
         return 0
     width = [max(len(r[i]) for r in rows + [header]) for i in range(len(header))]
@@ -104,8 +122,11 @@ def _cmd_check(args) -> int:
     from .testing.run_checks import find_components, run_conformance
 
     registry = get_registry()
-    plugins = {name: dist for name, (dist, _) in get_plugin_manager().distributions.items()
-               if dist not in ("prefgrasp-core", "(in-process)")}
+    plugins = {
+        name: dist
+        for name, (dist, _) in get_plugin_manager().distributions.items()
+        if dist not in ("prefgrasp-core", "(in-process)")
+    }
     entries = [e for spec in args.names for e in find_components(spec, registry, plugins)]
     results = run_conformance(entries, registry)
     current = None
@@ -144,8 +165,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", help="run directory (default runs/<name>-<time>)")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config value")
     r.add_argument("--workers", type=int, help="parallel trial processes")
-    r.add_argument("--variant", action="append", default=[], metavar="NAME",
-                   help="run only this [variants.NAME] (repeatable)")
+    r.add_argument(
+        "--variant", action="append", default=[], metavar="NAME", help="run only this [variants.NAME] (repeatable)"
+    )
     r.add_argument("--quiet", action="store_true")
     r.set_defaults(func=_cmd_run)
     s = sub.add_parser("resume", help="continue a run that was interrupted")
@@ -160,9 +182,12 @@ def build_parser() -> argparse.ArgumentParser:
     pg.add_argument("--available", action="store_true", help="also list known plugins that are not installed")
     pg.add_argument("--json", action="store_true")
     pg.set_defaults(func=_cmd_plugins)
-    ck = sub.add_parser("check", help="run the conformance checks of installed components or plugins",
-                        description="NAME is kind:name (e.g. query_schemes:best), a component name, or an installed "
-                                    "plugin (entry-point or distribution name: all its components).")
+    ck = sub.add_parser(
+        "check",
+        help="run the conformance checks of installed components or plugins",
+        description="NAME is kind:name (e.g. query_schemes:best), a component name, or an installed "
+        "plugin (entry-point or distribution name: all its components).",
+    )
     ck.add_argument("names", nargs="+", metavar="NAME")
     ck.set_defaults(func=_cmd_check)
     sc = sub.add_parser("schema", help="print the JSON schema of experiment configs")

@@ -25,8 +25,14 @@ from pydantic_core import PydanticCustomError, core_schema
 
 from .errors import ConfigError, PluginNotFound
 
-__all__ = ["ComponentSpec", "ComponentOf", "component_field", "resolve_component", "validate_config",
-           "format_validation_error"]
+__all__ = [
+    "ComponentSpec",
+    "ComponentOf",
+    "component_field",
+    "resolve_component",
+    "validate_config",
+    "format_validation_error",
+]
 
 _NESTED = "prefgrasp_component"  # pydantic error type carrying a nested component's errors
 
@@ -192,8 +198,10 @@ def _validate_nested(kind: str, value: Any, info: ValidationInfo) -> ComponentSp
         return _resolve(kind, value, _registry((info.context or {}).get("registry")))
     except _Invalid as exc:
         what = f" ({_singular(kind)} {exc.type!r}, from {exc.entry.distribution})" if exc.entry is not None else ""
-        errors = [(loc, msg if deep or plugin_error is not None else msg + what, plugin_error, True)
-                  for loc, msg, plugin_error, deep in exc.errors]
+        errors = [
+            (loc, msg if deep or plugin_error is not None else msg + what, plugin_error, True)
+            for loc, msg, plugin_error, deep in exc.errors
+        ]
         raise PydanticCustomError(_NESTED, "{message}", {"message": str(_Invalid(errors)), "errors": errors}) from None
 
 
@@ -214,11 +222,16 @@ class ComponentOf:
     def __get_pydantic_core_schema__(self, source: Any, handler: Any) -> core_schema.CoreSchema:
         return core_schema.with_info_plain_validator_function(
             partial(_validate_nested, self.kind),
-            serialization=core_schema.plain_serializer_function_ser_schema(ComponentSpec.to_spec))
+            serialization=core_schema.plain_serializer_function_ser_schema(ComponentSpec.to_spec),
+        )
 
     def __get_pydantic_json_schema__(self, schema: Any, handler: Any) -> dict[str, Any]:
-        table = {"type": "object", "properties": {"type": {"type": "string"}}, "required": ["type"],
-                 "additionalProperties": True}
+        table = {
+            "type": "object",
+            "properties": {"type": {"type": "string"}},
+            "required": ["type"],
+            "additionalProperties": True,
+        }
         return {"anyOf": [{"type": "string"}, table], "title": f"a registered {_singular(self.kind)}"}
 
     def __repr__(self) -> str:

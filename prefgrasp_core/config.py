@@ -72,9 +72,12 @@ class ScheduleConfig(StrictModel):
     model_update_every: int = Field(50, ge=1, description="m: refit reward-model hyperparameters every m rollouts")
     policy_window: int = Field(100, ge=2, description="most recent samples of an option used by a policy update")
     max_resample: int = Field(50, ge=1, description="§3.3.2: attempts to draw a feasible omega before giving up")
-    screen_candidates: bool = Field(True, description="§3.3.2 before the upper-level choice: leave out candidates "
-                                                      "for which the option's policy has no feasible motion (its "
-                                                      "mean, or while learning one of screen_samples samples)")
+    screen_candidates: bool = Field(
+        True,
+        description="§3.3.2 before the upper-level choice: leave out candidates "
+        "for which the option's policy has no feasible motion (its "
+        "mean, or while learning one of screen_samples samples)",
+    )
     screen_samples: int = Field(5, ge=0, description="policy samples tried per candidate when its mean is infeasible")
 
 
@@ -84,8 +87,10 @@ class ActiveConfig(StrictModel):
     criterion: Literal["always", "laplace-kl", "bald"] = "laplace-kl"
     threshold: float = Field(0.0, ge=0.0)
     during_init: Literal["always", "criterion"] = Field(
-        "always", description="initial rollouts: ask every consecutive pair (the outcome model starts from nothing: "
-        "under the prior a single answer carries too little information to pass any useful threshold)")
+        "always",
+        description="initial rollouts: ask every consecutive pair (the outcome model starts from nothing: "
+        "under the prior a single answer carries too little information to pass any useful threshold)",
+    )
 
     @model_validator(mode="after")
     def _check(self):

@@ -32,8 +32,9 @@ class ContextResult:
 class Evaluator:
     """Evaluates the learner's current planner and policies on ``contexts``."""
 
-    def __init__(self, task, planner, policies: Mapping[int, LowerPolicy], contexts: Sequence[GlobalContext],
-                 seed: int):
+    def __init__(
+        self, task, planner, policies: Mapping[int, LowerPolicy], contexts: Sequence[GlobalContext], seed: int
+    ):
         self.task = task
         self.planner = planner
         self.policies = policies
@@ -54,9 +55,13 @@ class Evaluator:
         best = self.task.best_rewards(ctx)
         ok = self.task.correct_options(ctx)
         success = bool(r.success) and r.valid if (r.success is not None or not r.valid) else None
-        return ContextResult(option=option, reward=reward,
-                             regret=None if best is None else float(np.max(best)) - reward,
-                             correct=None if ok is None else option in ok, success=success)
+        return ContextResult(
+            option=option,
+            reward=reward,
+            regret=None if best is None else float(np.max(best)) - reward,
+            correct=None if ok is None else option in ok,
+            success=success,
+        )
 
 
 def summarise(results: Sequence[ContextResult], rollouts: int, queries: int) -> EvaluationResult:
@@ -67,10 +72,12 @@ def summarise(results: Sequence[ContextResult], rollouts: int, queries: int) -> 
     success = [r.success for r in results if r.success is not None]
     finite = [x for x in rewards if np.isfinite(x)]
     return EvaluationResult(
-        rollouts=rollouts, queries=queries,
+        rollouts=rollouts,
+        queries=queries,
         mean_reward=float(np.mean(finite)) if finite else float("nan"),
         regret=float(np.nanmean(regrets)) if regrets else None,
         correct_option_rate=float(np.mean(correct)) if correct else None,
         success_rate=float(np.mean(success)) if success else None,
-        chosen_options=tuple(r.option for r in results), rewards=tuple(rewards),
+        chosen_options=tuple(r.option for r in results),
+        rewards=tuple(rewards),
     )

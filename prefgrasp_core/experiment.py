@@ -54,8 +54,14 @@ def expand_variants(raw: dict[str, Any]) -> dict[str, dict[str, Any]]:
     return out
 
 
-def run_trial(raw: dict[str, Any], trial: int, out: str, resume: bool = False, progress: bool = False,
-              plugins: tuple[str, ...] = ()) -> dict:
+def run_trial(
+    raw: dict[str, Any],
+    trial: int,
+    out: str,
+    resume: bool = False,
+    progress: bool = False,
+    plugins: tuple[str, ...] = (),
+) -> dict:
     """Run (or resume) one trial into directory ``out``; returns its summary.
 
     ``plugins``: names of importable modules with hookimpls, registered on top of this process's plugins (how
@@ -84,8 +90,9 @@ def _registry(plugins: tuple[str, ...] = ()):
     return PluginManager(extra_plugins=[importlib.import_module(name) for name in plugins]).build_registry()
 
 
-def _run_trial(raw: dict[str, Any], trial: int, out: str, resume: bool, progress: bool,
-               plugins: tuple[str, ...] = ()) -> dict:
+def _run_trial(
+    raw: dict[str, Any], trial: int, out: str, resume: bool, progress: bool, plugins: tuple[str, ...] = ()
+) -> dict:
     from .learner import HierarchicalLearner
 
     out_dir = Path(out)
@@ -130,17 +137,30 @@ def _learn(learner, cfg: ExperimentConfig, out_dir: Path, bar) -> None:
             write_checkpoint(out_dir / "checkpoints", t, meta, arrays)
         if bar is not None:
             e = learner.evaluations[-1]
-            bar.set_postfix(queries=learner.n_queries, reward=f"{e.mean_reward:.2f}",
-                            correct="-" if e.correct_option_rate is None else f"{e.correct_option_rate:.0%}")
+            bar.set_postfix(
+                queries=learner.n_queries,
+                reward=f"{e.mean_reward:.2f}",
+                correct="-" if e.correct_option_rate is None else f"{e.correct_option_rate:.0%}",
+            )
             bar.update(1)
 
 
 def _trial_summary(learner, cfg: ExperimentConfig, trial: int) -> dict:
-    extra = {"seed": cfg.seed, "trial": trial, "init_rollouts": sum(1 for r in learner.rollouts if r.phase == "init"),
-             "skipped": learner.n_skipped, "ties": len(learner.ties),
-             "invalid_rollouts": sum(1 for r in learner.rollouts if not r.valid)}
-    return summary(learner.task.name, learner.evaluations, learner.learning_rollouts,
-                   learner.n_queries - learner.n_skipped, extra=extra)
+    extra = {
+        "seed": cfg.seed,
+        "trial": trial,
+        "init_rollouts": sum(1 for r in learner.rollouts if r.phase == "init"),
+        "skipped": learner.n_skipped,
+        "ties": len(learner.ties),
+        "invalid_rollouts": sum(1 for r in learner.rollouts if not r.valid),
+    }
+    return summary(
+        learner.task.name,
+        learner.evaluations,
+        learner.learning_rollouts,
+        learner.n_queries - learner.n_skipped,
+        extra=extra,
+    )
 
 
 def _bar(total: int, desc: str, enabled: bool, unit: str = "trial"):
@@ -166,8 +186,14 @@ def aggregate(summaries: list[dict]) -> dict:
             row[f + "_std"] = float(np.std(vals)) if vals else None
         curve.append(row)
     final = {k: v for k, v in curve[-1].items() if k != "rollouts"} if curve else {}
-    return {"task": summaries[0]["task"], "trials": len(summaries), "rollouts": summaries[0]["rollouts"],
-            "queries": float(np.mean([s["queries"] for s in summaries])), "final": final, "curve": curve}
+    return {
+        "task": summaries[0]["task"],
+        "trials": len(summaries),
+        "rollouts": summaries[0]["rollouts"],
+        "queries": float(np.mean([s["queries"] for s in summaries])),
+        "final": final,
+        "curve": curve,
+    }
 
 
 def _prepare(raw: dict[str, Any], out: Path, resume: bool):
@@ -192,9 +218,16 @@ def select_variants(raw: dict[str, Any], names: list[str]) -> dict[str, Any]:
     return {**raw, "variants": {n: raw["variants"][n] for n in names}}
 
 
-def run_experiment(config: str | Path | dict, out: str | Path | None = None, overrides: list[str] | None = None,
-                   workers: int | None = None, progress: bool = True, resume: bool = False,
-                   variants: list[str] | None = None, plugins: Sequence[str | ModuleType] = ()) -> dict:
+def run_experiment(
+    config: str | Path | dict,
+    out: str | Path | None = None,
+    overrides: list[str] | None = None,
+    workers: int | None = None,
+    progress: bool = True,
+    resume: bool = False,
+    variants: list[str] | None = None,
+    plugins: Sequence[str | ModuleType] = (),
+) -> dict:
     """Run every variant (or the named ``variants``) and trial of a config; returns {variant: aggregated summary}.
 
     ``plugins``: modules with hookimpls (or their importable names) to register in-process on top of the installed
@@ -254,8 +287,9 @@ def _run_jobs(executor, jobs: list[tuple], workers: int, progress: bool, plugins
     return results
 
 
-def resume_experiment(run_dir: str | Path, workers: int | None = None, progress: bool = True,
-                      plugins: Sequence[str | ModuleType] = ()) -> dict:
+def resume_experiment(
+    run_dir: str | Path, workers: int | None = None, progress: bool = True, plugins: Sequence[str | ModuleType] = ()
+) -> dict:
     """Continue the run in ``run_dir`` (see :mod:`prefgrasp_core.runs.replay`); ``plugins`` as for
     :func:`run_experiment`."""
     run_dir = Path(run_dir)

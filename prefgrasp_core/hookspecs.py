@@ -44,8 +44,16 @@ class Register(Protocol):
     :param install_hint: the command that installs the requirements, if not ``pip install <requirement>``.
     """
 
-    def __call__(self, name: str, factory: Any, *, config: Any = None, requires: Iterable[str] = (),
-                 summary: str = "", install_hint: str = "") -> None: ...
+    def __call__(
+        self,
+        name: str,
+        factory: Any,
+        *,
+        config: Any = None,
+        requires: Iterable[str] = (),
+        summary: str = "",
+        install_hint: str = "",
+    ) -> None: ...
 
 
 #: Component kinds, each with its register hook ``prefgrasp_register_<kind>``.

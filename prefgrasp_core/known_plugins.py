@@ -19,8 +19,15 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from .errors import ConfigError
 
-__all__ = ["KnownPlugin", "PACKAGED_REGISTRY", "SOURCE_REGISTRY", "load_known_plugins", "known_by_kind",
-           "registry_path", "resolve_conformance_class"]
+__all__ = [
+    "KnownPlugin",
+    "PACKAGED_REGISTRY",
+    "SOURCE_REGISTRY",
+    "load_known_plugins",
+    "known_by_kind",
+    "registry_path",
+    "resolve_conformance_class",
+]
 
 #: the top-level registry.toml of a source checkout (absent when the core is installed from an index)
 SOURCE_REGISTRY = Path(__file__).resolve().parent.parent / "registry.toml"
@@ -63,8 +70,10 @@ def resolve_conformance_class(name: str) -> type:
             return resolve_object(name)
         return getattr(importlib.import_module("prefgrasp_core.testing"), name)
     except (ImportError, AttributeError) as exc:
-        raise ConfigError(f"conformance class {name!r} does not exist ({exc}); use a name exported by "
-                          "prefgrasp_core.testing or 'package.module:Class'") from None
+        raise ConfigError(
+            f"conformance class {name!r} does not exist ({exc}); use a name exported by "
+            "prefgrasp_core.testing or 'package.module:Class'"
+        ) from None
 
 
 def registry_path() -> Path | None:

@@ -39,8 +39,9 @@ def plot_run(run_dir: Path) -> list[Path]:
     curves = load_curves(run_dir)
     if not curves:
         return []
-    panels = [(k, t) for k, t in PANELS
-              if any(any(row.get(k) is not None for row in c["curve"]) for c in curves.values())]
+    panels = [
+        (k, t) for k, t in PANELS if any(any(row.get(k) is not None for row in c["curve"]) for c in curves.values())
+    ]
     fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4), squeeze=False)
     for ax, (key, title) in zip(axes[0], panels):
         for name, c in curves.items():

@@ -23,7 +23,12 @@ from .known_plugins import known_by_kind
 from .registry import ComponentRegistry, Entry
 
 __all__ = [
-    "BoundRegister", "DEFAULT_PLUGINS", "ENTRY_POINT_GROUP", "PluginManager", "get_plugin_manager", "get_registry",
+    "BoundRegister",
+    "DEFAULT_PLUGINS",
+    "ENTRY_POINT_GROUP",
+    "PluginManager",
+    "get_plugin_manager",
+    "get_registry",
     "reset",
 ]
 
@@ -47,8 +52,11 @@ class PluginManager:
         self.distributions: dict[str, tuple[str, str]] = {}
         self.failed: dict[str, str] = {}
         for modname in DEFAULT_PLUGINS:
-            self.register(importlib.import_module(modname), name=modname,
-                          distribution=("prefgrasp-core", _version("prefgrasp-core")))
+            self.register(
+                importlib.import_module(modname),
+                name=modname,
+                distribution=("prefgrasp-core", _version("prefgrasp-core")),
+            )
         if load_entrypoints:
             self._load_entrypoints()
         for plugin in extra_plugins:
@@ -99,7 +107,8 @@ class PluginManager:
                 others = [p for p in implementers if p is not impl.plugin]
                 dist, version = self.distributions.get(impl.plugin_name, ("?", ""))
                 self.pm.subset_hook_caller(hook_name, remove_plugins=others)(
-                    register=BoundRegister(registry, kind, dist, version))
+                    register=BoundRegister(registry, kind, dist, version)
+                )
         return registry
 
 
@@ -109,11 +118,29 @@ class BoundRegister:
     def __init__(self, registry: ComponentRegistry, kind: str, distribution: str, version: str):
         self.registry, self.kind, self.distribution, self.version = registry, kind, distribution, version
 
-    def __call__(self, name: str, factory: Any, *, config: Any = None, requires: Iterable[str] = (),
-                 summary: str = "", install_hint: str = "") -> None:
-        self.registry[self.kind].add(Entry(
-            kind=self.kind, name=name, factory=factory, config=config, requires=tuple(requires), summary=summary,
-            distribution=self.distribution, version=self.version, install_hint=install_hint))
+    def __call__(
+        self,
+        name: str,
+        factory: Any,
+        *,
+        config: Any = None,
+        requires: Iterable[str] = (),
+        summary: str = "",
+        install_hint: str = "",
+    ) -> None:
+        self.registry[self.kind].add(
+            Entry(
+                kind=self.kind,
+                name=name,
+                factory=factory,
+                config=config,
+                requires=tuple(requires),
+                summary=summary,
+                distribution=self.distribution,
+                version=self.version,
+                install_hint=install_hint,
+            )
+        )
 
     def __repr__(self) -> str:
         return f"<register {self.kind} from {self.distribution}>"

@@ -118,9 +118,11 @@ class Registry:
             msg += f" Did you mean {close[0]!r}?"
         known = self._known.get(name)
         if known:
-            raise PluginNotInstalled(f"{self.kind[:-1]} {name!r} is provided by {known['distribution']}, which is not "
-                                     f"installed. Install it with: {known['install']}. Installed {self.kind}: "
-                                     f"{installed}.")
+            raise PluginNotInstalled(
+                f"{self.kind[:-1]} {name!r} is provided by {known['distribution']}, which is not "
+                f"installed. Install it with: {known['install']}. Installed {self.kind}: "
+                f"{installed}."
+            )
         if self._known:
             msg += " Run `prefgrasp plugins --available` to see plugins that can be installed."
         raise PluginNotFound(msg)

@@ -130,8 +130,9 @@ class _Task:
 
 def _rollout(i, value):
     ctx = GlobalContext(key="c", features=np.zeros(1))
-    return Rollout(index=i, option=0, context=ctx, local=LocalContext(s=np.zeros(1)), omega=np.zeros(1),
-                   outcome=np.array([value]))
+    return Rollout(
+        index=i, option=0, context=ctx, local=LocalContext(s=np.zeros(1)), omega=np.zeros(1), outcome=np.array([value])
+    )
 
 
 def test_synthetic_oracle_is_noisy_but_seeded_per_query():
@@ -141,8 +142,10 @@ def test_synthetic_oracle_is_noisy_but_seeded_per_query():
     share = np.mean([x == "first" for x in answers])
     # P(0.5 + e1 > 0 + e2) = Phi(0.5 / sqrt 2) = 0.638
     assert 0.56 < share < 0.72
-    again = [SyntheticOracle(_Task(), SyntheticOracleConfig(noise=1.0), seed=11).ask(Query(id=q, first=b, second=a))
-             for q in range(400)]
+    again = [
+        SyntheticOracle(_Task(), SyntheticOracleConfig(noise=1.0), seed=11).ask(Query(id=q, first=b, second=a))
+        for q in range(400)
+    ]
     assert answers == again
     noiseless = SyntheticOracle(_Task(), SyntheticOracleConfig(noise=0.0), seed=1)
     assert noiseless.ask(Query(id=0, first=a, second=b)) == "second"

@@ -12,15 +12,18 @@ def test_defaults_validate():
     assert cfg.lower_policy.type == "creps" and cfg.active.criterion == "laplace-kl"
 
 
-@pytest.mark.parametrize("bad, field", [
-    ({"rollouts": -1}, "rollouts"),
-    ({"roll_outs": 5}, "roll_outs"),
-    ({"active": {"threshold": float("nan")}}, "active.threshold"),
-    ({"active": {"threshold": -0.1}}, "active.threshold"),
-    ({"active": {"criterion": "bald", "threshold": 0.9}}, "BALD"),
-    ({"options": [0, 0]}, "options"),
-    ({"schedule": {"policy_update_every": 0}}, "schedule.policy_update_every"),
-])
+@pytest.mark.parametrize(
+    "bad, field",
+    [
+        ({"rollouts": -1}, "rollouts"),
+        ({"roll_outs": 5}, "roll_outs"),
+        ({"active": {"threshold": float("nan")}}, "active.threshold"),
+        ({"active": {"threshold": -0.1}}, "active.threshold"),
+        ({"active": {"criterion": "bald", "threshold": 0.9}}, "BALD"),
+        ({"options": [0, 0]}, "options"),
+        ({"schedule": {"policy_update_every": 0}}, "schedule.policy_update_every"),
+    ],
+)
 def test_invalid_values_name_the_field(bad, field):
     with pytest.raises(ConfigError) as exc:
         parse_config({**BASE, **bad})
@@ -64,7 +67,7 @@ def test_unknown_component_name(prefgrasp_plugin_registry):
 
 
 def test_overrides_and_variants():
-    raw = apply_overrides(BASE, ["lower_policy.epsilon=0.3", "active.criterion=\"always\"", "trials=2"])
+    raw = apply_overrides(BASE, ["lower_policy.epsilon=0.3", 'active.criterion="always"', "trials=2"])
     assert raw["lower_policy"]["epsilon"] == 0.3 and raw["trials"] == 2 and raw["active"]["criterion"] == "always"
     with pytest.raises(ConfigError):
         apply_overrides(BASE, ["no_equals_sign"])
@@ -135,8 +138,9 @@ def test_nested_component_bad_type_names_the_dotted_path(prefgrasp_plugin_regist
 
 def test_nested_component_bad_field_names_the_dotted_path_and_the_component(prefgrasp_plugin_registry):
     reg = _grasping_registry(prefgrasp_plugin_registry)
-    cfg = parse_config({**GRASPING, "task": {"type": "grasping", "simulator": {"type": "mujoco", "timestep": -1.0,
-                                                                              "timstep": 0.1}}})
+    cfg = parse_config(
+        {**GRASPING, "task": {"type": "grasping", "simulator": {"type": "mujoco", "timestep": -1.0, "timstep": 0.1}}}
+    )
     with pytest.raises(ConfigError) as exc:
         resolve_components(cfg, reg)
     lines = str(exc.value).splitlines()
@@ -144,8 +148,11 @@ def test_nested_component_bad_field_names_the_dotted_path_and_the_component(pref
     assert "  task.simulator.timestep: Input should be greater than 0 (simulator 'mujoco', from (in-process))" in lines
     assert any(line.startswith("  task.simulator.timstep: Extra inputs are not permitted") for line in lines)
     cfg = parse_config({**BASE, "parameter_model": {"kernel": {"type": "se", "variance": 0.0}}})
-    with pytest.raises(ConfigError, match=r"parameter_model\.kernel\.variance: Input should be greater than 0 "
-                                          r"\(kernel 'se', from prefgrasp-core\)"):
+    with pytest.raises(
+        ConfigError,
+        match=r"parameter_model\.kernel\.variance: Input should be greater than 0 "
+        r"\(kernel 'se', from prefgrasp-core\)",
+    ):
         resolve_components(cfg, _core_registry(prefgrasp_plugin_registry))
     cfg = parse_config({**BASE, "outcome_model": {"kernel": 3}})
     with pytest.raises(ConfigError, match=r"outcome_model\.kernel: must be a component name or a table"):
@@ -167,13 +174,15 @@ def test_top_level_and_nested_components_share_the_lookup(prefgrasp_plugin_regis
 def test_string_shorthand_means_a_table_with_only_the_type(prefgrasp_plugin_registry):
     reg = _grasping_registry(prefgrasp_plugin_registry)
     short = resolve_components(parse_config({**GRASPING, "task": {"type": "grasping", "simulator": "mujoco"}}), reg)
-    table = resolve_components(parse_config({**GRASPING, "task": {"type": "grasping",
-                                                                   "simulator": {"type": "mujoco"}}}), reg)
+    table = resolve_components(
+        parse_config({**GRASPING, "task": {"type": "grasping", "simulator": {"type": "mujoco"}}}), reg
+    )
     assert short["task"][1].simulator == table["task"][1].simulator
     assert short["task"][1].model_dump()["simulator"]["type"] == "mujoco"
-    models = resolve_components(parse_config({**BASE, "outcome_model": {"kernel": "se"},
-                                              "parameter_model": {"kernel": {"type": "se"}}}),
-                                 _core_registry(prefgrasp_plugin_registry))
+    models = resolve_components(
+        parse_config({**BASE, "outcome_model": {"kernel": "se"}, "parameter_model": {"kernel": {"type": "se"}}}),
+        _core_registry(prefgrasp_plugin_registry),
+    )
     assert models["outcome_model"][1].kernel.config == models["parameter_model"][1].kernel.config
     assert models["outcome_model"][1].kernel.build(4).n_params == 5
 
@@ -192,8 +201,10 @@ def test_additive_kernel_without_its_plugin_names_the_install(monkeypatch):
         monkeypatch.delenv("PREFGRASP_DISABLE_PLUGINS")
         plugins.reset()
     message = str(exc.value)
-    assert message.startswith("outcome_model.kernel.type: kernel 'additive-se' is provided by "
-                              "prefgrasp-kernels-additive, which is not installed")
+    assert message.startswith(
+        "outcome_model.kernel.type: kernel 'additive-se' is provided by "
+        "prefgrasp-kernels-additive, which is not installed"
+    )
     assert "pip install" in message and "prefgrasp-kernels-additive" in message.split("pip install")[1]
 
 

@@ -78,8 +78,18 @@ def test_replay_takes_logged_rollouts_and_answers(tmp_path):
 
     p = tmp_path / "events.jsonl"
     log = EventLog(p)
-    log.append("rollout", index=0, phase="learn", option=1, omega=np.array([0.25, -1.0]),
-               outcome=np.array([np.nan, 2.0]), valid=False, true_reward=None, success=False, info={"a": 1})
+    log.append(
+        "rollout",
+        index=0,
+        phase="learn",
+        option=1,
+        omega=np.array([0.25, -1.0]),
+        outcome=np.array([np.nan, 2.0]),
+        valid=False,
+        true_reward=None,
+        success=False,
+        info={"a": 1},
+    )
     log.append("answer", query=0, answer="second")
     log.close()
     log = EventLog(p, resume=True)

@@ -110,8 +110,7 @@ def test_no_module_level_import_cycles():
 
 def test_no_layer_imports_a_layer_above_it():
     every, _ = import_graph()
-    upward = sorted(f"{a} -> {b}" for a, targets in every.items() for b in targets
-                    if LEVEL[_unit(b)] > LEVEL[_unit(a)])
+    upward = sorted(f"{a} -> {b}" for a, targets in every.items() for b in targets if LEVEL[_unit(b)] > LEVEL[_unit(a)])
     assert upward == [], "imports against the dependency order:\n" + "\n".join(upward)
 
 
@@ -120,8 +119,14 @@ def test_the_core_imports_no_plugin():
     offenders = []
     for path in ROOT.rglob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
-            names = [a.name for a in node.names] if isinstance(node, ast.Import) else (
-                [node.module or ""] if isinstance(node, ast.ImportFrom) and not node.level else [])
-            offenders += [f"{path.relative_to(ROOT)}: {n}" for n in names
-                          if n.startswith("prefgrasp_") and not n.startswith("prefgrasp_core")]
+            names = (
+                [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else ([node.module or ""] if isinstance(node, ast.ImportFrom) and not node.level else [])
+            )
+            offenders += [
+                f"{path.relative_to(ROOT)}: {n}"
+                for n in names
+                if n.startswith("prefgrasp_") and not n.startswith("prefgrasp_core")
+            ]
     assert offenders == []

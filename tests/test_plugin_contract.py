@@ -82,8 +82,11 @@ def test_hook_is_called_through_pluggy(kind):
     tracer = type("Tracer", (), {hook_name: hookimpl(wrapper=True)(wrap)})
     manager = PluginManager(load_entrypoints=False, extra_plugins=[_probe_plugin(kind), tracer])
     manager.pm.add_hookcall_monitoring(
-        lambda name, impls, kwargs: monitored.append((name, kwargs["register"].distribution)) if name == hook_name
-        else None, lambda outcome, name, impls, kwargs: None)
+        lambda name, impls, kwargs: (
+            monitored.append((name, kwargs["register"].distribution)) if name == hook_name else None
+        ),
+        lambda outcome, name, impls, kwargs: None,
+    )
     registry = manager.build_registry()
     entry = registry[kind].get("probe")
     assert entry.distribution == "(in-process)" and entry.summary == "a probe"
@@ -254,13 +257,15 @@ def test_first_party_plugin_runs_its_conformance_classes(plugin):
         kind_classes = {resolve_conformance_class(n) for n in contract.checks}
         assert kind_classes & set(classes) & subclassed, (
             f"{key}: list {sorted(contract.checks)} in registry.toml's conformance for {plugin.distribution} and "
-            "subclass it in the plugin's tests, or explain in `unchecked` why not")
+            "subclass it in the plugin's tests, or explain in `unchecked` why not"
+        )
 
 
 # -- registry.toml -------------------------------------------------------------------------------------------------
 def test_packaged_registry_is_byte_equal_to_the_top_level_one():
     assert PACKAGED_REGISTRY.read_bytes() == (ROOT / "registry.toml").read_bytes(), (
-        "copy registry.toml to prefgrasp_core/data/registry.toml")
+        "copy registry.toml to prefgrasp_core/data/registry.toml"
+    )
 
 
 def test_packaged_registry_is_used_without_a_source_tree(monkeypatch, tmp_path):
@@ -270,7 +275,8 @@ def test_packaged_registry_is_used_without_a_source_tree(monkeypatch, tmp_path):
     monkeypatch.setattr(known_plugins, "SOURCE_REGISTRY", tmp_path / "absent.toml")
     assert known_plugins.registry_path() == PACKAGED_REGISTRY
     assert [p.distribution for p in known_plugins.load_known_plugins()] == [
-        p.distribution for p in known_plugins._load(str(ROOT / "registry.toml"))]
+        p.distribution for p in known_plugins._load(str(ROOT / "registry.toml"))
+    ]
 
 
 def test_unknown_conformance_name_is_refused():

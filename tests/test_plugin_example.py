@@ -11,7 +11,8 @@ from prefgrasp_core.errors import ConfigError
 from prefgrasp_core.testing import QuerySchemeChecks
 
 spec = importlib.util.spec_from_file_location(
-    "plugin_example", Path(__file__).resolve().parents[1] / "examples" / "plugin_example.py")
+    "plugin_example", Path(__file__).resolve().parents[1] / "examples" / "plugin_example.py"
+)
 plugin_example = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(plugin_example)
 
@@ -36,5 +37,6 @@ def test_registered_and_configured(prefgrasp_plugin_registry):
     picks = {scheme.partner(99, list(range(50)), None, np.random.default_rng(i)) for i in range(50)}
     assert picks <= set(range(45, 50)) and len(picks) > 1
     with pytest.raises(ConfigError, match="window"):
-        resolve_components(parse_config({"task": {"type": "dummy"}, "query": {"type": "random-recent", "window": 0}}),
-                           reg)
+        resolve_components(
+            parse_config({"task": {"type": "dummy"}, "query": {"type": "random-recent", "window": 0}}), reg
+        )

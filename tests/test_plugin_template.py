@@ -36,12 +36,29 @@ def test_template_installs_and_works(tmp_path):
     source, target = tmp_path / "template", tmp_path / "site"
     shutil.copytree(TEMPLATE, source, ignore=shutil.ignore_patterns("build", "*.egg-info", "__pycache__"))
     env = {**os.environ, "PIP_NO_INDEX": "1", "PIP_DISABLE_PIP_VERSION_CHECK": "1"}
-    _run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation", "--target", str(target),
-          str(source)], tmp_path, env)
+    _run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "-q",
+            "--no-deps",
+            "--no-build-isolation",
+            "--target",
+            str(target),
+            str(source),
+        ],
+        tmp_path,
+        env,
+    )
     assert (target / "prefgrasp_worst_scheme" / "plugin.py").exists()
 
-    env = {**env, "PYTHONPATH": os.pathsep.join([str(target), env.get("PYTHONPATH", "")]).rstrip(os.pathsep),
-           "PREFGRASP_LOAD_PLUGINS": "worst-scheme"}
+    env = {
+        **env,
+        "PYTHONPATH": os.pathsep.join([str(target), env.get("PYTHONPATH", "")]).rstrip(os.pathsep),
+        "PREFGRASP_LOAD_PLUGINS": "worst-scheme",
+    }
     shutil.rmtree(source / "src")  # from here on the plugin can only come from the installed copy
     out = _run([sys.executable, "-c", FIND_AND_CHECK], source, env)
     assert "query_schemes:worst" in out and "passed   test_partner_is_a_candidate" in out and "failed" not in out

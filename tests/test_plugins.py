@@ -20,8 +20,12 @@ class _Plugin:
 
     @hookimpl
     def prefgrasp_register_tasks(register):
-        register("needs-missing", "no_such_module:Thing", requires=["definitely-not-installed-dist>=1"],
-                 install_hint="pip install definitely-not-installed-dist")
+        register(
+            "needs-missing",
+            "no_such_module:Thing",
+            requires=["definitely-not-installed-dist>=1"],
+            install_hint="pip install definitely-not-installed-dist",
+        )
 
 
 def test_builtins_registered_through_hooks(prefgrasp_registry):

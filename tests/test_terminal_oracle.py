@@ -29,8 +29,14 @@ class Task:
 
 def rollout(index, option, s, outcome):
     ctx = GlobalContext(key=f"s={s:.2f}", features=np.array([s]))
-    return Rollout(index=index, option=option, context=ctx, local=LocalContext(s=np.array([s])),
-                   omega=np.zeros(6), outcome=np.asarray(outcome, float))
+    return Rollout(
+        index=index,
+        option=option,
+        context=ctx,
+        local=LocalContext(s=np.array([s])),
+        omega=np.zeros(6),
+        outcome=np.asarray(outcome, float),
+    )
 
 
 QUERY = Query(id=4, first=rollout(9, 0, 3.25, [0.5, 7.125]), second=rollout(8, 1, 8.5, [2.0, 9.0]), info_gain=0.21)
@@ -74,8 +80,11 @@ def test_question_is_a_side_by_side_table():
     assert "Question 4" in text and "0.21 nats" in text
     header = next(line for line in lines if "[1] LEFT" in line)
     assert header.index("[1] LEFT") < header.index("[2] RIGHT")
-    row = {line.split()[0]: line.split()[1:] for line in lines if line.split() and line.split()[0] in
-           ("rollout", "option", "context", "distance", "speed")}
+    row = {
+        line.split()[0]: line.split()[1:]
+        for line in lines
+        if line.split() and line.split()[0] in ("rollout", "option", "context", "distance", "speed")
+    }
     assert row["rollout"] == ["9", "8"]
     assert row["option"] == ["left", "(0)", "right", "(1)"]
     assert row["context"] == ["s=3.25", "s=8.50"]
@@ -92,8 +101,10 @@ def test_keys_on_a_real_terminal(terminal):
     assert out.count("Question 4") == 2 and "unknown key 'x'" in out and out.rstrip().endswith("→ second")
 
 
-@pytest.mark.parametrize("keys, answer", [("1", "first"), ("2", "second"), ("E", "equal"), ("s", "skip"),
-                                          ("\x1b[D", "first"), ("q2", "second")])
+@pytest.mark.parametrize(
+    "keys, answer",
+    [("1", "first"), ("2", "second"), ("E", "equal"), ("s", "skip"), ("\x1b[D", "first"), ("q2", "second")],
+)
 def test_each_answer_key(terminal, keys, answer):
     master, stdin = terminal
     assert TerminalOracle(Task(), stdin=stdin, stdout=Person(master, [keys])).ask(QUERY) == answer
@@ -134,19 +145,27 @@ def test_registered_as_builtin(prefgrasp_registry):
     assert entry.load() is TerminalOracle and entry.config_model() is TerminalOracleConfig
 
 
-def test_run_refuses_at_the_first_question_and_resume_asks_it_again(tmp_path, terminal, monkeypatch,
-                                                                    prefgrasp_use_registry):
+def test_run_refuses_at_the_first_question_and_resume_asks_it_again(
+    tmp_path, terminal, monkeypatch, prefgrasp_use_registry
+):
     ballthrow_plugin = pytest.importorskip("prefgrasp_ballthrow.plugin")
     from prefgrasp_core.experiment import resume_experiment, run_experiment
     from prefgrasp_core.runs.events import read_events
 
     prefgrasp_use_registry(ballthrow_plugin)
-    cfg = {"name": "tty", "seed": 1, "rollouts": 1, "task": {"type": "ballthrow"},
-           "init": {"type": "random", "rollouts": 2}, "active": {"criterion": "always"},
-           "evaluation": {"every": 1, "contexts": 2}, "oracle": {"type": "terminal"},
-           "outcome_model": {"type": "gp-preference", "n_restarts": 0},
-           "parameter_model": {"type": "gp-regression", "n_restarts": 0},
-           "upper_policy": {"type": "gp-ucb", "samples": 5}}
+    cfg = {
+        "name": "tty",
+        "seed": 1,
+        "rollouts": 1,
+        "task": {"type": "ballthrow"},
+        "init": {"type": "random", "rollouts": 2},
+        "active": {"criterion": "always"},
+        "evaluation": {"every": 1, "contexts": 2},
+        "oracle": {"type": "terminal"},
+        "outcome_model": {"type": "gp-preference", "n_restarts": 0},
+        "parameter_model": {"type": "gp-regression", "n_restarts": 0},
+        "upper_policy": {"type": "gp-ucb", "samples": 5},
+    }
     out = tmp_path / "run"
     monkeypatch.setattr(sys, "stdin", io.StringIO(""))  # a batch job
     with pytest.raises(PrefGraspError, match="interactive terminal"):
@@ -163,6 +182,10 @@ def test_run_refuses_at_the_first_question_and_resume_asks_it_again(tmp_path, te
     shown = [line for line in person.getvalue().splitlines() if line.startswith("Question")]
     assert shown == ["Question 0", "Question 1", "Question 2", "Question 3"]
     events = read_events(out / "events.jsonl")
-    assert [(e["query"], e["answer"]) for e in events if e["type"] == "answer"] == \
-        [(0, "first"), (1, "second"), (2, "first"), (3, "second")]
+    assert [(e["query"], e["answer"]) for e in events if e["type"] == "answer"] == [
+        (0, "first"),
+        (1, "second"),
+        (2, "first"),
+        (3, "second"),
+    ]
     assert [e["query"] for e in events if e["type"] == "query"] == [0, 1, 2, 3]

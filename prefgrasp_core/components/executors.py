@@ -22,7 +22,10 @@ class LocalExecutor(Executor):
         self.config = config
 
     def map(
-        self, fn: Callable[..., Any], jobs: Sequence[tuple[Any, ...]], workers: int,
+        self,
+        fn: Callable[..., Any],
+        jobs: Sequence[tuple[Any, ...]],
+        workers: int,
         on_done: Callable[[Any], None] | None = None,
     ) -> list[Any]:
         if workers <= 1 or len(jobs) <= 1:

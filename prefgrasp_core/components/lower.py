@@ -26,28 +26,50 @@ class CREPSConfig(StrictModel):
     bandwidth: float = Field(1.0, gt=0, description="RBF bandwidth in units of the context's standard deviation")
     variance: float = Field(1.0, gt=0)
     ridge: float = Field(1e-6, ge=0)
-    free_bias: bool = Field(False, description="leave the bias weight out of the ridge, so that far from the RBF "
-                                               "centres the mean tends to the fitted intercept, not towards 0")
-    mean_prior: float = Field(0.0, ge=0, description="pseudo-samples of a prior on the new policy mean centred on "
-                                                     "the current one (0: Eq. 3.14 as printed)")
+    free_bias: bool = Field(
+        False,
+        description="leave the bias weight out of the ridge, so that far from the RBF "
+        "centres the mean tends to the fitted intercept, not towards 0",
+    )
+    mean_prior: float = Field(
+        0.0,
+        ge=0,
+        description="pseudo-samples of a prior on the new policy mean centred on "
+        "the current one (0: Eq. 3.14 as printed)",
+    )
     init_cov_scale: float = Field(1.0, gt=0, description="multiplies the task's initial policy covariance")
 
 
 class CREPSPolicy(LowerPolicy):
     """pi^k(omega | s) = N(phi(s)^T w, Sigma), updated by contextual REPS."""
 
-    def __init__(self, mean: np.ndarray, cov: np.ndarray, init_contexts: np.ndarray, config: CREPSConfig,
-                 rng: np.random.Generator):
+    def __init__(
+        self,
+        mean: np.ndarray,
+        cov: np.ndarray,
+        init_contexts: np.ndarray,
+        config: CREPSConfig,
+        rng: np.random.Generator,
+    ):
         self.config = config
         self.context_dim = init_contexts.shape[1]
         self.param_dim = mean.shape[0]
         features = RBFContextFeatures.from_contexts(
-            init_contexts, n_centres=config.n_centres, bandwidth=config.bandwidth, rng=rng,
-            variance=config.variance, bias=True,
+            init_contexts,
+            n_centres=config.n_centres,
+            bandwidth=config.bandwidth,
+            rng=rng,
+            variance=config.variance,
+            bias=True,
         )
         self.reps = ContextualREPS(
-            mean, cov * config.init_cov_scale, features, epsilon=config.epsilon,
-            cecer_alpha=config.cecer_alpha, ridge=config.ridge, mean_prior=config.mean_prior,
+            mean,
+            cov * config.init_cov_scale,
+            features,
+            epsilon=config.epsilon,
+            cecer_alpha=config.cecer_alpha,
+            ridge=config.ridge,
+            mean_prior=config.mean_prior,
             free_bias=config.free_bias,
         )
 
@@ -59,8 +81,10 @@ class CREPSPolicy(LowerPolicy):
 
     def _update(self, S, W, R) -> dict[str, Any]:
         info = self.reps.update(S, W, R)
-        return {k: (float(v) if isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool) else v)
-                for k, v in vars(info).items()}
+        return {
+            k: (float(v) if isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool) else v)
+            for k, v in vars(info).items()
+        }
 
     @property
     def context_scale(self) -> np.ndarray:

@@ -50,6 +50,6 @@ class MostInformativeScheme(QueryScheme):
     def partner(self, new, candidates, view, rng):
         if not len(candidates):
             return None
-        pool = list(candidates)[-self.config.pool:]
+        pool = list(candidates)[-self.config.pool :]
         gains = [view.information_gain(new, j) for j in pool]
         return pool[int(np.argmax(gains))]

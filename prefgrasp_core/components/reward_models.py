@@ -35,9 +35,11 @@ class GPPreferenceConfig(StrictModel):
     n_restarts: int = Field(1, ge=0)
     criterion: Literal["laplace-kl", "bald"] = Field("laplace-kl", description="information gain used by queries")
     lengthscale_prior: tuple[PositiveFloat, PositiveFloat] | None = Field(
-        None, description="Gamma(concentration, rate) prior on every kernel lengthscale (in the model's input units, "
-                          "standardised outcomes): the fit maximises evidence + log prior (MAP-II); None: the "
-                          "thesis's plain evidence (Eq. 2.12c)")
+        None,
+        description="Gamma(concentration, rate) prior on every kernel lengthscale (in the model's input units, "
+        "standardised outcomes): the fit maximises evidence + log prior (MAP-II); None: the "
+        "thesis's plain evidence (Eq. 2.12c)",
+    )
 
 
 class GPRegressionConfig(StrictModel):
@@ -60,10 +62,14 @@ class GPPreferenceModel(PreferenceRewardModel):
         self.config = config or GPPreferenceConfig()
         self.option_dim = option_dim
         self.model = GPPreference(
-            kernel=self._kernel(), noise=self.config.noise, fit_noise=self.config.fit_noise,
-            n_restarts=self.config.n_restarts, standardize_x=not option_dim,
-            hyperprior=None if self.config.lengthscale_prior is None else {
-                "lengthscale": tuple(self.config.lengthscale_prior)},
+            kernel=self._kernel(),
+            noise=self.config.noise,
+            fit_noise=self.config.fit_noise,
+            n_restarts=self.config.n_restarts,
+            standardize_x=not option_dim,
+            hyperprior=None
+            if self.config.lengthscale_prior is None
+            else {"lengthscale": tuple(self.config.lengthscale_prior)},
         )
         self._X = np.zeros((0, input_dim))
         self._pairs = np.zeros((0, 2), dtype=np.int64)
@@ -86,7 +92,7 @@ class GPPreferenceModel(PreferenceRewardModel):
         if self.n_train and X.shape[0] >= self.n_train and np.array_equal(X[: self.n_train], self._X):
             old = self.model.latent_
             if X.shape[0] > self.n_train:
-                new_mean, _ = self.model.predict(X[self.n_train:])
+                new_mean, _ = self.model.predict(X[self.n_train :])
                 f_init = np.concatenate([old, new_mean])
             else:
                 f_init = old
@@ -176,7 +182,8 @@ class GPRegressionModel(RegressionRewardModel):
         self.config = config or GPRegressionConfig()
         self.model = GPRegression(
             kernel=self.config.kernel.build(input_dim),
-            noise_variance=self.config.noise_variance, n_restarts=self.config.n_restarts,
+            noise_variance=self.config.noise_variance,
+            n_restarts=self.config.n_restarts,
         )
         self.fitted = False
 

@@ -58,16 +58,21 @@ def format_question(query: Query, task, precision: int = 3, width: int = 26) -> 
     def option(r: Rollout) -> str:
         return f"{names[r.option]} ({r.option})" if r.option < len(names) else str(r.option)
 
-    rows = [("", "[1] LEFT", "[2] RIGHT"), ("rollout", str(query.first.index), str(query.second.index)),
-            ("option", option(query.first), option(query.second)),
-            ("context", query.first.context.key, query.second.context.key)]
+    rows = [
+        ("", "[1] LEFT", "[2] RIGHT"),
+        ("rollout", str(query.first.index), str(query.second.index)),
+        ("option", option(query.first), option(query.second)),
+        ("context", query.first.context.key, query.second.context.key),
+    ]
     if any(not np.array_equal(r.local.s, r.context.features) for r in (query.first, query.second)):
-        rows.append(("local context", _vector(query.first.local.s, precision),
-                     _vector(query.second.local.s, precision)))
+        rows.append(
+            ("local context", _vector(query.first.local.s, precision), _vector(query.second.local.s, precision))
+        )
     for j in range(max(query.first.outcome.size, query.second.outcome.size)):
         label = outcome_names[j] if j < len(outcome_names) else f"outcome[{j}]"
-        rows.append((label, _fmt(float(query.first.outcome[j]), precision),
-                     _fmt(float(query.second.outcome[j]), precision)))
+        rows.append(
+            (label, _fmt(float(query.first.outcome[j]), precision), _fmt(float(query.second.outcome[j]), precision))
+        )
     label_w = max(len(r[0]) for r in rows) + 2
     col_w = max(width, max(len(c) for r in rows for c in r[1:]) + 2)
     rule = "─" * (label_w + 2 * col_w)
@@ -96,8 +101,17 @@ def split_keys(chunk: str) -> list[str]:
 class TerminalOracle(PreferenceOracle):
     """Asks a person at the terminal. ``stdin``/``stdout``/``read_key`` default to the process's terminal."""
 
-    def __init__(self, task, config: TerminalOracleConfig | None = None, seed: int = 0, run_dir=None, *,
-                 stdin: TextIO | None = None, stdout: TextIO | None = None, read_key: Callable[[], str] | None = None):
+    def __init__(
+        self,
+        task,
+        config: TerminalOracleConfig | None = None,
+        seed: int = 0,
+        run_dir=None,
+        *,
+        stdin: TextIO | None = None,
+        stdout: TextIO | None = None,
+        read_key: Callable[[], str] | None = None,
+    ):
         self.task = task
         self.config = config or TerminalOracleConfig()
         self._in = stdin if stdin is not None else sys.stdin
@@ -136,7 +150,8 @@ class TerminalOracle(PreferenceOracle):
             if key in _END_OF_INPUT:
                 raise PrefGraspError(
                     f"the terminal closed while question {query.id} was open; it is logged without an answer and "
-                    "`prefgrasp resume RUN_DIR` asks it again")
+                    "`prefgrasp resume RUN_DIR` asks it again"
+                )
             if key in KEYS:
                 self._pending.clear()  # keys typed after the answer belong to no question yet
                 self._write(f"→ {KEYS[key]}\n")

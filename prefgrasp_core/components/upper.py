@@ -47,10 +47,12 @@ __all__ = ["GPUCBConfig", "GPUCB", "ucb_beta", "local_counts", "local_ucb_beta"]
 class GPUCBConfig(StrictModel):
     samples: int = Field(20, ge=1, description="M samples of omega per candidate (Eq. 3.11)")
     beta: Literal["thesis", "local"] | float = Field(
-        "thesis", description="'thesis': 2 log N / N_k; 'local': 2 log N(s) / N_k(s) with counts around s; "
-                              "or a fixed beta >= 0")
-    local_bandwidth: float = Field(0.25, gt=0, description="h of beta = 'local', in standard deviations of the "
-                                                           "contexts of the learning rollouts")
+        "thesis",
+        description="'thesis': 2 log N / N_k; 'local': 2 log N(s) / N_k(s) with counts around s; or a fixed beta >= 0",
+    )
+    local_bandwidth: float = Field(
+        0.25, gt=0, description="h of beta = 'local', in standard deviations of the contexts of the learning rollouts"
+    )
     prior_count: float = Field(1.0, gt=0, description="c of beta = 'local': pseudo-rollouts of every option")
     gamma: float = Field(0.0, ge=0, description="weight of the matching error d (Eq. 3.17)")
 
@@ -62,8 +64,9 @@ def ucb_beta(n_total: int, n_option: int) -> float:
     return 2.0 * np.log(max(n_total, 1)) / n_option
 
 
-def local_counts(S: np.ndarray, history_s: np.ndarray, history_k: np.ndarray, options, bandwidth: float,
-                 prior_count: float) -> dict[int, np.ndarray]:
+def local_counts(
+    S: np.ndarray, history_s: np.ndarray, history_k: np.ndarray, options, bandwidth: float, prior_count: float
+) -> dict[int, np.ndarray]:
     """Kernel-weighted rollout counts N_k(s) (n,) per option at contexts S (n, ds) (module docstring).
 
     ``history_s`` (h, ds) and ``history_k`` (h,) are the contexts and options of past rollouts; the kernel's length
@@ -111,8 +114,14 @@ class GPUCB(UpperPolicy):
             return np.full(len(S), ucb_beta(int(sum(counts.values())), counts[k]))
         if beta == "local":
             options = set(counts) | {k}
-            local = local_counts(S, np.array(self._history_s), np.array(self._history_k, dtype=int), options,
-                                 self.config.local_bandwidth, self.config.prior_count)
+            local = local_counts(
+                S,
+                np.array(self._history_s),
+                np.array(self._history_k, dtype=int),
+                options,
+                self.config.local_bandwidth,
+                self.config.prior_count,
+            )
             return local_ucb_beta(local, k)
         return np.full(len(S), float(beta))
 

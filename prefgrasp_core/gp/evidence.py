@@ -105,7 +105,6 @@ def laplace_evidence_gradient(
     return grad if noise_part is None else np.append(grad, noise_part)
 
 
-
 class _Evidence:
     """``-log Z`` and its gradient at optimiser vectors ``x`` for fixed data, warm-started between calls.
 
@@ -179,4 +178,3 @@ class _Evidence:
             value, grad = value - log_p, grad - grad_p
         self.last = (np.array(x, dtype=float), state, K, value, grad)
         return value, grad
-

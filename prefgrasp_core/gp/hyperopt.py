@@ -45,7 +45,6 @@ def _subset_levels(pairs: np.ndarray, n: int) -> list[tuple[np.ndarray, np.ndarr
     return levels
 
 
-
 class _LevelObjectives:
     """Creates the evidence objective of each subset level and remembers them, so that evaluations
     are counted once the search is over."""

@@ -64,4 +64,3 @@ def hyperprior_log_density(hyperprior: dict, names: list[str], x: Any) -> tuple[
                 log_p += alpha * x[i] - beta * math.exp(x[i])
                 grad[i] += alpha - beta * math.exp(x[i])
     return float(log_p), grad
-

@@ -74,7 +74,6 @@ def _check_noise(noise: Any) -> float:
     return noise
 
 
-
 def _objective(f: np.ndarray, a: np.ndarray, pairs: np.ndarray, s: float) -> float:
     return float(-np.sum(log_ndtr(_diff(f, pairs) / s)) + 0.5 * a @ f)
 
@@ -293,9 +292,24 @@ def _newton_line_search(f, a, S, df, da, dec2, pairs, s):
 def _solved_state(C, pairs, noise, s, f, a, factors, dec2, n_steps, converged, n_factor) -> LaplaceState:
     z, log_cdf, r, h, dh, w, sw, Lb = factors
     return LaplaceState(
-        f=f, a=a, pairs=pairs, noise=noise, z=z, log_cdf=log_cdf, r=r, h=h, dh=dh, w=w, sqrt_w=sw,
-        gram=C, chol_B=Lb, logdet_B=float(2.0 * np.sum(np.log(np.diag(Lb)))),
-        objective=_objective(f, a, pairs, s), decrement=dec2, n_iter=n_steps, converged=converged,
+        f=f,
+        a=a,
+        pairs=pairs,
+        noise=noise,
+        z=z,
+        log_cdf=log_cdf,
+        r=r,
+        h=h,
+        dh=dh,
+        w=w,
+        sqrt_w=sw,
+        gram=C,
+        chol_B=Lb,
+        logdet_B=float(2.0 * np.sum(np.log(np.diag(Lb)))),
+        objective=_objective(f, a, pairs, s),
+        decrement=dec2,
+        n_iter=n_steps,
+        converged=converged,
         n_factor=n_factor,
     )
 
@@ -397,4 +411,3 @@ def laplace_predictive(
         cov = K_test - V.T @ V
         return mean, 0.5 * (cov + cov.T)
     return mean, np.maximum(K_test - np.sum(V * V, axis=0), 0.0)
-

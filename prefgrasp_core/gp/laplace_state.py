@@ -99,12 +99,25 @@ class LaplaceState:
         return K - V.T @ V
 
 
-
 def _prior_state(n: int, noise: float) -> LaplaceState:
     e = np.zeros(0)
     return LaplaceState(
-        f=np.zeros(n), a=np.zeros(n), pairs=np.zeros((0, 2), dtype=np.int64), noise=noise,
-        z=e, log_cdf=e, r=e, h=e, dh=e, w=e, sqrt_w=e, gram=np.zeros((0, 0)),
-        chol_B=np.zeros((0, 0), order="F"), logdet_B=0.0, objective=0.0, decrement=0.0, n_iter=0,
+        f=np.zeros(n),
+        a=np.zeros(n),
+        pairs=np.zeros((0, 2), dtype=np.int64),
+        noise=noise,
+        z=e,
+        log_cdf=e,
+        r=e,
+        h=e,
+        dh=e,
+        w=e,
+        sqrt_w=e,
+        gram=np.zeros((0, 0)),
+        chol_B=np.zeros((0, 0), order="F"),
+        logdet_B=0.0,
+        objective=0.0,
+        decrement=0.0,
+        n_iter=0,
         converged=True,
     )

@@ -25,9 +25,7 @@ __all__ = [
 ]
 
 
-def cholesky_jitter(
-    A: np.ndarray, jitter: float = 1e-10, max_tries: int = 8
-) -> tuple[np.ndarray, float]:
+def cholesky_jitter(A: np.ndarray, jitter: float = 1e-10, max_tries: int = 8) -> tuple[np.ndarray, float]:
     """Lower Cholesky factor ``L`` of a symmetric PSD matrix ``A`` (n, n), ``A = L L^T``.
 
     The factorisation is tried on ``A`` itself first. If it fails, ``jitter * mean(diag(A)) * 10**i``
@@ -158,9 +156,7 @@ class Standardizer:
 
     def _check_width(self, X: np.ndarray, mean: np.ndarray) -> None:
         if X.shape[1] != mean.shape[0]:
-            raise InvalidData(
-                f"X has {X.shape[1]} columns but the Standardizer was fitted on {mean.shape[0]}."
-            )
+            raise InvalidData(f"X has {X.shape[1]} columns but the Standardizer was fitted on {mean.shape[0]}.")
 
     def transform(self, X: Any) -> np.ndarray:
         mean, scale = self._require_fitted()

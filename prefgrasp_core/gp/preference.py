@@ -262,9 +262,7 @@ class GPPreference:
     def _solve_posterior(self, kernel, Z, pairs, noise, f_init, info) -> tuple[LaplaceState, np.ndarray]:
         """The Laplace solution and ``K`` at the chosen hyperparameters (when the search has not left them)."""
         K, _ = self._gram(kernel, Z, False)
-        state = laplace_posterior(
-            K, pairs, noise, f_init=f_init, tol=self.newton_tol, max_iter=self.max_newton_iter
-        )
+        state = laplace_posterior(K, pairs, noise, f_init=f_init, tol=self.newton_tol, max_iter=self.max_newton_iter)
         info["n_newton"] += state.n_iter
         return state, K
 
@@ -407,9 +405,15 @@ class GPPreference:
         p = d["params"]
         model = cls(
             kernel=None if d.get("kernel") is None else Kernel.from_dict(d["kernel"]),
-            noise=p["noise"], fit_noise=p["fit_noise"], noise_bounds=tuple(p["noise_bounds"]),
-            n_restarts=p["n_restarts"], standardize_x=p["standardize_x"], optimize=p["optimize"],
-            newton_tol=p["newton_tol"], max_newton_iter=p["max_newton_iter"], jitter=p["jitter"],
+            noise=p["noise"],
+            fit_noise=p["fit_noise"],
+            noise_bounds=tuple(p["noise_bounds"]),
+            n_restarts=p["n_restarts"],
+            standardize_x=p["standardize_x"],
+            optimize=p["optimize"],
+            newton_tol=p["newton_tol"],
+            max_newton_iter=p["max_newton_iter"],
+            jitter=p["jitter"],
             hyperprior=p.get("hyperprior"),
         )
         fitted = d.get("fitted")
@@ -422,7 +426,11 @@ class GPPreference:
             K, _ = model._gram(kernel, Z, False)
             noise = float(fitted["noise"])
             state = laplace_posterior(
-                K, pairs, noise, tol=model.newton_tol, max_iter=model.max_newton_iter,
+                K,
+                pairs,
+                noise,
+                tol=model.newton_tol,
+                max_iter=model.max_newton_iter,
                 a_init=np.asarray(fitted["a"], dtype=float),
             )
             model.kernel_, model.noise_ = kernel, noise
@@ -430,7 +438,6 @@ class GPPreference:
             model._scaler, model._Z, model._K, model._state = scaler, Z, K, state
             model.fit_info_ = dict(fitted.get("fit_info") or {})
         return model
-
 
 
 def _fit_summary(state: LaplaceState, x_best: np.ndarray, noise: float, info: dict) -> dict:

@@ -30,7 +30,6 @@ def _probit_terms(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np
     return log_cdf, r, h, dh
 
 
-
 def _diff(x: np.ndarray, pairs: np.ndarray) -> np.ndarray:
     """``A x``: winner minus loser entries (rows, if ``x`` is 2-D)."""
     return x[pairs[:, 0]] - x[pairs[:, 1]]
@@ -58,9 +57,7 @@ def pair_cross_gram(K: np.ndarray, pairs_a: np.ndarray, pairs_b: np.ndarray) -> 
     return out
 
 
-
 def predictive_preference(mean_diff: Any, var_diff: Any, noise: float) -> np.ndarray:
     """Eq. 3.6: ``Phi(mean_diff / sqrt(2 sigma_n^2 + var_diff))``, ``var_diff = S_rr + S_ss - 2 S_rs``."""
     var_diff = np.maximum(np.asarray(var_diff, dtype=float), 0.0)
     return ndtr(np.asarray(mean_diff, dtype=float) / np.sqrt(2.0 * noise * noise + var_diff))
-

@@ -95,8 +95,12 @@ class _Result:
 
 
 def _bounded_quasi_newton(
-    objective: _Evidence, x0: np.ndarray, H0: np.ndarray, bounds: np.ndarray,
-    decrease_tol: float = _QN_DECREASE_TOL, max_iter: int = 50,
+    objective: _Evidence,
+    x0: np.ndarray,
+    H0: np.ndarray,
+    bounds: np.ndarray,
+    decrease_tol: float = _QN_DECREASE_TOL,
+    max_iter: int = 50,
 ) -> _Result:
     """Minimise ``objective`` in the box ``bounds`` by projected quasi-Newton steps from ``x0``.
 
@@ -144,4 +148,3 @@ def _bounded_quasi_newton(
             break
         x, f, g = x_t, f_t, g_t
     return _Result(x, f, message)
-

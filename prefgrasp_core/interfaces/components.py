@@ -54,8 +54,7 @@ class CandidateGenerator(ABC):
     @abstractmethod
     def _generate(
         self, task: Task, context: GlobalContext, option: int, n: int, rng: np.random.Generator
-    ) -> list[LocalContext]:
-        ...
+    ) -> list[LocalContext]: ...
 
     def observe(self, task: Task, rollout: Rollout) -> None:  # noqa: B027  (an optional hook: empty by default)
         """Called by the learner after every executed, valid rollout (demonstrations and initial rollouts included,
@@ -73,8 +72,7 @@ class RewardModel(ABC):
         return self._predict(as_matrix(X, "X", self.input_dim))
 
     @abstractmethod
-    def _predict(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        ...
+    def _predict(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
 
     @abstractmethod
     def to_dict(self) -> dict[str, Any]:
@@ -87,15 +85,15 @@ _Preference = TypeVar("_Preference", bound="PreferenceRewardModel")
 class PreferenceRewardModel(RewardModel):
     """Learns a latent reward from pairwise preferences (thesis Eq. 2.7–2.12, 3.3–3.6)."""
 
-    def fit(self: _Preference, X: Any, pairs: Any, rng: np.random.Generator | None = None,
-            optimize: bool = True) -> _Preference:
+    def fit(
+        self: _Preference, X: Any, pairs: Any, rng: np.random.Generator | None = None, optimize: bool = True
+    ) -> _Preference:
         X = as_matrix(X, "X", self.input_dim, min_rows=1)
         self._fit(X, as_pairs(pairs, X.shape[0]), rng, optimize)
         return self
 
     @abstractmethod
-    def _fit(self, X: np.ndarray, pairs: np.ndarray, rng: np.random.Generator | None, optimize: bool) -> None:
-        ...
+    def _fit(self, X: np.ndarray, pairs: np.ndarray, rng: np.random.Generator | None, optimize: bool) -> None: ...
 
     @abstractmethod
     def prob_prefer(self, Xa: np.ndarray, Xb: np.ndarray) -> np.ndarray:
@@ -127,8 +125,7 @@ class RegressionRewardModel(RewardModel):
         return self
 
     @abstractmethod
-    def _fit(self, X: np.ndarray, y: np.ndarray, rng: np.random.Generator | None) -> None:
-        ...
+    def _fit(self, X: np.ndarray, y: np.ndarray, rng: np.random.Generator | None) -> None: ...
 
 
 class LowerPolicy(ABC):

@@ -24,6 +24,11 @@ class Executor(ABC):
     """
 
     @abstractmethod
-    def map(self, fn: Callable[..., Any], jobs: Sequence[tuple[Any, ...]], workers: int,
-            on_done: Callable[[Any], None] | None = None) -> list[Any]:
+    def map(
+        self,
+        fn: Callable[..., Any],
+        jobs: Sequence[tuple[Any, ...]],
+        workers: int,
+        on_done: Callable[[Any], None] | None = None,
+    ) -> list[Any]:
         """``[fn(*job) for job in jobs]``, run on up to ``workers`` workers."""

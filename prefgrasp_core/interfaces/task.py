@@ -128,8 +128,15 @@ class Task(ABC):
             rollout = self._execute(index, context, local, option, omega, phase=phase, record=record, seed=seed)
         except InvalidRollout as exc:
             return Rollout(
-                index=index, option=option, context=context, local=local, omega=omega,
-                outcome=np.full(self.outcome_dim, np.nan), valid=False, phase=phase, info={"error": str(exc)},
+                index=index,
+                option=option,
+                context=context,
+                local=local,
+                omega=omega,
+                outcome=np.full(self.outcome_dim, np.nan),
+                valid=False,
+                phase=phase,
+                info={"error": str(exc)},
             )
         if rollout.outcome.shape != (self.outcome_dim,) or not np.all(np.isfinite(rollout.outcome)):
             rollout.valid = False
@@ -138,8 +145,16 @@ class Task(ABC):
 
     @abstractmethod
     def _execute(
-        self, index: int, context: GlobalContext, local: LocalContext, option: int, omega: np.ndarray,
-        *, phase: Phase, record: bool, seed: int | None,
+        self,
+        index: int,
+        context: GlobalContext,
+        local: LocalContext,
+        option: int,
+        omega: np.ndarray,
+        *,
+        phase: Phase,
+        record: bool,
+        seed: int | None,
     ) -> Rollout:
         """Run the rollout and compute its outcome features."""
 
@@ -161,6 +176,10 @@ class Task(ABC):
 
     def describe(self) -> dict[str, Any]:
         return {
-            "task": self.name, "options": list(self.option_names), "context_dim": self.context_dim,
-            "param_dim": self.param_dim, "outcome_dim": self.outcome_dim, "outcomes": list(self.outcome_names),
+            "task": self.name,
+            "options": list(self.option_names),
+            "context_dim": self.context_dim,
+            "param_dim": self.param_dim,
+            "outcome_dim": self.outcome_dim,
+            "outcomes": list(self.outcome_names),
         }

@@ -54,15 +54,17 @@ class RewardEstimation(ABC):
         """Refit the preference model to all items and pairs (hyperparameters too if ``optimize``)."""
         if not self.data.items:
             return
-        self.preference_model.fit(self.data.item_matrix(), self.data.pair_array(), rng=self.fit_rng,
-                                  optimize=optimize)
+        self.preference_model.fit(self.data.item_matrix(), self.data.pair_array(), rng=self.fit_rng, optimize=optimize)
 
     def update_models(self) -> dict[str, Any]:
         """Refit every reward model with its hyperparameters; returns the ``model_update`` event's payload."""
         self.refit_preferences(optimize=True)
         self._refit_others()
-        return {"pairs": len(self.data.pairs), "items": len(self.data.items),
-                "fit": plain_info(self.preference_model.fit_info)}
+        return {
+            "pairs": len(self.data.pairs),
+            "items": len(self.data.items),
+            "fit": plain_info(self.preference_model.fit_info),
+        }
 
     def _refit_others(self) -> None:  # noqa: B027  (an optional hook: empty by default)
         """Models fitted after the preference model (default: none)."""
@@ -75,8 +77,13 @@ class RewardEstimation(ABC):
 class DualEstimation(RewardEstimation):
     """Outcome reward model over o plus one context-parameter GP per option (Algorithm 1, Eq. 3.1–3.6)."""
 
-    def __init__(self, outcome_model: PreferenceRewardModel, parameter_models: Mapping[int, RegressionRewardModel],
-                 data: PreferenceData, fit_rng: np.random.Generator):
+    def __init__(
+        self,
+        outcome_model: PreferenceRewardModel,
+        parameter_models: Mapping[int, RegressionRewardModel],
+        data: PreferenceData,
+        fit_rng: np.random.Generator,
+    ):
         super().__init__(outcome_model, data, fit_rng)
         self.parameter_models = dict(parameter_models)
 
@@ -95,8 +102,10 @@ class DualEstimation(RewardEstimation):
             model.fit(np.hstack(self.data.contexts_and_motions(items)), self.outcome_reward(items), rng=self.fit_rng)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"outcome_model": self.preference_model.to_dict(),
-                "parameter_models": {str(k): m.to_dict() for k, m in self.parameter_models.items()}}
+        return {
+            "outcome_model": self.preference_model.to_dict(),
+            "parameter_models": {str(k): m.to_dict() for k, m in self.parameter_models.items()},
+        }
 
 
 class JointPreferenceEstimation(RewardEstimation):
@@ -107,8 +116,15 @@ class JointPreferenceEstimation(RewardEstimation):
     first option's policy's :attr:`~prefgrasp_core.interfaces.LowerPolicy.context_scale` (1 if it has none).
     """
 
-    def __init__(self, model: PreferenceRewardModel, task, options: Sequence[int],
-                 policies: Mapping[int, LowerPolicy], data: PreferenceData, fit_rng: np.random.Generator):
+    def __init__(
+        self,
+        model: PreferenceRewardModel,
+        task,
+        options: Sequence[int],
+        policies: Mapping[int, LowerPolicy],
+        data: PreferenceData,
+        fit_rng: np.random.Generator,
+    ):
         super().__init__(model, data, fit_rng)
         self.task = task
         self.options = list(options)
@@ -144,9 +160,15 @@ class JointPreferenceEstimation(RewardEstimation):
         return centre, scale
 
 
-def make_estimation(use_outcome_model: bool, make: Callable[..., Any], task, options: Sequence[int],
-                    policies: Mapping[int, LowerPolicy], data: PreferenceData,
-                    fit_rng: np.random.Generator) -> RewardEstimation:
+def make_estimation(
+    use_outcome_model: bool,
+    make: Callable[..., Any],
+    task,
+    options: Sequence[int],
+    policies: Mapping[int, LowerPolicy],
+    data: PreferenceData,
+    fit_rng: np.random.Generator,
+) -> RewardEstimation:
     """The configured strategy. ``make(key, input_dim, **options)`` builds the reward model configured under ``key``
     (``outcome_model`` or ``parameter_model``) for inputs of ``input_dim`` columns."""
     ds, dw = task.context_dim, task.param_dim

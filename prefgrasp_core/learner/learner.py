@@ -59,8 +59,15 @@ class _Components:
 class HierarchicalLearner:
     """Algorithm 1. ``components`` is the output of :func:`prefgrasp_core.config.resolve_components`."""
 
-    def __init__(self, cfg: ExperimentConfig, components: dict[str, tuple[Any, Any]], registry, log: EventLog,
-                 seed_seq: np.random.SeedSequence, run_dir=None):
+    def __init__(
+        self,
+        cfg: ExperimentConfig,
+        components: dict[str, tuple[Any, Any]],
+        registry,
+        log: EventLog,
+        seed_seq: np.random.SeedSequence,
+        run_dir=None,
+    ):
         self.cfg = cfg
         self.log = log
         self.streams = Streams.from_seed(seed_seq, cfg.evaluation.seed)
@@ -70,12 +77,14 @@ class HierarchicalLearner:
         self.generator = c.make("candidates", c.params("candidates"))
         self.upper = c.make("upper_policy", c.params("upper_policy"))
         self.query_scheme = c.make("query", c.params("query"))
-        self.oracle = c.make("oracle", task=self.task, config=c.params("oracle"), seed=self.streams.oracle_seed,
-                             run_dir=run_dir)
+        self.oracle = c.make(
+            "oracle", task=self.task, config=c.params("oracle"), seed=self.streams.oracle_seed, run_dir=run_dir
+        )
         self.policies: dict[int, Any] = {}
         self.data = PreferenceData()
-        self.estimation = make_estimation(cfg.use_outcome_model, c.reward_model, self.task, self.options,
-                                          self.policies, self.data, self.streams.fit)
+        self.estimation = make_estimation(
+            cfg.use_outcome_model, c.reward_model, self.task, self.options, self.policies, self.data, self.streams.fit
+        )
         self.rollouts: list[Rollout] = []
         self.n_queries = 0  # questions asked (answered or skipped)
         self.n_skipped = 0
@@ -84,8 +93,18 @@ class HierarchicalLearner:
         self.evaluations: list[EvaluationResult] = []
         self.learning_rollouts = 0
         self.timing: list[dict[str, float]] = []
-        self.planner = Planner(self.task, self.options, self.generator, self.upper, cfg.candidates_per_option,
-                               cfg.schedule, self.policies, self.estimation.predict_reward, self.counts, log)
+        self.planner = Planner(
+            self.task,
+            self.options,
+            self.generator,
+            self.upper,
+            cfg.candidates_per_option,
+            cfg.schedule,
+            self.policies,
+            self.estimation.predict_reward,
+            self.counts,
+            log,
+        )
         contexts = self.task.evaluation_contexts(cfg.evaluation.contexts, np.random.default_rng(cfg.evaluation.seed))
         self.evaluator = Evaluator(self.task, self.planner, self.policies, contexts, self.streams.eval_seed)
 
@@ -93,8 +112,10 @@ class HierarchicalLearner:
         options = list(self.cfg.options) if self.cfg.options is not None else list(range(self.task.n_options))
         bad = [k for k in options if k >= self.task.n_options]
         if bad:
-            raise InvalidData(f"options {bad} do not exist: task {self.task.name!r} has options "
-                              f"{list(enumerate(self.task.option_names))}")
+            raise InvalidData(
+                f"options {bad} do not exist: task {self.task.name!r} has options "
+                f"{list(enumerate(self.task.option_names))}"
+            )
         return options
 
     @property
@@ -109,8 +130,13 @@ class HierarchicalLearner:
             S0 = np.stack([local.s for _, local, _ in plans[k]])
             mean, cov = self.task.initial_policy(k)
             self.policies[k] = self._components.make(
-                "lower_policy", np.asarray(mean, float), np.asarray(cov, float), S0,
-                self._components.params("lower_policy"), self.streams.policy)
+                "lower_policy",
+                np.asarray(mean, float),
+                np.asarray(cov, float),
+                S0,
+                self._components.params("lower_policy"),
+                self.streams.policy,
+            )
         longest = max(len(p) for p in plans.values())
         for i in range(longest):  # interleave options so consecutive comparisons span them, as during learning
             for k in self.options:
@@ -155,19 +181,31 @@ class HierarchicalLearner:
         t2 = time.perf_counter()
         if t % self.cfg.evaluation.every == 0 or t == self.cfg.rollouts:
             self.evaluate()
-        self.timing.append({"rollout": t, "plan_s": t_plan, "update_s": t_update,
-                            "eval_s": time.perf_counter() - t2})
+        self.timing.append({"rollout": t, "plan_s": t_plan, "update_s": t_update, "eval_s": time.perf_counter() - t2})
         return rollout
 
     # ---------------------------------------------------------------------------------------------- rollouts --
-    def _do_rollout(self, ctx: GlobalContext, local: LocalContext, k: int, omega: np.ndarray | None,
-                    phase: Phase) -> Rollout:
+    def _do_rollout(
+        self, ctx: GlobalContext, local: LocalContext, k: int, omega: np.ndarray | None, phase: Phase
+    ) -> Rollout:
         index = len(self.rollouts)
         rollout = self._obtain_rollout(index, ctx, local, k, omega, phase)
-        self.log.append("rollout", index=index, phase=phase, option=k, context=ctx.key,
-                        context_features=ctx.features, s=local.s, matching_error=local.matching_error,
-                        omega=rollout.omega if omega is None else omega, outcome=rollout.outcome, valid=rollout.valid,
-                        true_reward=rollout.true_reward, success=rollout.success, info=plain_info(rollout.info))
+        self.log.append(
+            "rollout",
+            index=index,
+            phase=phase,
+            option=k,
+            context=ctx.key,
+            context_features=ctx.features,
+            s=local.s,
+            matching_error=local.matching_error,
+            omega=rollout.omega if omega is None else omega,
+            outcome=rollout.outcome,
+            valid=rollout.valid,
+            true_reward=rollout.true_reward,
+            success=rollout.success,
+            info=plain_info(rollout.info),
+        )
         self.rollouts.append(rollout)
         self.counts[k] += 1
         if rollout.valid:
@@ -177,10 +215,18 @@ class HierarchicalLearner:
     def _obtain_rollout(self, index: int, ctx, local, k: int, omega: np.ndarray | None, phase: Phase) -> Rollout:
         """The rollout not executed (no feasible omega), taken from the event log (resume), or executed."""
         if omega is None:  # nothing feasible was found: nothing is executed, and nothing is learned from it
-            return Rollout(index=index, option=k, context=ctx, local=local,
-                           omega=self.policies[k].mean_action(local.s[None])[0],
-                           outcome=np.full(self.task.outcome_dim, np.nan), valid=False, phase=phase,
-                           success=False, info={"error": "no feasible motion parameters found; not executed"})
+            return Rollout(
+                index=index,
+                option=k,
+                context=ctx,
+                local=local,
+                omega=self.policies[k].mean_action(local.s[None])[0],
+                outcome=np.full(self.task.outcome_dim, np.nan),
+                valid=False,
+                phase=phase,
+                success=False,
+                info={"error": "no feasible motion parameters found; not executed"},
+            )
         logged = logged_rollout(self.log, index, ctx, local, k, omega, phase)
         if logged is not None:
             return logged
@@ -198,9 +244,11 @@ class HierarchicalLearner:
 
     # ----------------------------------------------------------------------------------------------- queries --
     def _query_view(self) -> QueryView:
-        return QueryView(item_options=tuple(it.option for it in self.data.items),
-                         outcome_reward=self.estimation.outcome_reward,
-                         information_gain=self.estimation.information_gain)
+        return QueryView(
+            item_options=tuple(it.option for it in self.data.items),
+            outcome_reward=self.estimation.outcome_reward,
+            information_gain=self.estimation.information_gain,
+        )
 
     def _maybe_query(self, new: int, rollout: Rollout) -> None:
         earlier = list(range(new))
@@ -209,7 +257,8 @@ class HierarchicalLearner:
             return
         gain = None
         always = self.cfg.active.criterion == "always" or (
-            rollout.phase == "init" and self.cfg.active.during_init == "always")
+            rollout.phase == "init" and self.cfg.active.during_init == "always"
+        )
         if not always:
             gain = self.estimation.information_gain(new, partner)
             if not gain > self.cfg.active.threshold:
@@ -249,7 +298,7 @@ class HierarchicalLearner:
         self.log.append("model_update", **self.estimation.update_models())
 
     def _update_policy(self, k: int) -> None:
-        items = self.data.option_items(k)[-self.cfg.schedule.policy_window:]
+        items = self.data.option_items(k)[-self.cfg.schedule.policy_window :]
         self.valid_since_update[k] = 0
         if len(items) < 2:
             return
@@ -272,8 +321,11 @@ class HierarchicalLearner:
     def state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         """(JSON-safe state, arrays) describing the learner now: for inspection and exporting trained policies."""
         meta = {
-            "learning_rollouts": self.learning_rollouts, "queries": self.n_queries, "skipped": self.n_skipped,
-            "counts": self.counts, "options": self.options,
+            "learning_rollouts": self.learning_rollouts,
+            "queries": self.n_queries,
+            "skipped": self.n_skipped,
+            "counts": self.counts,
+            "options": self.options,
             "policies": {str(k): p.to_dict() for k, p in self.policies.items()},
             **self.estimation.to_dict(),
         }

@@ -25,9 +25,19 @@ class Planner:
     ``policies`` and ``counts`` (rollouts per option) are the learner's own, read when a plan is made.
     """
 
-    def __init__(self, task, options: Sequence[int], generator: CandidateGenerator, upper: UpperPolicy,
-                 n_candidates: int, schedule: ScheduleConfig, policies: Mapping[int, LowerPolicy],
-                 predict_reward: Predictor, counts: Mapping[int, int], log: EventLog):
+    def __init__(
+        self,
+        task,
+        options: Sequence[int],
+        generator: CandidateGenerator,
+        upper: UpperPolicy,
+        n_candidates: int,
+        schedule: ScheduleConfig,
+        policies: Mapping[int, LowerPolicy],
+        predict_reward: Predictor,
+        counts: Mapping[int, int],
+        log: EventLog,
+    ):
         self.task = task
         self.options = list(options)
         self.generator = generator
@@ -67,8 +77,10 @@ class Planner:
             return True  # no random draw: tasks without infeasible motions keep their random streams
         if rng is None:
             return False
-        return any(self.task.is_feasible(ctx, local, k, self.policies[k].sample(local.s[None], rng)[0])
-                   for _ in range(self.schedule.screen_samples))
+        return any(
+            self.task.is_feasible(ctx, local, k, self.policies[k].sample(local.s[None], rng)[0])
+            for _ in range(self.schedule.screen_samples)
+        )
 
     def feasible_omega(self, k: int, ctx, local, rng) -> np.ndarray | None:
         """§3.3.2: draw omega ~ pi^k(.|s) until the task accepts it; then the policy mean; None if neither is."""

@@ -29,6 +29,10 @@ class Streams:
     def from_seed(cls, seed_seq: np.random.SeedSequence, eval_seed: int) -> Streams:
         plan, fit, policy, oracle, sim = seed_seq.spawn(5)
         return cls(
-            plan=np.random.default_rng(plan), fit=np.random.default_rng(fit), policy=np.random.default_rng(policy),
-            oracle_seed=int(oracle.generate_state(1)[0]), sim_seed=int(sim.generate_state(1)[0]), eval_seed=eval_seed,
+            plan=np.random.default_rng(plan),
+            fit=np.random.default_rng(fit),
+            policy=np.random.default_rng(policy),
+            oracle_seed=int(oracle.generate_state(1)[0]),
+            sim_seed=int(sim.generate_state(1)[0]),
+            eval_seed=eval_seed,
         )

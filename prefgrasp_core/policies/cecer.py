@@ -29,9 +29,7 @@ def gaussian_entropy(cov: Any) -> float:
     return 0.5 * dim * math.log(2.0 * math.pi * math.e) + 0.5 * float(logdet)
 
 
-def cecer_lambda(
-    Sigma_q: Any, Sigma_omega: Any, delta_H: float, n_grid: int = 1001
-) -> float:
+def cecer_lambda(Sigma_q: Any, Sigma_omega: Any, delta_H: float, n_grid: int = 1001) -> float:
     """Shrinkage weight lambda of CECER (Eq. 3.15-3.16).
 
     Finds lambda in [0, 1] minimising |H(Sigma_q) - H(lambda Sigma_q + (1 - lambda) Sigma_omega) - delta_H|.
@@ -78,9 +76,7 @@ def cecer_lambda(
         if 0 <= nb < n_grid and np.sign(gap[nb]) == -np.sign(gap[j]):
             lo, hi = sorted((grid[j], grid[nb]))
             return float(
-                scipy.optimize.brentq(
-                    lambda t: float(reduction(t)[0]) - delta_H, lo, hi, xtol=1e-14, rtol=1e-14
-                )
+                scipy.optimize.brentq(lambda t: float(reduction(t)[0]) - delta_H, lo, hi, xtol=1e-14, rtol=1e-14)
             )
     return lam
 
@@ -102,4 +98,3 @@ def _floor_eigenvalues(S: np.ndarray, min_eigenvalue: float) -> np.ndarray:
     vals = np.maximum(vals, min_eigenvalue)
     S = (vecs * vals) @ vecs.T
     return 0.5 * (S + S.T)
-

@@ -108,7 +108,6 @@ class REPSUpdateInfo:
         return out
 
 
-
 class ContextualREPS:
     """Linear-Gaussian contextual policy pi(omega | s) = N(phi(s)^T w, Sigma), updated by REPS.
 
@@ -274,7 +273,12 @@ class ContextualREPS:
         d = dual.weights
         n_eff = 1.0 / float(np.sum(d**2))
         w_new, Sigma_omega = weighted_linear_gaussian_fit(
-            self.features(S2), W2, d, self.ridge, self.w, prior_weight=self.mean_prior / n_eff,
+            self.features(S2),
+            W2,
+            d,
+            self.ridge,
+            self.w,
+            prior_weight=self.mean_prior / n_eff,
             free_columns=int(self.free_bias),
         )
 
@@ -327,9 +331,7 @@ class ContextualREPS:
             "w": self.w.tolist(),
             "cov": self.cov.tolist(),
             "features": self.features.to_dict(),
-            "value_features": None
-            if self.value_features is self.features
-            else self.value_features.to_dict(),
+            "value_features": None if self.value_features is self.features else self.value_features.to_dict(),
             "epsilon": self.epsilon,
             "cecer_alpha": self.cecer_alpha,
             "ridge": self.ridge,
@@ -347,9 +349,7 @@ class ContextualREPS:
             w = check_finite_2d(d["w"], "w")
             cov = np.asarray(d["cov"], dtype=float)
             if w.shape[0] != features.n_features:
-                raise InvalidData(
-                    f"w has {w.shape[0]} rows but the features have {features.n_features}."
-                )
+                raise InvalidData(f"w has {w.shape[0]} rows but the features have {features.n_features}.")
             obj = cls(
                 mean=np.zeros(w.shape[1]),
                 cov=cov,

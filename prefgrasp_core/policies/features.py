@@ -61,8 +61,7 @@ class RBFContextFeatures:
             scale_arr = np.asarray(scale, dtype=float).reshape(-1)
             if scale_arr.shape != (ds,):
                 raise InvalidData(
-                    f"scale must have one entry per context dimension ({ds}), got shape "
-                    f"{np.shape(scale)}."
+                    f"scale must have one entry per context dimension ({ds}), got shape {np.shape(scale)}."
                 )
             if not np.all(np.isfinite(scale_arr)) or np.any(scale_arr <= 0.0):
                 raise InvalidData(f"scale entries must be positive and finite, got {scale_arr.tolist()}.")
@@ -90,16 +89,11 @@ class RBFContextFeatures:
         S = check_finite_2d(S, "S")
         if S.shape[1] != self.context_dim:
             raise InvalidData(
-                f"S has {S.shape[1]} context dimensions but the features were built for "
-                f"{self.context_dim}."
+                f"S has {S.shape[1]} context dimensions but the features were built for {self.context_dim}."
             )
         Z = S / self.scale
         C = self.centres / self.scale
-        sq = (
-            np.sum(Z**2, axis=1)[:, None]
-            + np.sum(C**2, axis=1)[None, :]
-            - 2.0 * Z @ C.T
-        )
+        sq = np.sum(Z**2, axis=1)[:, None] + np.sum(C**2, axis=1)[None, :] - 2.0 * Z @ C.T
         sq = np.maximum(sq, 0.0)  # the expanded square can dip below 0 by rounding
         rbf = self.variance * np.exp(-0.5 * sq / self.bandwidth**2)
         if self.bias:

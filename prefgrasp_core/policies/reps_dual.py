@@ -97,8 +97,6 @@ def _kl_to_uniform(d: np.ndarray) -> float:
     return float(np.sum(d[nz] * np.log(d.shape[0] * d[nz])))
 
 
-
-
 def solve_reps_dual(R: Any, Phi_V: Any, epsilon: float) -> DualSolution:
     """Minimise the REPS dual (Eq. 2.22) and return the normalised weights d (Eq. 2.23).
 

@@ -19,8 +19,9 @@ from .serialize import from_json_floats
 __all__ = ["logged_rollout", "logged_answer"]
 
 
-def logged_rollout(log: EventLog, index: int, context: GlobalContext, local: LocalContext, option: int,
-                   omega: np.ndarray, phase: Phase) -> Rollout | None:
+def logged_rollout(
+    log: EventLog, index: int, context: GlobalContext, local: LocalContext, option: int, omega: np.ndarray, phase: Phase
+) -> Rollout | None:
     """Rollout ``index`` as logged (None if the log does not hold it), checked against what the run plans now."""
     ev = log.rollouts.get(index)
     if ev is None:
@@ -29,10 +30,21 @@ def logged_rollout(log: EventLog, index: int, context: GlobalContext, local: Loc
     if not same:
         raise RunDirectoryError(
             f"rollout {index} in the event log (option {ev['option']}) differs from the resumed run's "
-            f"(option {option}); the run cannot be resumed with this code, config or seed")
-    return Rollout(index=index, option=option, context=context, local=local, omega=omega,
-                   outcome=from_json_floats(ev["outcome"]), valid=bool(ev["valid"]), phase=phase,
-                   true_reward=ev.get("true_reward"), success=ev.get("success"), info=dict(ev.get("info") or {}))
+            f"(option {option}); the run cannot be resumed with this code, config or seed"
+        )
+    return Rollout(
+        index=index,
+        option=option,
+        context=context,
+        local=local,
+        omega=omega,
+        outcome=from_json_floats(ev["outcome"]),
+        valid=bool(ev["valid"]),
+        phase=phase,
+        true_reward=ev.get("true_reward"),
+        success=ev.get("success"),
+        info=dict(ev.get("info") or {}),
+    )
 
 
 def logged_answer(log: EventLog, query: int) -> Answer | None:

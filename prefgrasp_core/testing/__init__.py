@@ -36,8 +36,20 @@ from .kind_checks import CONFORMANCE_BY_KIND, conformance_class
 from .registries import isolated_registry
 
 __all__ = [
-    "CONFORMANCE_BY_KIND", "CandidateGeneratorChecks", "DepthCameraChecks", "ExecutorChecks", "KernelChecks",
-    "OracleChecks", "ConformanceBase", "conformance_class", "LowerPolicyChecks", "PreferenceModelChecks",
-    "QuerySchemeChecks", "RegressionModelChecks",
-    "SimulatorChecks", "TaskChecks", "UpperPolicyChecks", "isolated_registry",
+    "CONFORMANCE_BY_KIND",
+    "CandidateGeneratorChecks",
+    "DepthCameraChecks",
+    "ExecutorChecks",
+    "KernelChecks",
+    "OracleChecks",
+    "ConformanceBase",
+    "conformance_class",
+    "LowerPolicyChecks",
+    "PreferenceModelChecks",
+    "QuerySchemeChecks",
+    "RegressionModelChecks",
+    "SimulatorChecks",
+    "TaskChecks",
+    "UpperPolicyChecks",
+    "isolated_registry",
 ]

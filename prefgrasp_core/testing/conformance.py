@@ -15,8 +15,14 @@ from ..errors import InvalidData, InvalidPreference
 from ..interfaces import ANSWERS, GlobalContext, LocalContext, Rollout
 
 __all__ = [
-    "ConformanceBase", "TaskChecks", "SimulatorChecks", "PreferenceModelChecks", "RegressionModelChecks",
-    "LowerPolicyChecks", "UpperPolicyChecks", "QuerySchemeChecks",
+    "ConformanceBase",
+    "TaskChecks",
+    "SimulatorChecks",
+    "PreferenceModelChecks",
+    "RegressionModelChecks",
+    "LowerPolicyChecks",
+    "UpperPolicyChecks",
+    "QuerySchemeChecks",
 ]
 
 
@@ -285,9 +291,11 @@ class QuerySchemeChecks(ConformanceBase):
     def make_view(n: int):
         from ..interfaces import QueryView
 
-        return QueryView(item_options=tuple(i % 2 for i in range(n)),
-                         outcome_reward=lambda items: np.asarray(items, float),
-                         information_gain=lambda a, b: float(abs(a - b)))
+        return QueryView(
+            item_options=tuple(i % 2 for i in range(n)),
+            outcome_reward=lambda items: np.asarray(items, float),
+            information_gain=lambda a, b: float(abs(a - b)),
+        )
 
     def test_partner_is_a_candidate(self):
         scheme = self.make_scheme()

@@ -83,8 +83,13 @@ class KernelChecks(ConformanceBase):
             step = np.zeros_like(theta)
             step[p] = h
             numeric = (kernel.clone_with_theta(theta + step)(X) - kernel.clone_with_theta(theta - step)(X)) / (2 * h)
-            np.testing.assert_allclose(dK[:, :, p], numeric, rtol=self.gradient_rtol, atol=self.gradient_atol,
-                                       err_msg=kernel.hyperparameter_names[p])
+            np.testing.assert_allclose(
+                dK[:, :, p],
+                numeric,
+                rtol=self.gradient_rtol,
+                atol=self.gradient_atol,
+                err_msg=kernel.hyperparameter_names[p],
+            )
 
     def test_gradient_contraction_matches_the_gradient_tensor(self, kernel):
         X = self.make_inputs(9, 4)

@@ -24,8 +24,15 @@ from typing import Any
 from ..errors import ConformanceUnavailable
 from ..registry import Entry
 
-__all__ = ["CONFORMANCE_BY_KIND", "KindConformance", "UNCHECKED_CORE", "conformance_class", "default_params",
-           "kind_conformance", "unchecked_reason"]
+__all__ = [
+    "CONFORMANCE_BY_KIND",
+    "KindConformance",
+    "UNCHECKED_CORE",
+    "conformance_class",
+    "default_params",
+    "kind_conformance",
+    "unchecked_reason",
+]
 
 
 @dataclass(frozen=True)
@@ -54,8 +61,10 @@ def _bind_task(entry, registry):
 
 
 def _bind_generator(entry, registry):
-    return "CandidateGeneratorChecks", {"make_generator": lambda self: entry.load()(default_params(entry)),
-                                        "make_task": lambda self: _toy_task()}
+    return "CandidateGeneratorChecks", {
+        "make_generator": lambda self: entry.load()(default_params(entry)),
+        "make_task": lambda self: _toy_task(),
+    }
 
 
 def _bind_reward_model(entry, registry):
@@ -63,18 +72,24 @@ def _bind_reward_model(entry, registry):
 
     make = lambda self, input_dim: entry.load()(input_dim, default_params(entry))  # noqa: E731
     probe = make(None, 2)
-    for interface, checks in ((PreferenceRewardModel, "PreferenceModelChecks"),
-                              (RegressionRewardModel, "RegressionModelChecks")):
+    for interface, checks in (
+        (PreferenceRewardModel, "PreferenceModelChecks"),
+        (RegressionRewardModel, "RegressionModelChecks"),
+    ):
         if isinstance(probe, interface):
             return checks, {"make_model": make}
     raise ConformanceUnavailable(
         f"reward model {entry.name!r} ({entry.distribution}) is neither a PreferenceRewardModel nor a "
-        "RegressionRewardModel; derive it from one of the two interfaces in prefgrasp_core.interfaces")
+        "RegressionRewardModel; derive it from one of the two interfaces in prefgrasp_core.interfaces"
+    )
 
 
 def _bind_lower(entry, registry):
-    return "LowerPolicyChecks", {"make_policy": lambda self, mean, cov, init_contexts, rng: entry.load()(
-        mean, cov, init_contexts, default_params(entry), rng)}
+    return "LowerPolicyChecks", {
+        "make_policy": lambda self, mean, cov, init_contexts, rng: entry.load()(
+            mean, cov, init_contexts, default_params(entry), rng
+        )
+    }
 
 
 def _bind_upper(entry, registry):
@@ -86,7 +101,8 @@ def _bind_oracle(entry, registry):
 
     return "OracleChecks", {
         "make_oracle": lambda self: entry.load()(task=_toy_task(), config=default_params(entry), seed=3, run_dir=None),
-        "make_query": lambda self, query_id: toy_query(query_id)}
+        "make_query": lambda self, query_id: toy_query(query_id),
+    }
 
 
 def _bind_query_scheme(entry, registry):
@@ -119,7 +135,7 @@ CONFORMANCE_BY_KIND: dict[str, KindConformance] = {
 #: (plugins declare theirs in registry.toml's ``unchecked``)
 UNCHECKED_CORE = {
     "oracles:terminal": "answers come from a person at an interactive terminal; "
-                        "tests/test_plugin_contract.py runs OracleChecks on it with scripted keys",
+    "tests/test_plugin_contract.py runs OracleChecks on it with scripted keys",
 }
 
 
@@ -130,7 +146,8 @@ def kind_conformance(kind: str) -> KindConformance:
         raise ConformanceUnavailable(
             f"component kind {kind!r} has no conformance class: write one (a ConformanceBase subclass in "
             "prefgrasp_core.testing) and add a row for it to CONFORMANCE_BY_KIND in "
-            "prefgrasp_core/testing/kind_checks.py") from None
+            "prefgrasp_core/testing/kind_checks.py"
+        ) from None
 
 
 def unchecked_reason(entry: Entry) -> str | None:
@@ -161,7 +178,8 @@ def conformance_class(entry: Entry, registry: Any = None) -> type:
     if contract.bind is None:
         raise ConformanceUnavailable(
             f"{entry.kind}:{entry.name} ({entry.distribution}): {', '.join(contract.checks)} need something only "
-            "its plugin can make (e.g. a simulator's setup); the plugin's own tests subclass the conformance class")
+            "its plugin can make (e.g. a simulator's setup); the plugin's own tests subclass the conformance class"
+        )
     if registry is None:
         from ..plugins import get_registry
 
@@ -169,6 +187,12 @@ def conformance_class(entry: Entry, registry: Any = None) -> type:
     check_name, methods = contract.bind(entry, registry)
     base = getattr(testing, check_name)
     name = "Test_" + re.sub(r"\W+", "_", f"{entry.kind}_{entry.name}")
-    return type(name, (base,), {**methods, "__doc__": f"{check_name} on {entry.kind}:{entry.name} "
-                                                      f"({entry.distribution})", "_checked_entry": entry})
-
+    return type(
+        name,
+        (base,),
+        {
+            **methods,
+            "__doc__": f"{check_name} on {entry.kind}:{entry.name} ({entry.distribution})",
+            "_checked_entry": entry,
+        },
+    )

@@ -49,8 +49,10 @@ def find_components(spec: str, registry: ComponentRegistry, plugin_distributions
         return by_name
     installed = ", ".join(f"{e.kind}:{e.name}" for e in entries) or "none"
     plugins = ", ".join(sorted(plugin_distributions)) or "none"
-    raise PluginNotFound(f"no installed component or plugin is named {spec!r}. Installed components: {installed}. "
-                         f"Installed plugins: {plugins}. Name one as kind:name, by name, or by plugin.")
+    raise PluginNotFound(
+        f"no installed component or plugin is named {spec!r}. Installed components: {installed}. "
+        f"Installed plugins: {plugins}. Name one as kind:name, by name, or by plugin."
+    )
 
 
 def _bound_classes(keys: list[str]) -> dict[str, type]:
@@ -101,8 +103,9 @@ def run_conformance(entries: list[Entry], registry: ComponentRegistry) -> list[C
     try:
         import pytest
     except ImportError:
-        raise DependencyNotInstalled("running conformance checks needs pytest. Install it with: "
-                                     "pip install 'prefgrasp-core[test]'") from None
+        raise DependencyNotInstalled(
+            "running conformance checks needs pytest. Install it with: pip install 'prefgrasp-core[test]'"
+        ) from None
     from .kind_checks import conformance_class
 
     results, names = [], {}
@@ -120,8 +123,18 @@ def run_conformance(entries: list[Entry], registry: ComponentRegistry) -> list[C
         module = Path(tmp) / f"test_conformance_{Path(tmp).name.replace('-', '_')}.py"
         module.write_text(_MODULE.format(keys=json.dumps(sorted(names.values()))))
         (Path(tmp) / "pytest.ini").write_text("[pytest]\n")
-        args = [str(module), "-q", "-p", "no:cacheprovider", "-c", str(Path(tmp) / "pytest.ini"),
-                "--rootdir", tmp, "--capture=sys", "--import-mode=importlib"]
+        args = [
+            str(module),
+            "-q",
+            "-p",
+            "no:cacheprovider",
+            "-c",
+            str(Path(tmp) / "pytest.ini"),
+            "--rootdir",
+            tmp,
+            "--capture=sys",
+            "--import-mode=importlib",
+        ]
         output = io.StringIO()
         with contextlib.redirect_stdout(output):
             code = pytest.main(args, plugins=[collector])

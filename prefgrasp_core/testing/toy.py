@@ -38,10 +38,12 @@ class ToyConfig(StrictModel):
     init_std: float = Field(0.5, gt=0, description="std of the initial policies (mean 0)")
     success_miss: float = Field(0.1, gt=0, description="a rollout succeeds if it misses the goal by less")
     infeasible_option: int | None = Field(None, ge=0, description="the option whose motions may be infeasible")
-    feasible_above: float | None = Field(None, description="that option's motions are feasible only with "
-                                                           "omega_0 above this; None: never")
-    invalid_every: int | None = Field(None, ge=1, description="rollouts with index % invalid_every == "
-                                                              "invalid_offset come back invalid")
+    feasible_above: float | None = Field(
+        None, description="that option's motions are feasible only with omega_0 above this; None: never"
+    )
+    invalid_every: int | None = Field(
+        None, ge=1, description="rollouts with index % invalid_every == invalid_offset come back invalid"
+    )
     invalid_offset: int = Field(0, ge=0)
 
 
@@ -72,7 +74,7 @@ class ToyTask(Task):
         return [LocalContext(s=context.features.copy())]
 
     def initial_policy(self, option):
-        return np.zeros(self.param_dim), np.eye(self.param_dim) * self.config.init_std ** 2
+        return np.zeros(self.param_dim), np.eye(self.param_dim) * self.config.init_std**2
 
     def initial_contexts(self, option, n, rng, options: Sequence[int]):
         """Goals over the whole range for every option."""
@@ -102,24 +104,38 @@ class ToyTask(Task):
         c = self.config
         if c.invalid_every is not None and index >= 0 and index % c.invalid_every == c.invalid_offset:
             outcome[0] = np.nan
-        return Rollout(index=index, option=option, context=context, local=local, omega=omega, outcome=outcome,
-                       phase=phase, success=bool(abs(miss) < c.success_miss))
+        return Rollout(
+            index=index,
+            option=option,
+            context=context,
+            local=local,
+            omega=omega,
+            outcome=outcome,
+            phase=phase,
+            success=bool(abs(miss) < c.success_miss),
+        )
 
     def true_reward(self, rollout) -> float:
         miss, effort = rollout.outcome
-        return float(-miss ** 2 - self.config.effort_cost * effort)
+        return float(-(miss**2) - self.config.effort_cost * effort)
 
     def best_rewards(self, context):
         delta = float(context.features[0]) - np.asarray(BASES)
         c = self.config.effort_cost
-        return -c * delta ** 2 / (GAIN @ GAIN + c)
+        return -c * delta**2 / (GAIN @ GAIN + c)
 
 
 def toy_rollout(index: int, miss: float) -> Rollout:
     """A rollout of the toy task that missed the goal by ``miss`` with no effort (true reward ``-miss^2``)."""
     ctx = ToyTask._context(0.5)
-    return Rollout(index=index, option=0, context=ctx, local=LocalContext(s=ctx.features.copy()),
-                   omega=np.zeros(ToyTask.param_dim), outcome=np.array([miss, 0.0]))
+    return Rollout(
+        index=index,
+        option=0,
+        context=ctx,
+        local=LocalContext(s=ctx.features.copy()),
+        omega=np.zeros(ToyTask.param_dim),
+        outcome=np.array([miss, 0.0]),
+    )
 
 
 def toy_query(query_id: int) -> Query:

@@ -28,14 +28,26 @@ ROOT = HERE.parents[1]
 #: case -> (config, --set overrides, variant or None)
 CASES = {
     "ball_throw": ("examples/ball_throw.toml", ["rollouts=100", "evaluation.every=25"], None),
-    "ball_throw_no_orm": ("examples/ball_throw_baselines.toml", ["rollouts=60", "trials=1", "evaluation.every=30"],
-                          "no_orm"),
-    "ball_throw_informative": ("examples/ball_throw_active.toml", ["rollouts=60", "trials=1", "evaluation.every=30"],
-                               "informative_0_3"),
-    "grasp_known": ("examples/grasp_known.toml", ["rollouts=40", "trials=1", "workers=1", "evaluation.every=20"],
-                    "ours"),
-    "grasp_known_additive": ("examples/grasp_known.toml", ["rollouts=24", "trials=1", "workers=1",
-                                                            "evaluation.every=24"], "additive"),
+    "ball_throw_no_orm": (
+        "examples/ball_throw_baselines.toml",
+        ["rollouts=60", "trials=1", "evaluation.every=30"],
+        "no_orm",
+    ),
+    "ball_throw_informative": (
+        "examples/ball_throw_active.toml",
+        ["rollouts=60", "trials=1", "evaluation.every=30"],
+        "informative_0_3",
+    ),
+    "grasp_known": (
+        "examples/grasp_known.toml",
+        ["rollouts=40", "trials=1", "workers=1", "evaluation.every=20"],
+        "ours",
+    ),
+    "grasp_known_additive": (
+        "examples/grasp_known.toml",
+        ["rollouts=24", "trials=1", "workers=1", "evaluation.every=24"],
+        "additive",
+    ),
 }
 
 _WALL_CLOCK = {"time", "query_wait_s", "wall_s", "elapsed_s", "seconds"}
@@ -83,8 +95,13 @@ def fingerprint() -> dict:
     except OSError:
         pass
     blas = sorted({f"{i.get('internal_api')} {i.get('version')} {i.get('architecture')}" for i in threadpool_info()})
-    return {"machine": platform.machine(), "cpu": cpu, "blas": blas, "numpy": numpy.__version__,
-            "scipy": scipy.__version__}
+    return {
+        "machine": platform.machine(),
+        "cpu": cpu,
+        "blas": blas,
+        "numpy": numpy.__version__,
+        "scipy": scipy.__version__,
+    }
 
 
 def same_machine() -> tuple[bool, str]:

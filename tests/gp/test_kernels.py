@@ -200,8 +200,11 @@ def test_additive_kernel_needs_its_plugin(monkeypatch):
     monkeypatch.setenv("PREFGRASP_DISABLE_PLUGINS", "additive")
     plugins.reset()
     try:
-        with pytest.raises(PluginNotInstalled, match=r"kernel\.type: kernel 'additive-se' is provided by "
-                                                      r"prefgrasp-kernels-additive.*pip install"):
+        with pytest.raises(
+            PluginNotInstalled,
+            match=r"kernel\.type: kernel 'additive-se' is provided by "
+            r"prefgrasp-kernels-additive.*pip install",
+        ):
             kernel_from_spec("additive-se", 2)
     finally:
         monkeypatch.delenv("PREFGRASP_DISABLE_PLUGINS")

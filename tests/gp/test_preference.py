@@ -34,8 +34,14 @@ from prefgrasp_kernels_additive import additive_se
 def _gp(**settings) -> GPPreference:
     """A GPPreference with the outcome-model config's settings (the numerics layer has no defaults for them)."""
     config = GPPreferenceConfig()
-    base = dict(kernel=None, noise=config.noise, fit_noise=config.fit_noise, n_restarts=config.n_restarts,
-                standardize_x=True, hyperprior=None)
+    base = dict(
+        kernel=None,
+        noise=config.noise,
+        fit_noise=config.fit_noise,
+        n_restarts=config.n_restarts,
+        standardize_x=True,
+        hyperprior=None,
+    )
     return GPPreference(**{**base, **settings})
 
 
@@ -194,9 +200,9 @@ def test_predictive_matches_dense_formulas():
 def test_evidence_gradient_matches_finite_differences(kernel, fit_noise):
     rng = np.random.default_rng(7)
     X, pairs = rng.uniform(0, 3, (14, 2)), _random_pairs(rng, 14, 30)
-    model = _gp(
-        kernel=kernel, noise=0.7, fit_noise=fit_noise, optimize=False, newton_tol=1e-13, jitter=1e-4
-    ).fit(X, pairs)
+    model = _gp(kernel=kernel, noise=0.7, fit_noise=fit_noise, optimize=False, newton_tol=1e-13, jitter=1e-4).fit(
+        X, pairs
+    )
     theta = model.kernel_.theta
     if fit_noise:
         theta = np.append(theta, math.log(0.7))
@@ -393,8 +399,9 @@ def test_adding_pairs_equals_solving_from_scratch(n_before, monkeypatch):
     new = np.array([[3, 7], [1, 2]])
     extended = []
     extend = laplace_module._extend_cholesky
-    monkeypatch.setattr(laplace_module, "_extend_cholesky",
-                        lambda L11, B12, B22: extended.append(L11) or extend(L11, B12, B22))
+    monkeypatch.setattr(
+        laplace_module, "_extend_cholesky", lambda L11, B12, B22: extended.append(L11) or extend(L11, B12, B22)
+    )
     after = laplace_add_pairs(K, before, new, tol=1e-12)
     # the first factor was extended from the old one, not recomputed (how many refactorisations Newton needs after
     # that depends on rounding near the chord threshold, i.e. on the CPU's BLAS kernels and threads)
@@ -490,8 +497,11 @@ def test_hyperprior_density_gradient_and_map_fit():
     log_p, grad = preference.hyperprior_log_density(prior, names, np.append(x, 0.2))  # + log noise: no prior
     h = 1e-6
     fd = [
-        (preference.hyperprior_log_density(prior, names, np.append(x + h * e, 0.2))[0]
-         - preference.hyperprior_log_density(prior, names, np.append(x - h * e, 0.2))[0]) / (2 * h)
+        (
+            preference.hyperprior_log_density(prior, names, np.append(x + h * e, 0.2))[0]
+            - preference.hyperprior_log_density(prior, names, np.append(x - h * e, 0.2))[0]
+        )
+        / (2 * h)
         for e in np.eye(3)
     ]
     np.testing.assert_allclose(grad[:3], fd, rtol=1e-7)

@@ -94,8 +94,11 @@ def test_log_marginal_likelihood_equals_gaussian_log_density():
 
 @pytest.mark.parametrize(
     "kernel",
-    [SquaredExponential(lengthscale=[0.7, 1.9], variance=1.2), additive_se(input_dim=2),
-     OptionKernel(dim=0) * SquaredExponential(lengthscale=0.8, ard=False, active_dims=[1])],
+    [
+        SquaredExponential(lengthscale=[0.7, 1.9], variance=1.2),
+        additive_se(input_dim=2),
+        OptionKernel(dim=0) * SquaredExponential(lengthscale=0.8, ard=False, active_dims=[1]),
+    ],
     ids=["se_ard", "additive", "option_se"],
 )
 def test_lml_gradient_matches_finite_differences(kernel):

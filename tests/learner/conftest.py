@@ -8,7 +8,9 @@ from prefgrasp_core.experiment import resume_experiment, run_experiment
 from prefgrasp_core.testing import toy
 
 SHORT = {
-    "name": "toy-test", "seed": 3, "rollouts": 30,
+    "name": "toy-test",
+    "seed": 3,
+    "rollouts": 30,
     "task": {"type": "toy"},
     "init": {"type": "random", "rollouts": 8},
     "schedule": {"policy_update_every": 5, "model_update_every": 10},

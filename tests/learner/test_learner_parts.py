@@ -15,8 +15,9 @@ def _learner(tmp_path, cfg):
     registry = isolated_registry([toy])
     parsed = parse_config(cfg)
     log = EventLog(tmp_path / "events.jsonl")
-    return HierarchicalLearner(parsed, resolve_components(parsed, registry), registry, log,
-                               np.random.SeedSequence([0, 0]))
+    return HierarchicalLearner(
+        parsed, resolve_components(parsed, registry), registry, log, np.random.SeedSequence([0, 0])
+    )
 
 
 class TestToyTask(TaskChecks):
@@ -85,7 +86,7 @@ def test_query_schemes_see_a_read_only_view(tmp_path, short):
     assert seen and all(isinstance(view, QueryView) for _, _, view in seen)
     for new, candidates, view in seen:
         assert view.n_items == new + 1 and candidates == list(range(new))
-        assert list(view.item_options) == [it.option for it in learner.data.items[:new + 1]]
+        assert list(view.item_options) == [it.option for it in learner.data.items[: new + 1]]
     new, candidates, view = seen[-1]
     assert np.array_equal(view.outcome_reward(candidates), learner.estimation.outcome_reward(candidates))
     assert view.information_gain(new, 0) == learner.estimation.information_gain(new, 0)

@@ -11,8 +11,12 @@ def _rollouts(path, **match):
 
 
 def test_invalid_rollouts_are_logged_and_kept_out(tmp_path, short, run):
-    cfg = dict(short, rollouts=14, task={"type": "toy", "invalid_every": 7, "invalid_offset": 3},
-               evaluation={"every": 14, "contexts": 4})
+    cfg = dict(
+        short,
+        rollouts=14,
+        task={"type": "toy", "invalid_every": 7, "invalid_offset": 3},
+        evaluation={"every": 14, "contexts": 4},
+    )
     run(cfg, tmp_path / "r")
     events = read_events(tmp_path / "r" / "events.jsonl")
     invalid = _rollouts(tmp_path / "r" / "events.jsonl", valid=False)
@@ -36,8 +40,13 @@ def test_infeasible_motions_are_resampled_and_never_executed(tmp_path, short, ru
 
     monkeypatch.setattr(toy.ToyTask, "_execute", record)
     # the right option may only move with omega_0 > 3 (six standard deviations of its policy): refused throughout
-    cfg = dict(short, rollouts=6, task={"type": "toy", "infeasible_option": 1, "feasible_above": 3.0},
-               init={"type": "random", "rollouts": 4}, evaluation={"every": 6, "contexts": 4})
+    cfg = dict(
+        short,
+        rollouts=6,
+        task={"type": "toy", "infeasible_option": 1, "feasible_above": 3.0},
+        init={"type": "random", "rollouts": 4},
+        evaluation={"every": 6, "contexts": 4},
+    )
     run(cfg, tmp_path / "r")
     events = read_events(tmp_path / "r" / "events.jsonl")
     right = _rollouts(tmp_path / "r" / "events.jsonl", option=1)
@@ -54,8 +63,13 @@ MAX_RESAMPLE = 50  # the schedule's default max_resample
 def test_candidates_without_a_feasible_motion_are_not_chosen(tmp_path, short, run):
     """§3.3.2 at the upper level: an option whose policy has no feasible motion for a context is left out of the
     choice (its initial rollouts, which are not chosen, still come back infeasible and invalid)."""
-    cfg = dict(short, rollouts=10, task={"type": "toy", "infeasible_option": 1},
-               init={"type": "random", "rollouts": 4}, evaluation={"every": 10, "contexts": 6})
+    cfg = dict(
+        short,
+        rollouts=10,
+        task={"type": "toy", "infeasible_option": 1},
+        init={"type": "random", "rollouts": 4},
+        evaluation={"every": 10, "contexts": 6},
+    )
     agg = run(cfg, tmp_path / "r")["default"]
     events = read_events(tmp_path / "r" / "events.jsonl")
     learn = _rollouts(tmp_path / "r" / "events.jsonl", phase="learn")
@@ -72,10 +86,16 @@ def test_candidate_generator_observes_every_valid_rollout_in_order(tmp_path, sho
     from prefgrasp_core.components.candidates import TaskCandidates
 
     seen = []
-    monkeypatch.setattr(TaskCandidates, "observe", lambda self, task, rollout: seen.append(rollout.index),
-                        raising=False)
-    cfg = dict(short, rollouts=8, task={"type": "toy", "invalid_every": 5, "invalid_offset": 2},
-               init={"type": "random", "rollouts": 4}, evaluation={"every": 8, "contexts": 4})
+    monkeypatch.setattr(
+        TaskCandidates, "observe", lambda self, task, rollout: seen.append(rollout.index), raising=False
+    )
+    cfg = dict(
+        short,
+        rollouts=8,
+        task={"type": "toy", "invalid_every": 5, "invalid_offset": 2},
+        init={"type": "random", "rollouts": 4},
+        evaluation={"every": 8, "contexts": 4},
+    )
     run(cfg, tmp_path / "r")
     valid = [e["index"] for e in _rollouts(tmp_path / "r" / "events.jsonl", valid=True)]
     assert seen == valid and len(valid) == 16 - 3  # indices 2, 7 and 12 are invalid

@@ -51,10 +51,18 @@ def test_resume_with_another_seed_is_refused(tmp_path, short, run, resume):
 
 
 def test_results_do_not_depend_on_the_number_of_workers(tmp_path, short, run):
-    cfg = dict(short, rollouts=10, trials=2, init={"type": "random", "rollouts": 6},
-               evaluation={"every": 10, "contexts": 4},
-               variants={"ours": {}, "lambda": {"active": {"criterion": "laplace-kl", "threshold": 0.3}},
-                         "no_orm": {"use_outcome_model": False}})
+    cfg = dict(
+        short,
+        rollouts=10,
+        trials=2,
+        init={"type": "random", "rollouts": 6},
+        evaluation={"every": 10, "contexts": 4},
+        variants={
+            "ours": {},
+            "lambda": {"active": {"criterion": "laplace-kl", "threshold": 0.3}},
+            "no_orm": {"use_outcome_model": False},
+        },
+    )
     one = run(cfg, tmp_path / "one", workers=1)
     two = run(cfg, tmp_path / "two", workers=2)
     assert one == two

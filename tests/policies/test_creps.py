@@ -26,8 +26,13 @@ _CONFIG = CREPSConfig()
 
 def _reps(mean, cov, features, **settings) -> ContextualREPS:
     """A ContextualREPS with the lower-policy config's settings (the numerics layer has no defaults for them)."""
-    base = dict(epsilon=_CONFIG.epsilon, cecer_alpha=_CONFIG.cecer_alpha, ridge=_CONFIG.ridge,
-                mean_prior=_CONFIG.mean_prior, free_bias=_CONFIG.free_bias)
+    base = dict(
+        epsilon=_CONFIG.epsilon,
+        cecer_alpha=_CONFIG.cecer_alpha,
+        ridge=_CONFIG.ridge,
+        mean_prior=_CONFIG.mean_prior,
+        free_bias=_CONFIG.free_bias,
+    )
     return ContextualREPS(mean, cov, features, **{**base, **settings})
 
 
@@ -78,14 +83,16 @@ def test_rbf_features_closed_form_and_bias():
 def test_rbf_from_contexts_subset_scale_and_round_trip():
     rng = np.random.default_rng(3)
     S = np.column_stack([rng.uniform(0, 10, 30), np.full(30, 4.0)])
-    f = RBFContextFeatures.from_contexts(S, n_centres=8, bandwidth=0.7, rng=np.random.default_rng(1),
-                                         variance=1.0, bias=True)
+    f = RBFContextFeatures.from_contexts(
+        S, n_centres=8, bandwidth=0.7, rng=np.random.default_rng(1), variance=1.0, bias=True
+    )
     rows = {tuple(r) for r in S}
     assert all(tuple(c) in rows for c in f.centres)
     assert len({tuple(c) for c in f.centres}) == 8  # without replacement
     np.testing.assert_allclose(f.scale, [S[:, 0].std(), 1.0])
-    f_again = RBFContextFeatures.from_contexts(S, n_centres=8, bandwidth=0.7, rng=np.random.default_rng(1),
-                                               variance=1.0, bias=True)
+    f_again = RBFContextFeatures.from_contexts(
+        S, n_centres=8, bandwidth=0.7, rng=np.random.default_rng(1), variance=1.0, bias=True
+    )
     np.testing.assert_array_equal(f.centres, f_again.centres)
     small = RBFContextFeatures.from_contexts(S[:3], n_centres=5, bandwidth=0.7, rng=rng, variance=1.0, bias=True)
     assert small.n_centres == 5  # with replacement only because 3 < 5
@@ -267,9 +274,7 @@ def test_to_dict_round_trip():
     np.testing.assert_array_equal(clone.cov, policy.cov)
     np.testing.assert_array_equal(clone.param_bounds, policy.param_bounds)
     assert clone.value_features is clone.features
-    np.testing.assert_array_equal(
-        clone.sample(S, np.random.default_rng(0)), policy.sample(S, np.random.default_rng(0))
-    )
+    np.testing.assert_array_equal(clone.sample(S, np.random.default_rng(0)), policy.sample(S, np.random.default_rng(0)))
 
 
 @pytest.mark.parametrize("which", ["S", "W", "R"])
@@ -348,10 +353,12 @@ def test_regularised_fit_matches_the_normal_equations():
     dn = d / d.sum()
     np.testing.assert_allclose(Sigma, (resid * dn[:, None]).T @ resid / (1 - np.sum(dn**2)), rtol=1e-10)
     # no prior weight: the prior weights are ignored; a huge one returns them
-    np.testing.assert_array_equal(weighted_linear_gaussian_fit(Phi, W, d, ridge, w_prior)[0],
-                                  weighted_linear_gaussian_fit(Phi, W, d, ridge)[0])
-    np.testing.assert_allclose(weighted_linear_gaussian_fit(Phi, W, d, 0.0, w_prior, prior_weight=1e12)[0],
-                               w_prior, atol=1e-9)
+    np.testing.assert_array_equal(
+        weighted_linear_gaussian_fit(Phi, W, d, ridge, w_prior)[0], weighted_linear_gaussian_fit(Phi, W, d, ridge)[0]
+    )
+    np.testing.assert_allclose(
+        weighted_linear_gaussian_fit(Phi, W, d, 0.0, w_prior, prior_weight=1e12)[0], w_prior, atol=1e-9
+    )
     with pytest.raises(InvalidData):
         weighted_linear_gaussian_fit(Phi, W, d, 0.0, None, prior_weight=1.0)
     with pytest.raises(InvalidData):

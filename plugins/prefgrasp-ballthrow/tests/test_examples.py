@@ -10,8 +10,14 @@ from prefgrasp_core.config import load_config
 from prefgrasp_core.experiment import expand_variants, run_experiment
 
 EXAMPLES = Path(__file__).resolve().parents[3] / "examples"
-SHORTEN = ["rollouts=20", "trials=1", "init.rollouts=8", "evaluation.every=10", "evaluation.contexts=5",
-           "schedule.model_update_every=10"]
+SHORTEN = [
+    "rollouts=20",
+    "trials=1",
+    "init.rollouts=8",
+    "evaluation.every=10",
+    "evaluation.contexts=5",
+    "schedule.model_update_every=10",
+]
 
 
 @pytest.mark.parametrize("name", ["ball_throw.toml", "ball_throw_baselines.toml", "ball_throw_active.toml"])
@@ -37,8 +43,17 @@ def test_run_only_named_variants(tmp_path, prefgrasp_use_registry):
     from prefgrasp_core.errors import ConfigError
 
     prefgrasp_use_registry(ballthrow_plugin)
-    args = ["run", str(EXAMPLES / "ball_throw_baselines.toml"), "--out", str(tmp_path / "r"), "--quiet",
-            "--variant", "k1", "--variant", "ours"] + [a for s in SHORTEN for a in ("--set", s)]
+    args = [
+        "run",
+        str(EXAMPLES / "ball_throw_baselines.toml"),
+        "--out",
+        str(tmp_path / "r"),
+        "--quiet",
+        "--variant",
+        "k1",
+        "--variant",
+        "ours",
+    ] + [a for s in SHORTEN for a in ("--set", s)]
     assert main(args) == 0
     summary = json.loads((tmp_path / "r" / "summary.json").read_text())
     assert list(summary["variants"]) == ["k1", "ours"]

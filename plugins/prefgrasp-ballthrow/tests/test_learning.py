@@ -12,7 +12,9 @@ import prefgrasp_ballthrow.plugin as ballthrow_plugin
 from prefgrasp_core.experiment import run_experiment
 
 SHORT = {
-    "name": "bt-test", "seed": 3, "rollouts": 100,
+    "name": "bt-test",
+    "seed": 3,
+    "rollouts": 100,
     "task": {"type": "ballthrow"},
     "init": {"type": "random", "rollouts": 25},
     "schedule": {"policy_update_every": 5, "model_update_every": 50},

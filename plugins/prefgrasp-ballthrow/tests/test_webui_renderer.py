@@ -40,8 +40,9 @@ def test_arm_points_end_in_forward_kinematics_with_the_link_lengths():
         assert pts.shape == (5, 4, 2)
         np.testing.assert_allclose(pts[:, 0], np.broadcast_to(physics.BASES[option], (5, 2)))
         np.testing.assert_allclose(pts[:, -1], physics.forward_kinematics(option, q), atol=1e-12)
-        np.testing.assert_allclose(np.linalg.norm(np.diff(pts, axis=1), axis=2),
-                                   np.broadcast_to(physics.LINK_LENGTHS, (5, 3)), atol=1e-12)
+        np.testing.assert_allclose(
+            np.linalg.norm(np.diff(pts, axis=1), axis=2), np.broadcast_to(physics.LINK_LENGTHS, (5, 3)), atol=1e-12
+        )
 
 
 def test_windup_ends_in_the_release_state(task):
@@ -78,8 +79,9 @@ def test_flight_is_the_tasks_recorded_path(task):
 
 def test_a_replayed_rollout_without_frames_draws_the_same(task):
     r = rollout(task, seed=3)
-    replayed = Rollout(index=r.index, option=r.option, context=r.context, local=r.local, omega=r.omega.copy(),
-                       outcome=r.outcome.copy())
+    replayed = Rollout(
+        index=r.index, option=r.option, context=r.context, local=r.local, omega=r.omega.copy(), outcome=r.outcome.copy()
+    )
     renderer = BallThrowRenderer()
     assert replayed.frames is None
     assert plain(renderer.rollout(task, replayed)) == plain(renderer.rollout(task, r))
@@ -91,7 +93,7 @@ def test_scene_frames_and_drawer(task):
     json.dumps(payload, allow_nan=False)
     ground = np.asarray(payload["scene"]["ground"])
     np.testing.assert_allclose(ground[:, 1], physics.landscape(ground[:, 0]), atol=1e-12)
-    assert renderer.drawer == "ballthrow" and "registerDrawer(\"ballthrow\"" in renderer.drawer_source()
+    assert renderer.drawer == "ballthrow" and 'registerDrawer("ballthrow"' in renderer.drawer_source()
     assert renderer.describe(task, rollout(task, seed=5))[0].startswith("left arm")
 
 

@@ -32,8 +32,14 @@ from prefgrasp_grasping.task import NOMINAL_APERTURE, GraspingConfig, GraspingTa
 PINCH, POWER, WRAP = range(3)
 POS, YAW = (0.1, -0.05, 0.0), 0.6
 #: each known object, its own grasp type and the width across which that type grasps it (m)
-KNOWN = {"small_box": (PINCH, 0.035), "small_cylinder": (PINCH, 0.036), "bottle": (POWER, 0.066),
-         "can": (POWER, 0.066), "rod": (WRAP, 0.032), "bar": (WRAP, 0.030)}
+KNOWN = {
+    "small_box": (PINCH, 0.035),
+    "small_cylinder": (PINCH, 0.036),
+    "bottle": (POWER, 0.066),
+    "can": (POWER, 0.066),
+    "rod": (WRAP, 0.032),
+    "bar": (WRAP, 0.030),
+}
 
 _TASKS = {}
 
@@ -159,8 +165,10 @@ def test_cylinder_pairs_run_across_the_diameter(gen, task):
 def test_best_candidate_spans_the_dimension_the_type_grasps(gen, task, name):
     option, width = KNOWN[name]
     best = _generate(gen, task, name, option)[0]
-    print(f"{name} ({GRASP_TYPES[option]}): best width {best.info['width'] * 1000:.1f} mm, d = "
-          f"{best.matching_error:.3f}, terms {best.info['terms']}")
+    print(
+        f"{name} ({GRASP_TYPES[option]}): best width {best.info['width'] * 1000:.1f} mm, d = "
+        f"{best.matching_error:.3f}, terms {best.info['terms']}"
+    )
     assert abs(best.info["width"] - width) < 0.002
     assert best.matching_error < 0.25
 
@@ -192,8 +200,9 @@ def test_thumb_index_convention_matches_the_scripted_grasps(task):
     for option, gtype in enumerate(GRASP_TYPES):
         axes = LABEL_AXES[DEFAULT_GRASP_TYPES[gtype].approach]
         S = [local.s for _, local, _ in task.demonstrations(option)]
-        S += [c.s for c in task.candidates(task.context_for(task.library.get("can")), option, 5,
-                                            np.random.default_rng(0))]
+        S += [
+            c.s for c in task.candidates(task.context_for(task.library.get("can")), option, 5, np.random.default_rng(0))
+        ]
         S = np.array(S)
         assert thumb_first(S[:, 0:3], S[:, 6:9], axes).all()
         assert not thumb_first(S[:, 6:9], S[:, 0:3], axes).any()
@@ -247,12 +256,14 @@ def test_friction_cone_separates_a_cylinder_from_a_tapered_one(task):
         worst = max(c.info["cone_angles_deg"])
         assert opposition / 2 - 1e-9 <= worst <= 30 + 1e-9
         assert c.info["terms"]["antipodal"] == pytest.approx(worst / 30)
-    can = AntipodalCandidates(mu30).generate(task, task.context_for(task.library.get("can")), POWER, 5,
-                                             np.random.default_rng(0))
+    can = AntipodalCandidates(mu30).generate(
+        task, task.context_for(task.library.get("can")), POWER, 5, np.random.default_rng(0)
+    )
     assert max(c.info["terms"]["antipodal"] for c in can) < min(c.info["terms"]["antipodal"] for c in cands)
     with pytest.raises(InvalidData, match="(?s)'t_cone'.*'power'.*friction cones"):
         AntipodalCandidates({"friction": float(np.tan(np.radians(15)))}).generate(
-            cone, cone.context(), POWER, 5, np.random.default_rng(0))
+            cone, cone.context(), POWER, 5, np.random.default_rng(0)
+        )
 
 
 def test_unknown_options_and_bad_contexts_refused(gen, task):
@@ -275,11 +286,18 @@ def test_unknown_options_and_bad_contexts_refused(gen, task):
 
 
 def test_config_is_strict():
-    for bad in ({"n_sampels": 10}, {"n_samples": 0}, {"friction": 0.0}, {"width_weight": -0.1},
-                {"density": float("nan")}, {"min_width_ratio": 1.0, "max_width_ratio": 0.9},
-                {"grasp_types": {"pinch": {"approach": "top", "nominal_aperture": 0.03, "height_band": (0.6, 0.5)}}},
-                {"grasp_types": {"pinch": {"approach": "below", "nominal_aperture": 0.03, "height_band": (0, 1)}}},
-                {"line_radius": -0.001}, {"table_clearance": -0.01}):
+    for bad in (
+        {"n_sampels": 10},
+        {"n_samples": 0},
+        {"friction": 0.0},
+        {"width_weight": -0.1},
+        {"density": float("nan")},
+        {"min_width_ratio": 1.0, "max_width_ratio": 0.9},
+        {"grasp_types": {"pinch": {"approach": "top", "nominal_aperture": 0.03, "height_band": (0.6, 0.5)}}},
+        {"grasp_types": {"pinch": {"approach": "below", "nominal_aperture": 0.03, "height_band": (0, 1)}}},
+        {"line_radius": -0.001},
+        {"table_clearance": -0.01},
+    ):
         with pytest.raises(ValidationError):
             AntipodalConfig(**bad)
 
@@ -293,8 +311,10 @@ def test_plugin_registers_antipodal():
 
 
 def test_plugin_module_imports_nothing_heavy():
-    code = ("import sys, prefgrasp_candidates_antipodal.plugin; "
-            "print([m for m in ('prefgrasp_candidates_antipodal.generator', 'scipy.spatial', 'trimesh') "
-            "if m in sys.modules])")
+    code = (
+        "import sys, prefgrasp_candidates_antipodal.plugin; "
+        "print([m for m in ('prefgrasp_candidates_antipodal.generator', 'scipy.spatial', 'trimesh') "
+        "if m in sys.modules])"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"

@@ -17,8 +17,13 @@ SCRIPT = Path(__file__).resolve().parents[3] / "benchmarks" / "bench_candidates.
 def output():
     if not SCRIPT.exists():
         pytest.skip("the benchmarks folder is not part of this checkout")
-    res = subprocess.run([sys.executable, str(SCRIPT), "--quick", "--seed", "1"], capture_output=True, text=True,
-                         timeout=600, cwd=SCRIPT.parents[1])
+    res = subprocess.run(
+        [sys.executable, str(SCRIPT), "--quick", "--seed", "1"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=SCRIPT.parents[1],
+    )
     assert res.returncode == 0, res.stderr[-3000:]
     return res.stdout
 

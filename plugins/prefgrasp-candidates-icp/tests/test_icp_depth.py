@@ -34,8 +34,11 @@ def test_depth_needs_the_mujoco_plugin(monkeypatch):
     monkeypatch.setenv("PREFGRASP_DISABLE_PLUGINS", "mujoco")
     plugins.reset()
     try:
-        with pytest.raises(PluginNotInstalled, match=r"candidates\.cloud\.camera\.type: depth_camera 'mujoco' is "
-                                                      r"provided by prefgrasp-sim-mujoco.*pip install"):
+        with pytest.raises(
+            PluginNotInstalled,
+            match=r"candidates\.cloud\.camera\.type: depth_camera 'mujoco' is "
+            r"provided by prefgrasp-sim-mujoco.*pip install",
+        ):
             raw = {"task": {"type": "ballthrow"}, "candidates": {"type": "icp", "cloud": "depth"}}
             resolve_components(parse_config(raw), plugins.get_registry())
         with pytest.raises(ValidationError, match="depth_camera 'mujoco' is provided by prefgrasp-sim-mujoco"):
@@ -51,21 +54,26 @@ def test_depth_camera_config_is_checked(prefgrasp_plugin_registry):
     import prefgrasp_sim_mujoco.plugin as mujoco_plugin
     from prefgrasp_core.config import parse_config, resolve_components
 
-    with pytest.raises(ValidationError, match='depth_camera now belongs to a nested table: write cloud = '):
+    with pytest.raises(ValidationError, match="depth_camera now belongs to a nested table: write cloud = "):
         ICPConfig(depth_camera={"views": 2})  # the camera is the depth cloud's: cloud = {type = "depth", camera = ...}
     with pytest.raises(ValidationError, match="camera"):
         ICPConfig(cloud={"type": "surface", "camera": "mujoco"})
     reg = prefgrasp_plugin_registry(ballthrow_plugin, icp_plugin, mujoco_plugin)
-    raw = {"task": {"type": "ballthrow"}, "candidates": {"type": "icp", "cloud": {
-        "type": "depth", "camera": {"type": "mujoco", "viewz": 2, "width": 8}}}}
+    raw = {
+        "task": {"type": "ballthrow"},
+        "candidates": {"type": "icp", "cloud": {"type": "depth", "camera": {"type": "mujoco", "viewz": 2, "width": 8}}},
+    }
     with pytest.raises(ConfigError) as exc:
         resolve_components(parse_config(raw), reg)
     message = str(exc.value)
     assert message.startswith("candidates (type 'icp', from ")
     assert "candidates.cloud.camera.viewz: Extra inputs are not permitted (depth_camera 'mujoco', from " in message
     assert "candidates.cloud.camera.width: Input should be greater than or equal to 16" in message
-    with pytest.raises(PluginNotFound, match=r"candidates\.cloud\.camera\.type: no depth_camera named 'mujoko'.*"
-                                             r"Did you mean 'mujoco'"):
+    with pytest.raises(
+        PluginNotFound,
+        match=r"candidates\.cloud\.camera\.type: no depth_camera named 'mujoko'.*"
+        r"Did you mean 'mujoco'",
+    ):
         raw["candidates"]["cloud"]["camera"] = "mujoko"
         resolve_components(parse_config(raw), reg)
     config = ICPConfig(cloud="depth")  # shorthand: the default camera with its defaults
@@ -113,8 +121,10 @@ def test_depth_candidates_match_like_surface_ones(task, power_db):
         found[cloud] = gen.generate(task, ctx, POWER, 1, np.random.default_rng(0))[0]
     surface, depth = found["surface"], found["depth"]
     width = np.linalg.norm(depth.s[0:3] - depth.s[6:9])
-    print(f"can: best d {surface.matching_error * 1000:.3f} mm (surface cloud), {depth.matching_error * 1000:.3f} mm "
-          f"(depth camera, 2 views), overlap {depth.info['overlap']:.2f}, width {width * 1000:.1f} mm")
+    print(
+        f"can: best d {surface.matching_error * 1000:.3f} mm (surface cloud), {depth.matching_error * 1000:.3f} mm "
+        f"(depth camera, 2 views), overlap {depth.info['overlap']:.2f}, width {width * 1000:.1f} mm"
+    )
     assert depth.matching_error < max(1.5 * surface.matching_error, 0.5 / np.sqrt(power_db.density))
     assert abs(width - 0.066) < 0.004 and depth.s[3:6] @ depth.s[9:12] < -0.9
     points, _ = depth_cloud(can, CAMERA)  # the cloud the patches came from: the contacts are its points

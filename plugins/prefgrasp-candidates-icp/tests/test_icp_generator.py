@@ -73,11 +73,14 @@ def test_matching_the_demonstration_object_recovers_the_template(task, power_db)
     """On the can itself the best match is near perfect and thumb/index sit on opposite sides (width = diameter)."""
     can = task.library.get("can")
     cands = ICPCandidates(ICPConfig(n_patches=6), databases={"power": power_db}).generate(
-        task, task.context_for(can), POWER, 1, np.random.default_rng(2))
+        task, task.context_for(can), POWER, 1, np.random.default_rng(2)
+    )
     best = cands[0]
     width = np.linalg.norm(best.s[0:3] - best.s[6:9])
-    print(f"can: best d = {best.matching_error * 1000:.3f} mm, overlap {best.info['overlap']:.2f}, "
-          f"thumb-index width {width * 1000:.1f} mm (diameter 66 mm)")
+    print(
+        f"can: best d = {best.matching_error * 1000:.3f} mm, overlap {best.info['overlap']:.2f}, "
+        f"thumb-index width {width * 1000:.1f} mm (diameter 66 mm)"
+    )
     # the can is symmetric: the template may slide around and along it, onto other samples of the same cloud, so d
     # is at the level of the mean nearest-neighbour distance of a uniform sample, 0.5 / sqrt(density)
     assert best.matching_error < 0.5 / np.sqrt(power_db.density) and best.info["overlap"] > 0.9
@@ -133,8 +136,11 @@ def test_config_is_strict():
         ICPConfig(engine={"type": "kiss-icp", "voxel_sise": 0.002})
     with pytest.raises(ValidationError):
         ICPConfig(engine={"type": "kiss-icp", "voxel_size": float("nan")})
-    with pytest.raises(ValidationError, match=r'voxel_size now belongs to a nested table: write engine = '
-                                              r'\{type = "kiss-icp", voxel_size = ...\}'):
+    with pytest.raises(
+        ValidationError,
+        match=r"voxel_size now belongs to a nested table: write engine = "
+        r'\{type = "kiss-icp", voxel_size = ...\}',
+    ):
         ICPConfig(voxel_size=0.002)  # a kiss-icp setting: it lives in engine = {type = "kiss-icp", ...}
     with pytest.raises(ValidationError):
         ICPConfig(n_patches=0)

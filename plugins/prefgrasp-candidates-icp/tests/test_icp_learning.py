@@ -22,9 +22,11 @@ def test_successes_become_templates_once_per_batch(task, power_db):
     gen.observe(task, rollout(task, jar, side_grasp(jar, 0.05), index=5))
     lib = gen._library(task, "power")
     assert len(gen.templates(task, "power")) == 3 and lib.pending == 1 and lib.version == 0
-    for ignored in (rollout(task, jar, side_grasp(jar, 0.06), success=False),
-                    rollout(task, jar, side_grasp(jar, 0.06), valid=False),
-                    rollout(task, jar, side_grasp(jar, 0.06), phase="eval")):
+    for ignored in (
+        rollout(task, jar, side_grasp(jar, 0.06), success=False),
+        rollout(task, jar, side_grasp(jar, 0.06), valid=False),
+        rollout(task, jar, side_grasp(jar, 0.06), phase="eval"),
+    ):
         gen.observe(task, ignored)
     assert lib.pending == 1
     gen.observe(task, rollout(task, jar, side_grasp(jar, 0.09, 1.0), index=7))
@@ -44,8 +46,10 @@ def test_learning_a_new_object_improves_its_matching(task, power_db):
     before = gen.generate(task, ctx, POWER, 1, np.random.default_rng(3))[0]
     gen.observe(task, rollout(task, box, side_grasp(box, 0.01), index=40))
     after = gen.generate(task, ctx, POWER, 1, np.random.default_rng(3))[0]
-    print(f"matchbox: best d {before.matching_error * 1000:.3f} mm before, {after.matching_error * 1000:.3f} mm "
-          f"after learning a grasp of it (template {after.info['template']})")
+    print(
+        f"matchbox: best d {before.matching_error * 1000:.3f} mm before, {after.matching_error * 1000:.3f} mm "
+        f"after learning a grasp of it (template {after.info['template']})"
+    )
     assert after.info["template_object"] == "matchbox" and after.info["template_rollout"] == 40
     assert after.matching_error < 0.5 * before.matching_error
     assert after.matching_error < 0.5 / np.sqrt(power_db.density)
@@ -98,8 +102,11 @@ def test_observing_seeds_the_databases_once(task, power_db, monkeypatch):
 
 def test_same_observed_sequence_same_templates_and_candidates(task, power_db):
     jar, box = task.library.get("jar"), task.library.get("matchbox")
-    sequence = [rollout(task, jar, side_grasp(jar, 0.04), index=1), rollout(task, box, side_grasp(box, 0.01), index=2),
-                rollout(task, jar, side_grasp(jar, 0.08, 0.5), index=3)]
+    sequence = [
+        rollout(task, jar, side_grasp(jar, 0.04), index=1),
+        rollout(task, box, side_grasp(box, 0.01), index=2),
+        rollout(task, jar, side_grasp(jar, 0.08, 0.5), index=3),
+    ]
     gens = [_gen(power_db, template_update_every=2, n_patches=2) for _ in range(2)]
     for g in gens:
         for r in sequence:

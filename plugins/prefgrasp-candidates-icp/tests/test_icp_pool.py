@@ -91,8 +91,9 @@ def test_refresh_drops_only_its_types_pools(task, power_db):
     small = task.library.get("small_box")
     pinch_db = ContactDatabase("pinch")
     pinch_db.add(small, side_grasp(small, 0.02))
-    gen = ICPCandidates({"pool_size": 3, "n_patches": 1, "template_update_every": 1},
-                        databases={"power": power_db, "pinch": pinch_db})
+    gen = ICPCandidates(
+        {"pool_size": 3, "n_patches": 1, "template_update_every": 1}, databases={"power": power_db, "pinch": pinch_db}
+    )
     ctx = task.context_for(small)
     gen.generate(task, ctx, PINCH, 1, np.random.default_rng(0))
     gen.generate(task, ctx, POWER, 1, np.random.default_rng(0))

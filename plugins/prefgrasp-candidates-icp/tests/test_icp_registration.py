@@ -23,8 +23,10 @@ def test_recovers_known_transform_clean(axis, degrees, shift_mm):
     source, truth = _moved(target, _rotation(axis, degrees), np.array([shift_mm, -shift_mm / 2, shift_mm / 3]) / 1000)
     m = Registrar(0.002).register(source, target)
     rot, trans = _pose_errors(m.pose, truth)
-    print(f"clean {degrees} deg / {shift_mm} mm: rotation error {rot:.4f} deg, translation error {trans:.4f} mm, "
-          f"d = {m.error:.2e} m")
+    print(
+        f"clean {degrees} deg / {shift_mm} mm: rotation error {rot:.4f} deg, translation error {trans:.4f} mm, "
+        f"d = {m.error:.2e} m"
+    )
     assert rot < 0.05 and trans < 0.05
     assert m.overlap == 1.0 and m.error < 1e-4
 
@@ -40,8 +42,10 @@ def test_recovers_known_transform_noisy_resampled():
     source, truth = _moved(region, _rotation((0.2, 1, 0.1), 15), np.array([0.008, 0.003, -0.004]))
     m = Registrar(0.002).register(source, target)
     rot, trans = _pose_errors(m.pose, truth)
-    print(f"noisy: rotation error {rot:.3f} deg, translation error {trans:.3f} mm, d = {m.error * 1000:.3f} mm, "
-          f"overlap {m.overlap:.2f}")
+    print(
+        f"noisy: rotation error {rot:.3f} deg, translation error {trans:.3f} mm, d = {m.error * 1000:.3f} mm, "
+        f"overlap {m.overlap:.2f}"
+    )
     assert rot < 2.0 and trans < 1.0
     assert m.overlap > 0.9
 
@@ -68,8 +72,10 @@ def test_error_ranks_true_match_below_wrong_one():
     wrong_src = _patch(BOX, 6000, 5, corner, 0.02)  # a box corner: three planes
     reg = Registrar(0.002)
     good, bad = reg.register(true_src, target), reg.register(wrong_src, target)
-    print(f"true match d = {good.error * 1000:.3f} mm (overlap {good.overlap:.2f}); "
-          f"wrong template d = {bad.error * 1000:.3f} mm (overlap {bad.overlap:.2f})")
+    print(
+        f"true match d = {good.error * 1000:.3f} mm (overlap {good.overlap:.2f}); "
+        f"wrong template d = {bad.error * 1000:.3f} mm (overlap {bad.overlap:.2f})"
+    )
     assert good.error < 0.5 * bad.error
 
 
@@ -85,12 +91,17 @@ def _collinear():
     return np.column_stack([np.linspace(0, 0.05, 30), np.zeros(30), np.zeros(30)])
 
 
-@pytest.mark.parametrize("cloud, what", [
-    (np.zeros((0, 3)), "points"), (np.random.default_rng(0).normal(size=(5, 3)) * 0.01, "points"),
-    (_collinear(), "degenerate"), (np.full((30, 3), 0.01), "degenerate"),
-    (np.where(np.arange(90).reshape(30, 3) == 7, np.nan, np.random.default_rng(1).normal(size=(30, 3))), "NaN"),
-    (np.ones((30, 2)), "shape"),
-])
+@pytest.mark.parametrize(
+    "cloud, what",
+    [
+        (np.zeros((0, 3)), "points"),
+        (np.random.default_rng(0).normal(size=(5, 3)) * 0.01, "points"),
+        (_collinear(), "degenerate"),
+        (np.full((30, 3), 0.01), "degenerate"),
+        (np.where(np.arange(90).reshape(30, 3) == 7, np.nan, np.random.default_rng(1).normal(size=(30, 3))), "NaN"),
+        (np.ones((30, 2)), "shape"),
+    ],
+)
 def test_degenerate_clouds_refused_as_source_and_target(cloud, what):
     good = _patch(CAN, 6000, 0, CENTRE)
     reg = Registrar(0.002)

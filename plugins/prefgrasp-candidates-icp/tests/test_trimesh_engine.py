@@ -32,8 +32,10 @@ def test_recovers_known_transform_clean(can_patch, axis, degrees, shift_mm):
     source, truth = _moved(can_patch, _rotation(axis, degrees), np.array([shift_mm, -shift_mm / 2, shift_mm / 3]) / 1e3)
     m = TrimeshRegistrar().register(source, can_patch)
     rot, trans = _pose_errors(m.pose, truth)
-    print(f"clean {degrees} deg / {shift_mm} mm: rotation error {rot:.2e} deg, translation error {trans:.2e} mm, "
-          f"d = {m.error:.1e} m")
+    print(
+        f"clean {degrees} deg / {shift_mm} mm: rotation error {rot:.2e} deg, translation error {trans:.2e} mm, "
+        f"d = {m.error:.1e} m"
+    )
     assert rot < 1e-3 and trans < 1e-3
     assert m.overlap == 1.0 and m.error < 1e-9
 
@@ -49,8 +51,10 @@ def test_recovers_known_transform_noisy_resampled():
     source, truth = _moved(region, _rotation((0.2, 1, 0.1), 15), np.array([0.008, 0.003, -0.004]))
     m = TrimeshRegistrar().register(source, target)
     rot, trans = _pose_errors(m.pose, truth)
-    print(f"noisy: rotation error {rot:.3f} deg, translation error {trans:.3f} mm, d = {m.error * 1000:.3f} mm, "
-          f"overlap {m.overlap:.2f}")
+    print(
+        f"noisy: rotation error {rot:.3f} deg, translation error {trans:.3f} mm, d = {m.error * 1000:.3f} mm, "
+        f"overlap {m.overlap:.2f}"
+    )
     assert rot < 2.0 and trans < 1.0
     assert m.overlap > 0.9
 
@@ -60,8 +64,10 @@ def test_error_ranks_true_match_below_wrong_one(can_patch):
     wrong_src = _patch(BOX, 6000, 5, np.array([0.0175, 0.0175, 0.04]), 0.02)  # a box corner: three planes
     reg = TrimeshRegistrar()
     good, bad = reg.register(true_src, can_patch), reg.register(wrong_src, can_patch)
-    print(f"true match d = {good.error * 1000:.3f} mm (overlap {good.overlap:.2f}); "
-          f"wrong template d = {bad.error * 1000:.3f} mm (overlap {bad.overlap:.2f})")
+    print(
+        f"true match d = {good.error * 1000:.3f} mm (overlap {good.overlap:.2f}); "
+        f"wrong template d = {bad.error * 1000:.3f} mm (overlap {bad.overlap:.2f})"
+    )
     assert good.error < 0.5 * bad.error
 
 
@@ -79,7 +85,7 @@ def test_uses_the_shared_starting_poses_and_matching_error(can_patch, monkeypatc
     monkeypatch.setattr(registration, "starting_poses", spy)  # the search over starts is shared by the engines
     reg = TrimeshRegistrar(0.003, n_yaw=3, principal=False)
     default = reg.register(source, can_patch)
-    (src, tgt, n_yaw, principal), = calls
+    ((src, tgt, n_yaw, principal),) = calls
     assert np.array_equal(src, source) and np.array_equal(tgt, can_patch) and (n_yaw, principal) == (3, False)
     starts = starting_poses(source, can_patch, 3, False)
     singles = [reg.register(source, can_patch, initial_poses=[T0]) for T0 in starts]
@@ -118,12 +124,17 @@ def _collinear():
     return np.column_stack([np.linspace(0, 0.05, 30), np.zeros(30), np.zeros(30)])
 
 
-@pytest.mark.parametrize("cloud, what", [
-    (np.zeros((0, 3)), "points"), (np.random.default_rng(0).normal(size=(5, 3)) * 0.01, "points"),
-    (_collinear(), "degenerate"), (np.full((30, 3), 0.01), "degenerate"),
-    (np.where(np.arange(90).reshape(30, 3) == 7, np.nan, np.random.default_rng(1).normal(size=(30, 3))), "NaN"),
-    (np.ones((30, 2)), "shape"),
-])
+@pytest.mark.parametrize(
+    "cloud, what",
+    [
+        (np.zeros((0, 3)), "points"),
+        (np.random.default_rng(0).normal(size=(5, 3)) * 0.01, "points"),
+        (_collinear(), "degenerate"),
+        (np.full((30, 3), 0.01), "degenerate"),
+        (np.where(np.arange(90).reshape(30, 3) == 7, np.nan, np.random.default_rng(1).normal(size=(30, 3))), "NaN"),
+        (np.ones((30, 2)), "shape"),
+    ],
+)
 def test_degenerate_clouds_refused_as_source_and_target(can_patch, cloud, what):
     reg = TrimeshRegistrar()
     with pytest.raises(InvalidData, match=what):
@@ -134,10 +145,15 @@ def test_degenerate_clouds_refused_as_source_and_target(can_patch, cloud, what):
         reg.target(cloud)
 
 
-@pytest.mark.parametrize("kwargs, what", [({"inlier_radius": 0.0}, "inlier radius"),
-                                          ({"inlier_radius": float("nan")}, "inlier radius"),
-                                          ({"max_iterations": 0}, "iteration"),
-                                          ({"convergence": -1.0}, "convergence")])
+@pytest.mark.parametrize(
+    "kwargs, what",
+    [
+        ({"inlier_radius": 0.0}, "inlier radius"),
+        ({"inlier_radius": float("nan")}, "inlier radius"),
+        ({"max_iterations": 0}, "iteration"),
+        ({"convergence": -1.0}, "convergence"),
+    ],
+)
 def test_bad_parameters_refused(kwargs, what):
     with pytest.raises(InvalidData, match=what):
         TrimeshRegistrar(**kwargs)

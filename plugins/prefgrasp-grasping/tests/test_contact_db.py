@@ -94,15 +94,21 @@ def test_contact_part_is_the_surface_near_the_finger_contacts(task, databases):
 
 def test_database_round_trips_through_json_and_npz(tmp_path, databases):
     paths = save_databases(tmp_path, databases)
-    assert sorted(p.name for p in paths) == sorted(f"contacts_{t}.{ext}" for t in GRASP_TYPES for ext in ("json",
-                                                                                                         "npz"))
+    assert sorted(p.name for p in paths) == sorted(
+        f"contacts_{t}.{ext}" for t in GRASP_TYPES for ext in ("json", "npz")
+    )
     with np.load(tmp_path / "contacts_power.npz", allow_pickle=False) as z:
         assert z["part_contact"].dtype == np.int64
     loaded = load_databases(tmp_path)
     for gtype, db in databases.items():
         back = loaded[gtype]
         assert (back.grasp_type, back.radius, back.density, back.seed, len(back)) == (
-            db.grasp_type, db.radius, db.density, db.seed, len(db))
+            db.grasp_type,
+            db.radius,
+            db.density,
+            db.seed,
+            len(db),
+        )
         for a, b in zip(db, back):
             assert (a.object, a.rollout, a.contacts.links) == (b.object, b.rollout, b.contacts.links)
             for field in ("part_points", "part_normals", "part_contact"):
@@ -155,8 +161,9 @@ def test_mismatched_rollouts_are_refused(task, demo_rollouts):
 def test_object_clouds_are_the_same_in_every_database(task):
     box = task.library.get("small_box")
     a, b = ContactDatabase("pinch").object_cloud(box), ContactDatabase("power").object_cloud(box)
-    assert np.array_equal(a[0], b[0]) and not np.array_equal(a[0], ContactDatabase("pinch", seed=1).object_cloud(
-        box)[0])
+    assert np.array_equal(a[0], b[0]) and not np.array_equal(
+        a[0], ContactDatabase("pinch", seed=1).object_cloud(box)[0]
+    )
 
 
 def test_seeding_from_the_task_runs_each_demonstration_once(task, demo_rollouts):

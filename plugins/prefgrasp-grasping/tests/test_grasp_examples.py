@@ -16,18 +16,29 @@ from prefgrasp_core.config import load_config
 from prefgrasp_core.experiment import expand_variants, run_experiment
 
 EXAMPLES = Path(__file__).resolve().parents[3] / "examples"
-SHORTEN = ["rollouts=4", "trials=1", "evaluation.every=2", "evaluation.contexts=3", "candidates_per_option=2",
-           "schedule.policy_update_every=3", "schedule.model_update_every=4", "upper_policy.samples=5"]
-SETUP = {"grasp_known.toml": ((12, 36, 250, 3), "(thesis: 0.58)", "demonstrations"),
-         "grasp_familiar.toml": ((12, 36, 500, 3), "(thesis: 0.53)", "demonstrations")}
+SHORTEN = [
+    "rollouts=4",
+    "trials=1",
+    "evaluation.every=2",
+    "evaluation.contexts=3",
+    "candidates_per_option=2",
+    "schedule.policy_update_every=3",
+    "schedule.model_update_every=4",
+    "upper_policy.samples=5",
+]
+SETUP = {
+    "grasp_known.toml": ((12, 36, 250, 3), "(thesis: 0.58)", "demonstrations"),
+    "grasp_familiar.toml": ((12, 36, 500, 3), "(thesis: 0.53)", "demonstrations"),
+}
 
 
 SLOW_VARIANTS = {"icp"}  # cold ICP pools cost a minute or two even for a shortened run: the slow CI step runs them
 
 
 def _smoke(name, tmp_path, registry, only):
-    registry(grasping_plugin, mujoco_plugin, pybullet_plugin, sapien_plugin, antipodal_plugin, icp_plugin,
-             additive_plugin)
+    registry(
+        grasping_plugin, mujoco_plugin, pybullet_plugin, sapien_plugin, antipodal_plugin, icp_plugin, additive_plugin
+    )
     path = EXAMPLES / name
     cfg, raw = load_config(path)
     schedule, reference, init = SETUP[name]

@@ -106,8 +106,7 @@ def test_candidates_touch_the_object_surface(task):
             for c in task.candidates(ctx, k, 4, rng):
                 thumb, index = c.s[0:3], c.s[6:9]
                 placed = task.placed(obj)
-                assert placed.penetration(np.stack([thumb, index]), np.full(2, 1e-4)) == pytest.approx(1e-4,
-                                                                                                      abs=1e-6)
+                assert placed.penetration(np.stack([thumb, index]), np.full(2, 1e-4)) == pytest.approx(1e-4, abs=1e-6)
                 assert np.dot(c.s[3:6], c.s[9:12]) < -0.5  # opposing normals
                 assert c.matching_error >= 0
 
@@ -144,12 +143,25 @@ def test_random_demonstration_objects_are_configured_objects_of_the_type_and_see
         assert len(set(objs)) == 2 and all(a.library.get(n).grasp_type == gtype and n in FAMILIAR for n in objs)
         assert objs == [o.name for o in b.demo_objects(gtype)]
         assert len(a.demonstrations(k)) == 12
-        seen |= {tuple(sorted(o.name for o in GraspingTask(GraspingConfig(
-            objects=FAMILIAR, demo_objects="random", demo_seed=seed), REGISTRY).demo_objects("power")))
-            for seed in range(6)}
+        seen |= {
+            tuple(
+                sorted(
+                    o.name
+                    for o in GraspingTask(
+                        GraspingConfig(objects=FAMILIAR, demo_objects="random", demo_seed=seed), REGISTRY
+                    ).demo_objects("power")
+                )
+            )
+            for seed in range(6)
+        }
     assert len(seen) > 1  # the seed changes the assignment
-    assert "mug" not in {o.name for s in range(6) for o in GraspingTask(GraspingConfig(
-        objects=FAMILIAR, demo_objects="random", demo_seed=s), REGISTRY).demo_objects("power")}  # handle in the way
+    assert "mug" not in {
+        o.name
+        for s in range(6)
+        for o in GraspingTask(
+            GraspingConfig(objects=FAMILIAR, demo_objects="random", demo_seed=s), REGISTRY
+        ).demo_objects("power")
+    }  # handle in the way
 
 
 def test_demonstration_objects_by_name_are_checked():
@@ -186,14 +198,18 @@ def test_a_known_backend_that_is_not_installed_gives_the_pip_command():
 
 
 def test_simulator_params_are_validated_by_the_backend_model():
-    with pytest.raises(ConfigError, match=r"task\.simulator\.timestep: Input should be greater than 0 \(simulator "
-                                          r"'mujoco', from "):
+    with pytest.raises(
+        ConfigError,
+        match=r"task\.simulator\.timestep: Input should be greater than 0 \(simulator "
+        r"'mujoco', from ",
+    ):
         GraspingTask({"simulator": {"type": "mujoco", "timestep": -1.0}}, REGISTRY)
 
 
 def test_familiar_objects_run(task):
-    t = make_task(objects=["mug", "book", "small_bowl", "pb_duck"] if "pb_duck" in task.library else
-                  ["mug", "book", "small_bowl"])
+    t = make_task(
+        objects=["mug", "book", "small_bowl", "pb_duck"] if "pb_duck" in task.library else ["mug", "book", "small_bowl"]
+    )
     rng = np.random.default_rng(0)
     for ctx in t.evaluation_contexts(len(t.objects), rng):
         k = GRASP_TYPES.index(t.library.get(ctx.key).grasp_type)

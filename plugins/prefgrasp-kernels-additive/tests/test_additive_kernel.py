@@ -18,8 +18,11 @@ class TestAdditiveSE(KernelChecks):
 
 class TestAdditiveSEOnActiveDims(KernelChecks):
     def make_kernel(self):
-        return kernel_from_spec({"type": "additive-se", "active_dims": [2, 0], "short_variance": 0.8}, 3,
-                                registry=isolated_registry([additive_plugin]))
+        return kernel_from_spec(
+            {"type": "additive-se", "active_dims": [2, 0], "short_variance": 0.8},
+            3,
+            registry=isolated_registry([additive_plugin]),
+        )
 
 
 def test_starts_with_distinct_lengthscales():

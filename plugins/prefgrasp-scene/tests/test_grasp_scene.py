@@ -119,8 +119,11 @@ def test_non_watertight_mesh_refused():
 
 
 def test_degenerate_mesh_refused():
-    flat = trimesh.Trimesh(vertices=[[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]],
-                           faces=[[0, 1, 2], [1, 3, 2], [2, 1, 0], [2, 3, 1]], process=False)
+    flat = trimesh.Trimesh(
+        vertices=[[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]],
+        faces=[[0, 1, 2], [1, 3, 2], [2, 1, 0], [2, 3, 1]],
+        process=False,
+    )
     with pytest.raises(InvalidData):
         validate_mesh(flat, "flat")
     with pytest.raises(InvalidData, match="empty"):
@@ -176,8 +179,11 @@ def test_quaternion_angle_closed_form():
 def test_local_context_layout_and_normalised_normals():
     s = make_local_context([1, 2, 3], [0, 0, 2], [4, 5, 6], [3, 0, 0])
     parts = split_local_context(s)
-    assert s.shape == (12,) and np.allclose(parts["thumb_normal"], [0, 0, 1]) and np.allclose(parts["index_pos"],
-                                                                                               [4, 5, 6])
+    assert (
+        s.shape == (12,)
+        and np.allclose(parts["thumb_normal"], [0, 0, 1])
+        and np.allclose(parts["index_pos"], [4, 5, 6])
+    )
     with pytest.raises(InvalidData):
         make_local_context([0, 0, 0], [0, 0, 0], [0, 0, 0], [1, 0, 0])
 
@@ -211,8 +217,9 @@ def test_setup_refuses_unknown_type_and_bad_pose():
 # -- outcome and reward (Eq. 4.6) -----------------------------------------------------------------------------------
 def _summary(rise=0.15, dx=0.0, yaw_grasp=0.0, yaw_lift=0.0, g_grasp=4, g_lift=4):
     qz = lambda a: quat_from_axis_angle([0, 0, 1], a)  # noqa: E731
-    return GraspSummary(np.zeros(3), qz(0.0), np.zeros(3), qz(yaw_grasp), np.array([dx, 0.0, rise]), qz(yaw_lift),
-                        g_grasp, g_lift, 0.15)
+    return GraspSummary(
+        np.zeros(3), qz(0.0), np.zeros(3), qz(yaw_grasp), np.array([dx, 0.0, rise]), qz(yaw_lift), g_grasp, g_lift, 0.15
+    )
 
 
 def test_outcome_features_closed_form():

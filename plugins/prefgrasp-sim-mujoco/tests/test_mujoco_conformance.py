@@ -1,6 +1,5 @@
 """The MuJoCo backend through the core's simulator and grasp-backend conformance checks."""
 
-
 from prefgrasp_scene.testing.grasp_checks import GraspSimulatorChecks
 from prefgrasp_sim_mujoco.backend import MujocoGraspSimulator
 

@@ -10,8 +10,9 @@ from prefgrasp_core.testing.camera_checks import DepthCameraChecks
 from prefgrasp_scene.objects import default_library
 from prefgrasp_sim_mujoco import depth as D
 
-needs_osmesa = pytest.mark.skipif(ctypes.util.find_library("OSMesa") is None,
-                                  reason="libOSMesa not installed (Debian: apt-get install libosmesa6)")
+needs_osmesa = pytest.mark.skipif(
+    ctypes.util.find_library("OSMesa") is None, reason="libOSMesa not installed (Debian: apt-get install libosmesa6)"
+)
 SMALL = dict(width=64, height=48, distance=0.3)
 
 
@@ -78,8 +79,10 @@ def test_cloud_is_the_visible_surface_with_outward_normals(lib):
     dots = np.einsum("ij,ij->i", normals, face_normal)
     side = points[:, 2] < can.height - 0.003
     r = can.extents[0] / 2
-    print(f"{len(points)} points; largest distance to the mesh {dist.max() * 1000:.3f} mm; normals: "
-          f"{np.mean(dots > 0.8):.3f} within 37 deg of the face normal, worst dot {dots.min():.2f}")
+    print(
+        f"{len(points)} points; largest distance to the mesh {dist.max() * 1000:.3f} mm; normals: "
+        f"{np.mean(dots > 0.8):.3f} within 37 deg of the face normal, worst dot {dots.min():.2f}"
+    )
     assert len(points) > 150 and dist.max() < 1e-3
     assert points[:, 2].min() > 0.003  # no table points
     assert points[:, 2].max() > can.height - 1e-3  # the top is seen (camera 30 deg above)

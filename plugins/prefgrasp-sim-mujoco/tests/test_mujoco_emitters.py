@@ -29,7 +29,7 @@ def test_object_rests_on_the_table(sim, library):
         for _ in range(250):
             mujoco.mj_step(model, data)
         adr = model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "object_free")]
-        assert np.linalg.norm(data.qpos[adr:adr + 3]) < 2e-3, name
+        assert np.linalg.norm(data.qpos[adr : adr + 3]) < 2e-3, name
 
 
 def test_forward_kinematics_matches_mujoco():

@@ -21,13 +21,16 @@ def test_the_scene_urdfs_pass(tmp_path, library):
     validate_urdf(_write(tmp_path, object_urdf(library.get("bottle"), str(tmp_path)), "bottle.urdf"))
 
 
-@pytest.mark.parametrize("edit,match", [
-    (lambda t: t.replace("</robot>", ""), "well-formed"),
-    (lambda t: t.replace('<mass value="', '<mass value="-'), "positive"),
-    (lambda t: t.replace('<mass value="', '<mass value="nan '), "not finite"),
-    (lambda t: t.replace('rpy="0 0 0"', 'rpy="0 zero 0"', 1), "not a number"),
-    (lambda t: t.replace('<parent link="palm"/>', '<parent link="wrist"/>', 1), "does not connect"),
-])
+@pytest.mark.parametrize(
+    "edit,match",
+    [
+        (lambda t: t.replace("</robot>", ""), "well-formed"),
+        (lambda t: t.replace('<mass value="', '<mass value="-'), "positive"),
+        (lambda t: t.replace('<mass value="', '<mass value="nan '), "not finite"),
+        (lambda t: t.replace('rpy="0 0 0"', 'rpy="0 zero 0"', 1), "not a number"),
+        (lambda t: t.replace('<parent link="palm"/>', '<parent link="wrist"/>', 1), "does not connect"),
+    ],
+)
 def test_broken_hand_urdf_named(tmp_path, edit, match):
     with pytest.raises(BackendError, match=match):
         validate_urdf(_write(tmp_path, edit(hand_urdf())))

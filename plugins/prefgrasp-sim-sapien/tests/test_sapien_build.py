@@ -27,13 +27,17 @@ def _static(scene, shapes, at=(0.0, 0.0, 0.0)):
     return body
 
 
-@pytest.mark.parametrize("shape", [
-    Shape("box", (0.01, 0.02, 0.03), pos=(0.1, 0.0, 0.0), quat=tuple(quat_from_axis_angle((1, 1, 0), 0.7))),
-    Shape("capsule", (0.01, 0.04), pos=(0.0, 0.02, 0.0)),
-    Shape("capsule", (0.01, 0.04), quat=tuple(quat_from_axis_angle((0, 1, 0), np.pi / 2))),
-    Shape("cylinder", (0.02, 0.05), pos=(0.0, 0.0, 0.05)),
-    Shape("sphere", (0.03,), pos=(0.01, 0.02, 0.03)),
-], ids=["box", "capsule_z", "capsule_x", "cylinder", "sphere"])
+@pytest.mark.parametrize(
+    "shape",
+    [
+        Shape("box", (0.01, 0.02, 0.03), pos=(0.1, 0.0, 0.0), quat=tuple(quat_from_axis_angle((1, 1, 0), 0.7))),
+        Shape("capsule", (0.01, 0.04), pos=(0.0, 0.02, 0.0)),
+        Shape("capsule", (0.01, 0.04), quat=tuple(quat_from_axis_angle((0, 1, 0), np.pi / 2))),
+        Shape("cylinder", (0.02, 0.05), pos=(0.0, 0.0, 0.05)),
+        Shape("sphere", (0.03,), pos=(0.01, 0.02, 0.03)),
+    ],
+    ids=["box", "capsule_z", "capsule_x", "cylinder", "sphere"],
+)
 def test_shapes_are_placed_like_the_scene_description(shape):
     """PhysX capsules and cylinders lie along x; the scene's along z: their bounds must still agree."""
     scene, _ = build.make_system(0.002, 9.81)
@@ -188,8 +192,11 @@ def test_torsional_friction_limit_is_mujocos_whatever_the_friction(friction):
         mat = physx.PhysxMaterial(friction, friction, 0.0)
         build.add_static(scene, Table(), -0.75, mat, CONTACT)
         ball = physx.PhysxRigidDynamicComponent()
-        ball.attach(build.physx_shape(Shape("sphere", (0.02,)), mat, build.object_contact_model(0.002, friction),
-                                      build.WORLD_GROUPS))
+        ball.attach(
+            build.physx_shape(
+                Shape("sphere", (0.02,)), mat, build.object_contact_model(0.002, friction), build.WORLD_GROUPS
+            )
+        )
         ball.mass, ball.inertia = 1.0, np.full(3, 1.6e-4, np.float32)
         entity = sapien.Entity()
         entity.add_component(ball)

@@ -73,8 +73,10 @@ def test_a_rollout_scene_holds_physics_components_only(library):
     entities = sc.scene.entities
     assert len(entities) == 2 + 1 + 16  # table, floor, object, 16 hand links
     for entity in entities:
-        assert entity.components and all(isinstance(c, physx.PhysxBaseComponent) for c in entity.components), \
-            (entity.name, [type(c).__name__ for c in entity.components])
+        assert entity.components and all(isinstance(c, physx.PhysxBaseComponent) for c in entity.components), (
+            entity.name,
+            [type(c).__name__ for c in entity.components],
+        )
     assert isinstance(sc.scene.physx_system, physx.PhysxCpuSystem)
     with pytest.raises(RuntimeError, match="no system"):
         sc.scene.get_system("render")

@@ -14,7 +14,9 @@ def pytest_configure(config):
 def small_config(rollouts: int = 2, **oracle) -> dict:
     """Ball throwing, 2 initial rollouts per option, a question after every rollout: 3 + rollouts questions."""
     return {
-        "name": "webui-test", "seed": 5, "rollouts": rollouts,
+        "name": "webui-test",
+        "seed": 5,
+        "rollouts": rollouts,
         "task": {"type": "ballthrow"},
         "init": {"type": "random", "rollouts": 2},
         "schedule": {"policy_update_every": 5, "model_update_every": 50},

@@ -34,8 +34,12 @@ def make_rollout(task, index, option, goal, seed):
 
 
 def make_query(task, qid):
-    return Query(id=qid, first=make_rollout(task, qid + 1, 0, 3.0 + qid, qid),
-                 second=make_rollout(task, qid, 1, 8.0, 100 + qid), info_gain=0.25)
+    return Query(
+        id=qid,
+        first=make_rollout(task, qid + 1, 0, 3.0 + qid, qid),
+        second=make_rollout(task, qid, 1, 8.0, 100 + qid),
+        info_gain=0.25,
+    )
 
 
 class Asker:
@@ -93,8 +97,9 @@ def test_page_and_api_refuse_a_missing_or_wrong_token(oracle, task):
 
 def test_token_in_header_is_accepted(oracle, task):
     asker, client = open_question(oracle, task, 0)
-    status, data = client.request("POST", "/api/answer", {"id": 0, "answer": "equal"},
-                                  headers={"X-PrefGrasp-Token": client.token})
+    status, data = client.request(
+        "POST", "/api/answer", {"id": 0, "answer": "equal"}, headers={"X-PrefGrasp-Token": client.token}
+    )
     assert status == 200 and data["status"] == "recorded"
     assert asker.result() == "equal"
 

@@ -13,8 +13,14 @@ from prefgrasp_webui.client import wait_for_url
 pytestmark = [pytest.mark.browser, pytest.mark.skipif(missing_reason() is not None, reason=str(missing_reason()))]
 
 # (how, what, the answer it must log): both buttons, arrow and number keys, equal and skip
-ACTIONS = [("click", "btn-left", "first"), ("click", "btn-right", "second"), ("key", "ArrowLeft", "first"),
-           ("key", "2", "second"), ("key", "e", "equal"), ("click", "btn-skip", "skip")]
+ACTIONS = [
+    ("click", "btn-left", "first"),
+    ("click", "btn-right", "second"),
+    ("key", "ArrowLeft", "first"),
+    ("key", "2", "second"),
+    ("key", "e", "equal"),
+    ("click", "btn-skip", "skip"),
+]
 
 
 def body(driver, name):

@@ -32,13 +32,15 @@ def test_lookup_by_task_name():
     assert type(renderer).__module__ == "prefgrasp_ballthrow.webui" and renderer.drawer == "ballthrow"
     assert registered_renderers()["ballthrow"][1] == "ballthrow"  # registered by the ball-throw plugin
     generic = get_renderer("no-such-task")
-    assert type(generic) is GenericRenderer and "registerDrawer(\"generic\"" in generic.drawer_source()
+    assert type(generic) is GenericRenderer and 'registerDrawer("generic"' in generic.drawer_source()
     with pytest.raises(PrefGraspError):
         check_drawer_name("../app")
 
 
-@pytest.mark.parametrize("switch, value", [("PREFGRASP_DISABLE_PLUGINS", "ballthrow"),
-                                           ("PREFGRASP_LOAD_PLUGINS", "webui"), ("PREFGRASP_LOAD_PLUGINS", "")])
+@pytest.mark.parametrize(
+    "switch, value",
+    [("PREFGRASP_DISABLE_PLUGINS", "ballthrow"), ("PREFGRASP_LOAD_PLUGINS", "webui"), ("PREFGRASP_LOAD_PLUGINS", "")],
+)
 def test_disabling_the_plugin_that_provides_a_renderer_removes_it(monkeypatch, switch, value):
     monkeypatch.setenv(switch, value)
     pm = PluginManager()
@@ -81,8 +83,14 @@ def test_generic_renderer_bars_and_optional_path():
         name, option_names, outcome_names = "toy", ("a", "b"), ("lift", "slip")
 
     ctx = GlobalContext(key="mug", features=np.zeros(1))
-    base = dict(index=0, option=1, context=ctx, local=LocalContext(s=np.zeros(1)), omega=np.zeros(2),
-                outcome=np.array([0.5, 2.0]))
+    base = dict(
+        index=0,
+        option=1,
+        context=ctx,
+        local=LocalContext(s=np.zeros(1)),
+        omega=np.zeros(2),
+        outcome=np.array([0.5, 2.0]),
+    )
     out = GenericRenderer().rollout(Toy(), Rollout(**base, frames=np.array([[0.0, 0.0], [1.0, 2.0], [2.0, 0.5]])))
     assert out["outcome"] == [0.5, 2.0] and out["outcome_names"] == ["lift", "slip"]
     assert out["path"] == [[0.0, 0.0], [1.0, 2.0], [2.0, 0.5]] and out["duration"] > 0
@@ -93,5 +101,8 @@ def test_generic_renderer_bars_and_optional_path():
 
 
 def test_to_json_frames_rounds_and_drops_non_finite():
-    assert to_json_frames({"a": np.array([1.23456789, np.nan]), "b": np.int64(3), "c": (np.float32(2.5),)}) == \
-        {"a": [1.2346, None], "b": 3, "c": [2.5]}
+    assert to_json_frames({"a": np.array([1.23456789, np.nan]), "b": np.int64(3), "c": (np.float32(2.5),)}) == {
+        "a": [1.2346, None],
+        "b": 3,
+        "c": [2.5],
+    }

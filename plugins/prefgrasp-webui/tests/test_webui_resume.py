@@ -19,12 +19,16 @@ def answer_run(run, run_dir):
 
 
 def qa(events):
-    return [(e["type"], e.get("query"), e.get("answer"), e.get("first"), e.get("second"))
-            for e in events if e["type"] in ("query", "answer")]
+    return [
+        (e["type"], e.get("query"), e.get("answer"), e.get("first"), e.get("second"))
+        for e in events
+        if e["type"] in ("query", "answer")
+    ]
 
 
-def test_scripted_person_answers_reach_the_event_log(tmp_path, webui_registry, live_oracles, make_config,
-                                                     in_background):
+def test_scripted_person_answers_reach_the_event_log(
+    tmp_path, webui_registry, live_oracles, make_config, in_background
+):
     out = tmp_path / "run"
     run = in_background(lambda: run_experiment(make_config(rollouts=2), out=out, progress=False))
     seen = answer_run(run, out)
@@ -39,7 +43,8 @@ def test_scripted_person_answers_reach_the_event_log(tmp_path, webui_registry, l
 
 
 def test_resume_asks_the_unanswered_question_again_and_logs_one_answer(
-        tmp_path, webui_registry, live_oracles, make_config, in_background):
+    tmp_path, webui_registry, live_oracles, make_config, in_background
+):
     cfg = make_config(rollouts=2)
     full = tmp_path / "full"
     run = in_background(lambda: run_experiment(cfg, out=full, progress=False))
@@ -54,8 +59,9 @@ def test_resume_asks_the_unanswered_question_again_and_logs_one_answer(
     shutil.copy(full / "config.toml", stopped / "config.toml")
     (stopped / "events.jsonl").write_text("".join(lines[:cut]))
     logged_q2 = [e for e in read_events(stopped / "events.jsonl") if e["type"] == "query"][-1]
-    assert logged_q2["query"] == 2 and not any(e["type"] == "answer" and e["query"] == 2
-                                               for e in read_events(stopped / "events.jsonl"))
+    assert logged_q2["query"] == 2 and not any(
+        e["type"] == "answer" and e["query"] == 2 for e in read_events(stopped / "events.jsonl")
+    )
 
     run = in_background(lambda: resume_experiment(stopped, progress=False))
     seen = answer_run(run, stopped)

@@ -22,16 +22,17 @@ Bounds = tuple[PositiveFloat, PositiveFloat]
 class SEKernelConfig(StrictModel):
     """Parameters of kernel ``se`` (natural units; bounds are stored in log space by the kernel)."""
 
-    lengthscale: PositiveFloat | list[PositiveFloat] = Field(1.0, description="input units; one per dimension "
-                                                                             "or one for all")
+    lengthscale: PositiveFloat | list[PositiveFloat] = Field(
+        1.0, description="input units; one per dimension or one for all"
+    )
     variance: PositiveFloat = Field(1.0, description="signal variance sigma_f^2")
-    active_dims: list[NonNegativeInt] | None = Field(None, description="input columns the kernel reads "
-                                                                       "(default: all)")
+    active_dims: list[NonNegativeInt] | None = Field(None, description="input columns the kernel reads (default: all)")
     lengthscale_bounds: Bounds | list[Bounds] = Field((1e-2, 1e2), description="(lo, hi), or one pair per dimension")
     variance_bounds: Bounds = (1e-2, 1e2)
     ard: bool = Field(True, description="one lengthscale per dimension (False: one shared lengthscale)")
-    input_dim: PositiveInt | None = Field(None, description="default: the model's input dimension (unless "
-                                                            "active_dims is set)")
+    input_dim: PositiveInt | None = Field(
+        None, description="default: the model's input dimension (unless active_dims is set)"
+    )
 
 
 _DEFAULTS = SEKernelConfig()
@@ -245,6 +246,12 @@ def se_kernel(input_dim: int, config: SEKernelConfig | None = None) -> SquaredEx
     """Registry factory of kernel ``se``: the configured SE on ``input_dim`` dimensions (or on ``active_dims``)."""
     c = config or _DEFAULTS
     dim = c.input_dim if c.input_dim is not None or c.active_dims is not None else input_dim
-    return SquaredExponential(lengthscale=c.lengthscale, variance=c.variance, active_dims=c.active_dims,
-                              lengthscale_bounds=c.lengthscale_bounds, variance_bounds=c.variance_bounds, ard=c.ard,
-                              input_dim=dim)
+    return SquaredExponential(
+        lengthscale=c.lengthscale,
+        variance=c.variance,
+        active_dims=c.active_dims,
+        lengthscale_bounds=c.lengthscale_bounds,
+        variance_bounds=c.variance_bounds,
+        ard=c.ard,
+        input_dim=dim,
+    )

@@ -31,5 +31,5 @@ class WorstScheme(QueryScheme):
         """``view`` is a read-only look at the stored items (their options, predicted rewards, information gain)."""
         if not len(candidates):
             return None
-        pool = list(candidates)[-self.config.pool:]
+        pool = list(candidates)[-self.config.pool :]
         return pool[int(np.argmin(view.outcome_reward(pool)))]

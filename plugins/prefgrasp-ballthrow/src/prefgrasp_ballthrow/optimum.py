@@ -276,7 +276,10 @@ def _candidates(option: int, s: float) -> np.ndarray:
     ay = ph.landscape(ax)
     miss = np.hypot(s - ax, ph.landscape(s) - ay)  # (U,)
     v2 = _aim_speed_sq(
-        p0[:, 0, None, None], p0[:, 1, None, None], ax[None, None, :], ay[None, None, :],
+        p0[:, 0, None, None],
+        p0[:, 1, None, None],
+        ax[None, None, :],
+        ay[None, None, :],
         _ELEVATIONS[None, :, None],
     )  # (P, E, U)
     score = (-miss[None, None, :] - _ENERGY_PER_V2 * v2 + ph.C).ravel()
@@ -290,8 +293,8 @@ def _candidates(option: int, s: float) -> np.ndarray:
         reachable = _reachable(_POSE_JACOBIANS[pose], vel)
         xs = px[:, None] + (tx - px)[:, None] * _GRID_BLOCK_SAMPLES
         dxs = np.abs(xs - px[:, None])
-        ys = py[:, None] + dxs * np.tan(elev)[:, None] - ph.G * dxs**2 / (
-            2.0 * vv[:, None] * np.cos(elev)[:, None] ** 2
+        ys = (
+            py[:, None] + dxs * np.tan(elev)[:, None] - ph.G * dxs**2 / (2.0 * vv[:, None] * np.cos(elev)[:, None] ** 2)
         )
         clear = np.all(ys > ph.landscape(xs), axis=1)
         for k in np.flatnonzero(reachable & clear):
@@ -331,8 +334,7 @@ def best_throw(option: int, s: float) -> tuple[float, np.ndarray]:
     options = {"xatol": 1e-7, "fatol": 1e-9, "adaptive": True, "maxfev": _MAXFEV}
     polished = []
     for z0 in _candidates(option, s):
-        res = minimize(objective, z0, method="Nelder-Mead", bounds=list(zip(_Z_LOWER, _Z_UPPER)),
-                       options=options)
+        res = minimize(objective, z0, method="Nelder-Mead", bounds=list(zip(_Z_LOWER, _Z_UPPER)), options=options)
         for z in (res.x, z0):  # the start too, in case the polish ended somewhere blocked
             aimed = _aim(option, s, z)
             if aimed is not None:

@@ -172,14 +172,9 @@ def landscape(x):
 def check_option(option) -> int:
     """``option`` as an int, after checking it is 0 (left) or 1 (right)."""
     if isinstance(option, bool) or not isinstance(option, (int, np.integer)):
-        raise InvalidData(
-            f"option must be the integer 0 ({OPTION_NAMES[0]}) or 1 ({OPTION_NAMES[1]}), "
-            f"got {option!r}"
-        )
+        raise InvalidData(f"option must be the integer 0 ({OPTION_NAMES[0]}) or 1 ({OPTION_NAMES[1]}), got {option!r}")
     if option not in (0, 1):
-        raise InvalidData(
-            f"option must be 0 ({OPTION_NAMES[0]}) or 1 ({OPTION_NAMES[1]}), got {option}"
-        )
+        raise InvalidData(f"option must be 0 ({OPTION_NAMES[0]}) or 1 ({OPTION_NAMES[1]}), got {option}")
     return int(option)
 
 
@@ -421,8 +416,6 @@ def true_reward(distance, speed):
     if not (np.all(np.isfinite(d)) and np.all(np.isfinite(v))):
         raise InvalidData(f"distance and speed must be finite, got {distance!r}, {speed!r}")
     if np.any(d < 0) or np.any(v < 0):
-        raise InvalidData(
-            f"distance and speed are norms and cannot be negative: {distance!r}, {speed!r}"
-        )
+        raise InvalidData(f"distance and speed are norms and cannot be negative: {distance!r}, {speed!r}")
     r = -d - ENERGY_SCALE * 0.5 * MASS * v * v + C
     return float(r) if r.ndim == 0 else r

@@ -33,9 +33,13 @@ class BallThrowConfig(StrictModel):
     init_angle_std: float = Field(0.25, gt=0, description="std (rad) of the initial policies' joint angles")
     init_velocity_std: float = Field(1.5, gt=0, description="std (rad/s) of the initial policies' joint velocities")
     cache_dir: str | None = Field(None, description="where best reachable rewards are cached")
-    tie_tolerance: float = Field(0.02, ge=0, description="options whose best reachable rewards differ by less "
-                                                         "count as equally correct (the optimum is accurate to "
-                                                         "0.014)")
+    tie_tolerance: float = Field(
+        0.02,
+        ge=0,
+        description="options whose best reachable rewards differ by less "
+        "count as equally correct (the optimum is accurate to "
+        "0.014)",
+    )
 
 
 class BallThrowSimulator(Simulator):
@@ -49,8 +53,15 @@ class BallThrowSimulator(Simulator):
     def _execute(self, setup, omega, *, record, seed) -> Trajectory:
         option, goal_x = setup
         th = physics.throw(int(option), omega, goal_x=goal_x)
-        traj = Trajectory(release_pos=th.release_pos, release_vel=th.release_vel, speed=th.speed, angle=th.angle,
-                          hit=th.hit, t_hit=th.t_hit, distance=th.distance)
+        traj = Trajectory(
+            release_pos=th.release_pos,
+            release_vel=th.release_vel,
+            speed=th.speed,
+            angle=th.angle,
+            hit=th.hit,
+            t_hit=th.t_hit,
+            distance=th.distance,
+        )
         if record:
             traj.frames = th.path(60)
         return traj
@@ -107,8 +118,17 @@ class BallThrowTask(Task):
     def _execute(self, index, context, local, option, omega, *, phase, record, seed):
         traj = self.simulator.execute((option, float(local.s[0])), omega, record=record, seed=seed)
         outcome = np.array([float(traj["distance"]), float(traj["speed"])])
-        return Rollout(index=index, option=option, context=context, local=local, omega=omega, outcome=outcome,
-                       phase=phase, info={"hit": np.asarray(traj["hit"]).tolist()}, frames=traj.frames)
+        return Rollout(
+            index=index,
+            option=option,
+            context=context,
+            local=local,
+            omega=omega,
+            outcome=outcome,
+            phase=phase,
+            info={"hit": np.asarray(traj["hit"]).tolist()},
+            frames=traj.frames,
+        )
 
     def true_reward(self, rollout) -> float:
         return float(physics.true_reward(rollout.outcome[0], rollout.outcome[1]))

@@ -59,9 +59,12 @@ class BallThrowRenderer:
     def scene(self, task) -> dict[str, Any]:
         x = np.linspace(*X_VIEW, 231)
         return {
-            "ground": np.stack([x, physics.landscape(x)], axis=1), "bases": physics.BASES,
-            "option_names": list(task.option_names), "goal_range": physics.CONTEXT_RANGE,
-            "x_view": X_VIEW, "floor": physics.LANDSCAPE_FLOOR,
+            "ground": np.stack([x, physics.landscape(x)], axis=1),
+            "bases": physics.BASES,
+            "option_names": list(task.option_names),
+            "goal_range": physics.CONTEXT_RANGE,
+            "x_view": X_VIEW,
+            "floor": physics.LANDSCAPE_FLOOR,
         }
 
     def rollout(self, task, rollout) -> dict[str, Any]:
@@ -75,18 +78,27 @@ class BallThrowRenderer:
         arm_t = np.linspace(0.0, windup, WINDUP_FRAMES)
         arm = arm_points(rollout.option, q[None] + (arm_t - windup)[:, None] * qdot[None])
         return {
-            "duration": windup + t_hit, "release_t": windup,
-            "arm_t": arm_t, "arm": arm,
-            "ball_t": windup + np.linspace(0.0, t_hit, ball.shape[0]), "ball": ball,
-            "goal": [goal_x, physics.landscape(goal_x)], "hit": traj["hit"], "option": rollout.option,
-            "distance": float(rollout.outcome[0]), "speed": float(rollout.outcome[1]),
+            "duration": windup + t_hit,
+            "release_t": windup,
+            "arm_t": arm_t,
+            "arm": arm,
+            "ball_t": windup + np.linspace(0.0, t_hit, ball.shape[0]),
+            "ball": ball,
+            "goal": [goal_x, physics.landscape(goal_x)],
+            "hit": traj["hit"],
+            "option": rollout.option,
+            "distance": float(rollout.outcome[0]),
+            "speed": float(rollout.outcome[1]),
         }
 
     def describe(self, task, rollout) -> list[str]:
         name = task.option_names[rollout.option]
-        return [f"{name} arm · rollout {rollout.index}", f"goal at x = {float(rollout.local.s[0]):.2f} m",
-                f"lands {float(rollout.outcome[0]):.2f} m from the goal",
-                f"release speed {float(rollout.outcome[1]):.1f} m/s"]
+        return [
+            f"{name} arm · rollout {rollout.index}",
+            f"goal at x = {float(rollout.local.s[0]):.2f} m",
+            f"lands {float(rollout.outcome[0]):.2f} m from the goal",
+            f"release speed {float(rollout.outcome[1]):.1f} m/s",
+        ]
 
     def drawer_source(self) -> str:
         return resources.files("prefgrasp_ballthrow").joinpath("drawers", "ballthrow.js").read_text("utf-8")

@@ -68,11 +68,15 @@ LABEL_AXES = {"top": np.stack([_X, _Y, _Z]), "side": np.stack([_Y, _X, _Z])}
 class GraspTypeGeometry(StrictModel):
     """What the generator needs to know of a grasp type."""
 
-    approach: Literal["top", "side"] = Field(description="top: palm down, fingers along +x (pinch); side: palm "
-                                                         "facing +x, fingers along +y (power, medium wrap)")
+    approach: Literal["top", "side"] = Field(
+        description="top: palm down, fingers along +x (pinch); side: palm "
+        "facing +x, fingers along +y (power, medium wrap)"
+    )
     nominal_aperture: float = Field(gt=0, description="m, contact width the type suits best (w_0)")
-    height_band: tuple[float, float] = Field(description="fractions of the object's height where the type holds "
-                                                         "it (contacts' mean height); outside: the height term")
+    height_band: tuple[float, float] = Field(
+        description="fractions of the object's height where the type holds "
+        "it (contacts' mean height); outside: the height term"
+    )
 
     @field_validator("height_band")
     @classmethod
@@ -94,31 +98,43 @@ DEFAULT_GRASP_TYPES = {
 
 class AntipodalConfig(StrictModel):
     n_samples: int = Field(100, ge=1, description="surface points p_1 tried per call (at least n are tried)")
-    friction: float | None = Field(None, gt=0, description="friction coefficient mu of the cones (default: the "
-                                                           "object's)")
+    friction: float | None = Field(
+        None, gt=0, description="friction coefficient mu of the cones (default: the object's)"
+    )
     antipodal_weight: float = Field(0.5, ge=0, description="weight of max cone angle / half-angle in d")
     width_weight: float = Field(1.0, ge=0, description="weight of |w - w_0| / w_0 in d")
-    direction_weight: float = Field(0.25, ge=0, description="weight of the axis' turn from the type's canonical "
-                                                            "thumb -> index direction in d")
+    direction_weight: float = Field(
+        0.25, ge=0, description="weight of the axis' turn from the type's canonical thumb -> index direction in d"
+    )
     height_weight: float = Field(0.5, ge=0, description="weight of the miss of the type's height band in d")
-    min_width_ratio: float = Field(0.05, gt=0, description="narrowest accepted width, in units of w_0 (loose: "
-                                                              "d ranks widths, the range only rejects)")
-    max_width_ratio: float | None = Field(None, gt=0, description="widest accepted width in units of w_0 "
-                                                                  "(default: only the hand's opening limits it)")
-    table_clearance: float | None = Field(None, ge=0, description="m, lowest contact height above the table "
-                                                                  "(default: the distal phalanx radius)")
+    min_width_ratio: float = Field(
+        0.05,
+        gt=0,
+        description="narrowest accepted width, in units of w_0 (loose: d ranks widths, the range only rejects)",
+    )
+    max_width_ratio: float | None = Field(
+        None, gt=0, description="widest accepted width in units of w_0 (default: only the hand's opening limits it)"
+    )
+    table_clearance: float | None = Field(
+        None, ge=0, description="m, lowest contact height above the table (default: the distal phalanx radius)"
+    )
     density: float = Field(1.0e5, gt=0, description="points per m^2 of the object's surface cloud")
-    line_radius: float | None = Field(None, gt=0, description="m, how far from the ray p_1 - t n_1 an exit point "
-                                                              "may lie (default: the cloud's spacing)")
+    line_radius: float | None = Field(
+        None,
+        gt=0,
+        description="m, how far from the ray p_1 - t n_1 an exit point may lie (default: the cloud's spacing)",
+    )
     seed: int = Field(0, description="seed of the object clouds (the candidates' randomness is the rng passed in)")
-    grasp_types: dict[str, GraspTypeGeometry] = Field(default_factory=lambda: dict(DEFAULT_GRASP_TYPES),
-                                                      description="per option name: approach, w_0, height band")
+    grasp_types: dict[str, GraspTypeGeometry] = Field(
+        default_factory=lambda: dict(DEFAULT_GRASP_TYPES), description="per option name: approach, w_0, height band"
+    )
 
     @model_validator(mode="after")
     def _width_range(self):
         if self.max_width_ratio is not None and self.max_width_ratio <= self.min_width_ratio:
-            raise ValueError(f"max_width_ratio ({self.max_width_ratio}) must exceed min_width_ratio "
-                             f"({self.min_width_ratio})")
+            raise ValueError(
+                f"max_width_ratio ({self.max_width_ratio}) must exceed min_width_ratio ({self.min_width_ratio})"
+            )
         return self
 
 
@@ -160,8 +176,9 @@ class AntipodalCandidates(CandidateGenerator):
             rng = np.random.default_rng([self.config.seed, zlib.crc32(obj.name.encode())])
             P, N = obj.sample_outer_surface(n, rng)
             N = N / np.linalg.norm(N, axis=1, keepdims=True)
-            self._clouds[obj.name] = ObjectCloud(P, N, cKDTree(P), float(np.sqrt(area / len(P))),
-                                                 float(np.linalg.norm(obj.extents)))
+            self._clouds[obj.name] = ObjectCloud(
+                P, N, cKDTree(P), float(np.sqrt(area / len(P))), float(np.linalg.norm(obj.extents))
+            )
         return self._clouds[obj.name]
 
     def _hand_limits(self, task) -> tuple[object, dict]:
@@ -208,21 +225,27 @@ class AntipodalCandidates(CandidateGenerator):
             raise InvalidData(f"option {option!r} is not one of the task's {len(names)} grasp types {names}")
         gtype = names[option]
         if gtype not in self.config.grasp_types:
-            raise InvalidData(f"option {option} ({gtype!r}) has no geometry in the antipodal generator's config "
-                              f"(have {sorted(self.config.grasp_types)}): add grasp_types.{gtype} = {{approach, "
-                              "nominal_aperture, height_band}}")
+            raise InvalidData(
+                f"option {option} ({gtype!r}) has no geometry in the antipodal generator's config "
+                f"(have {sorted(self.config.grasp_types)}): add grasp_types.{gtype} = {{approach, "
+                "nominal_aperture, height_band}}"
+            )
         return gtype
 
     def _generate(self, task, context, option, n, rng):
         gtype = self._grasp_type(task, option)
         spec = self.config.grasp_types[gtype]
         if not hasattr(task, "object_for"):
-            raise ConfigError(f"task {getattr(task, 'name', task)!r} presents no objects (no object_for): the "
-                              "antipodal generator needs a grasping task")
+            raise ConfigError(
+                f"task {getattr(task, 'name', task)!r} presents no objects (no object_for): the "
+                "antipodal generator needs a grasping task"
+            )
         feats = np.asarray(context.features, float).reshape(-1)
         if feats.size < 4 or not np.all(np.isfinite(feats[:4])):
-            raise InvalidData(f"context {context.key!r}: features must start with a finite object pose [x, y, z, "
-                              f"yaw], got {feats.tolist()}")
+            raise InvalidData(
+                f"context {context.key!r}: features must start with a finite object pose [x, y, z, "
+                f"yaw], got {feats.tolist()}"
+            )
         obj = task.object_for(context)
         cloud = self.cloud(obj)
         P, N = cloud.points, cloud.normals
@@ -237,8 +260,9 @@ class AntipodalCandidates(CandidateGenerator):
 
         tries = max(self.config.n_samples, n)
         first = rng.integers(len(P), size=tries)
-        second = opposite_points(P, N, cloud.tree, P[first], -N[first], radius,
-                                 t_max=min(hi, cloud.diagonal) + radius, t_min=0.5 * radius)
+        second = opposite_points(
+            P, N, cloud.tree, P[first], -N[first], radius, t_max=min(hi, cloud.diagonal) + radius, t_min=0.5 * radius
+        )
         found = np.flatnonzero(second >= 0)
         a, b = first[found], second[found]
         pa, na, pb, nb = P[a] @ R.T + t, N[a] @ R.T, P[b] @ R.T + t, N[b] @ R.T
@@ -249,14 +273,19 @@ class AntipodalCandidates(CandidateGenerator):
         above = np.minimum(pa[:, 2], pb[:, 2]) - table_z >= clearance
         keep = np.flatnonzero(in_cone & fits & above)
         if keep.size == 0:
-            counts = (tries - len(found), int((~in_cone).sum()), int((in_cone & ~fits).sum()),
-                      int((in_cone & fits & ~above).sum()))
+            counts = (
+                tries - len(found),
+                int((~in_cone).sum()),
+                int((in_cone & ~fits).sum()),
+                int((in_cone & fits & ~above).sum()),
+            )
             raise InvalidData(
                 f"no antipodal thumb-index pair on {obj.name!r} for grasp type {gtype!r}: of {tries} sampled points "
                 f"{counts[0]} found no opposite surface, {counts[1]} were outside the friction cones (mu = {mu:g}), "
                 f"{counts[2]} had a width outside [{lo * 1000:.1f}, {hi * 1000:.1f}] mm and {counts[3]} came "
                 f"closer than {clearance * 1000:.1f} mm to the table. Raise n_samples or friction, lower "
-                "min_width_ratio or raise max_width_ratio, lower table_clearance, or use another grasp type for it")
+                "min_width_ratio or raise max_width_ratio, lower table_clearance, or use another grasp type for it"
+            )
         pairs = (pa[keep], na[keep], pb[keep], nb[keep], th_a[keep], th_b[keep])
         return self._best(spec, obj, feats, alpha, mu, pairs, found[keep], width[keep], n)
 
@@ -268,17 +297,35 @@ class AntipodalCandidates(CandidateGenerator):
         pt, nt = np.where(swap, pb, pa), np.where(swap, nb, na)
         px, nx = np.where(swap, pa, pb), np.where(swap, na, nb)
         th_t, th_x = np.where(thumb_is_a, th_a, th_b), np.where(thumb_is_a, th_b, th_a)
-        terms = score_terms(pt, nt, px, nx, alpha=alpha, nominal_width=spec.nominal_aperture,
-                            axis=LABEL_AXES[spec.approach][0], height_band=spec.height_band, base_z=float(feats[2]),
-                            height=obj.height)
+        terms = score_terms(
+            pt,
+            nt,
+            px,
+            nx,
+            alpha=alpha,
+            nominal_width=spec.nominal_aperture,
+            axis=LABEL_AXES[spec.approach][0],
+            height_band=spec.height_band,
+            base_z=float(feats[2]),
+            height=obj.height,
+        )
         c = self.config
-        d = (c.antipodal_weight * terms["antipodal"] + c.width_weight * terms["width"]
-             + c.direction_weight * terms["direction"] + c.height_weight * terms["height"])
+        d = (
+            c.antipodal_weight * terms["antipodal"]
+            + c.width_weight * terms["width"]
+            + c.direction_weight * terms["direction"]
+            + c.height_weight * terms["height"]
+        )
         out = []
         for j in np.lexsort((sample, d))[:n]:
-            info = {"sample": int(sample[j]), "width": float(width[j]),
-                    "cone_angles_deg": [float(np.degrees(th_t[j])), float(np.degrees(th_x[j]))],
-                    "friction": mu, "terms": {k: float(v[j]) for k, v in terms.items()}}
-            out.append(LocalContext(s=np.concatenate([pt[j], nt[j], px[j], nx[j]]), matching_error=float(d[j]),
-                                    info=info))
+            info = {
+                "sample": int(sample[j]),
+                "width": float(width[j]),
+                "cone_angles_deg": [float(np.degrees(th_t[j])), float(np.degrees(th_x[j]))],
+                "friction": mu,
+                "terms": {k: float(v[j]) for k, v in terms.items()},
+            }
+            out.append(
+                LocalContext(s=np.concatenate([pt[j], nt[j], px[j], nx[j]]), matching_error=float(d[j]), info=info)
+            )
         return out

@@ -26,8 +26,16 @@ def _angle(cos: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(cos, -1.0, 1.0))
 
 
-def opposite_points(points: np.ndarray, normals: np.ndarray, tree: cKDTree, origins: np.ndarray,
-                    directions: np.ndarray, radius: float, t_max: float, t_min: float = 0.0) -> np.ndarray:
+def opposite_points(
+    points: np.ndarray,
+    normals: np.ndarray,
+    tree: cKDTree,
+    origins: np.ndarray,
+    directions: np.ndarray,
+    radius: float,
+    t_max: float,
+    t_min: float = 0.0,
+) -> np.ndarray:
     """For each ray origins[i] + t directions[i] (t > t_min) the cloud point where it first leaves the object.
 
     ``points``/``normals`` (N, 3) the cloud and its outward normals, ``tree`` its k-d tree, ``origins`` and unit
@@ -99,8 +107,19 @@ def thumb_first(p_a, p_b, axes) -> np.ndarray:
     return ~decided.any(axis=1) | (sign > 0)
 
 
-def score_terms(p_thumb, n_thumb, p_index, n_index, *, alpha: float, nominal_width: float, axis, height_band,
-                base_z: float, height: float) -> dict[str, np.ndarray]:
+def score_terms(
+    p_thumb,
+    n_thumb,
+    p_index,
+    n_index,
+    *,
+    alpha: float,
+    nominal_width: float,
+    axis,
+    height_band,
+    base_z: float,
+    height: float,
+) -> dict[str, np.ndarray]:
     """The four dimensionless terms of d (each (m,), world frame, labelled pairs):
 
     * ``antipodal`` = max(theta_thumb, theta_index) / alpha: the larger friction-cone angle relative to the cone's

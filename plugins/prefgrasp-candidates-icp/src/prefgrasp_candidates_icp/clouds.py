@@ -30,7 +30,8 @@ class DepthCloud(StrictModel):
 
     type: Literal["depth"] = "depth"
     camera: Annotated[ComponentSpec, ComponentOf("depth_cameras")] = component_field(
-        "mujoco", description="depth camera: name or {type = name, ...its params}")
+        "mujoco", description="depth camera: name or {type = name, ...its params}"
+    )
 
 
 Cloud = Annotated[SurfaceCloud | DepthCloud, Field(discriminator="type"), BeforeValidator(shorthand)]

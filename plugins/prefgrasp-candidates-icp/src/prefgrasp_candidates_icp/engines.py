@@ -28,9 +28,15 @@ class KissICPEngine(StrictModel):
     def registrar(self, *, inlier_radius: float | None, n_yaw: int, principal: bool, max_iterations: int):
         from .registration import Registrar
 
-        return Registrar(self.voxel_size, levels=self.levels,
-                         max_correspondence_distance=self.max_correspondence_distance, inlier_radius=inlier_radius,
-                         n_yaw=n_yaw, principal=principal, max_iterations=max_iterations)
+        return Registrar(
+            self.voxel_size,
+            levels=self.levels,
+            max_correspondence_distance=self.max_correspondence_distance,
+            inlier_radius=inlier_radius,
+            n_yaw=n_yaw,
+            principal=principal,
+            max_iterations=max_iterations,
+        )
 
 
 #: m, the trimesh engine's inlier radius r when none is configured (two of kiss-icp's default voxels)
@@ -46,8 +52,9 @@ class TrimeshEngine(StrictModel):
     def registrar(self, *, inlier_radius: float | None, n_yaw: int, principal: bool, max_iterations: int):
         from .trimesh_engine import TrimeshRegistrar
 
-        return TrimeshRegistrar(inlier_radius or TRIMESH_INLIER_RADIUS, n_yaw=n_yaw, principal=principal,
-                                max_iterations=max_iterations)
+        return TrimeshRegistrar(
+            inlier_radius or TRIMESH_INLIER_RADIUS, n_yaw=n_yaw, principal=principal, max_iterations=max_iterations
+        )
 
 
 Engine = Annotated[KissICPEngine | TrimeshEngine, Field(discriminator="type"), BeforeValidator(shorthand)]

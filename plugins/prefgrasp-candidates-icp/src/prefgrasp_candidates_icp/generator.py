@@ -60,44 +60,75 @@ __all__ = ["ICPConfig", "ICPCandidates", "Template", "templates_from_database", 
 
 
 #: keys that moved into a nested table, and where to
-_MOVED = {"voxel_size": 'engine = {type = "kiss-icp", voxel_size = ...}',
-          "levels": 'engine = {type = "kiss-icp", levels = ...}',
-          "max_correspondence_distance": 'engine = {type = "kiss-icp", max_correspondence_distance = ...}',
-          "depth_camera": 'cloud = {type = "depth", camera = {type = "mujoco", ...its settings}}'}
+_MOVED = {
+    "voxel_size": 'engine = {type = "kiss-icp", voxel_size = ...}',
+    "levels": 'engine = {type = "kiss-icp", levels = ...}',
+    "max_correspondence_distance": 'engine = {type = "kiss-icp", max_correspondence_distance = ...}',
+    "depth_camera": 'cloud = {type = "depth", camera = {type = "mujoco", ...its settings}}',
+}
 
 
 class ICPConfig(StrictModel):
-    n_patches: int | None = Field(None, ge=1, description="partial clouds drawn per call (default: n; "
-                                                          "more: the n of lowest matching error are kept)")
-    patch_radius: float | None = Field(None, gt=0, description="m, radius of a partial cloud (default: from the "
-                                                              "templates)")
-    patch_inset: float | None = Field(None, ge=0, description="m, depth of the patch centre below the surface "
-                                                             "(default: from the templates)")
-    engine: Engine = Field(default_factory=KissICPEngine, description="registration engine: \"kiss-icp\" "
-                           "(coarse-to-fine voxel maps, robust kernel; settings voxel_size, levels, "
-                           "max_correspondence_distance) or \"trimesh\" (trimesh.registration.icp, plain "
-                           "point-to-point), or {type = ..., ...its settings}")
-    inlier_radius: float | None = Field(None, gt=0, description="m, r of the matching error (default 2 kiss-icp "
-                                                                "voxels; 4 mm with trimesh)")
+    n_patches: int | None = Field(
+        None,
+        ge=1,
+        description="partial clouds drawn per call (default: n; more: the n of lowest matching error are kept)",
+    )
+    patch_radius: float | None = Field(
+        None, gt=0, description="m, radius of a partial cloud (default: from the templates)"
+    )
+    patch_inset: float | None = Field(
+        None, ge=0, description="m, depth of the patch centre below the surface (default: from the templates)"
+    )
+    engine: Engine = Field(
+        default_factory=KissICPEngine,
+        description='registration engine: "kiss-icp" '
+        "(coarse-to-fine voxel maps, robust kernel; settings voxel_size, levels, "
+        'max_correspondence_distance) or "trimesh" (trimesh.registration.icp, plain '
+        "point-to-point), or {type = ..., ...its settings}",
+    )
+    inlier_radius: float | None = Field(
+        None, gt=0, description="m, r of the matching error (default 2 kiss-icp voxels; 4 mm with trimesh)"
+    )
     n_yaw_starts: int = Field(4, ge=1, description="starting poses rotated about the vertical")
     principal_starts: bool = Field(True, description="also start from the 4 principal-axis alignments")
     max_iterations: int = Field(100, ge=1)
-    max_templates: int | None = Field(24, ge=1, description="templates matched at most per grasp type: the base "
-                                                            "database's first, then the most recent learned ones "
-                                                            "(None: all)")
-    learn_from_rollouts: bool = Field(True, description="add the contacts of observed successful rollouts to "
-                                                        "their grasp type's templates")
-    template_update_every: int = Field(12, ge=1, description="successful rollouts of a type buffered before its "
-                                                             "templates (and candidate pools) are refreshed")
-    pool_size: int = Field(30, ge=1, description="patches cached per (grasp type, object, template version); "
-                                                 "should exceed max(n, n_patches)")
-    cloud: Cloud = Field(default_factory=SurfaceCloud, description="object cloud the patches come from: "
-                         "\"surface\" (the whole outer surface) or {type = \"depth\", camera = {type = name, ...}} "
-                         "(a depth camera's view)")
-    databases: str | None = Field(None, description="directory of saved contact databases; default: seed from "
-                                                    "the task's demonstrations on first use")
-    seed: int = Field(0, ge=0, description="seed of the object point clouds of seeded databases and of the "
-                                           "candidate pools (each call's draw uses the rng passed in)")
+    max_templates: int | None = Field(
+        24,
+        ge=1,
+        description="templates matched at most per grasp type: the base "
+        "database's first, then the most recent learned ones "
+        "(None: all)",
+    )
+    learn_from_rollouts: bool = Field(
+        True, description="add the contacts of observed successful rollouts to their grasp type's templates"
+    )
+    template_update_every: int = Field(
+        12,
+        ge=1,
+        description="successful rollouts of a type buffered before its templates (and candidate pools) are refreshed",
+    )
+    pool_size: int = Field(
+        30,
+        ge=1,
+        description="patches cached per (grasp type, object, template version); should exceed max(n, n_patches)",
+    )
+    cloud: Cloud = Field(
+        default_factory=SurfaceCloud,
+        description="object cloud the patches come from: "
+        '"surface" (the whole outer surface) or {type = "depth", camera = {type = name, ...}} '
+        "(a depth camera's view)",
+    )
+    databases: str | None = Field(
+        None,
+        description="directory of saved contact databases; default: seed from the task's demonstrations on first use",
+    )
+    seed: int = Field(
+        0,
+        ge=0,
+        description="seed of the object point clouds of seeded databases and of the "
+        "candidate pools (each call's draw uses the rng passed in)",
+    )
 
     @model_validator(mode="before")
     @classmethod
@@ -134,8 +165,12 @@ class ICPCandidates(CandidateGenerator):
             config = ICPConfig(**config)
         self.config = config or ICPConfig()
         c = self.config
-        self.registrar = c.engine.registrar(inlier_radius=c.inlier_radius, n_yaw=c.n_yaw_starts,
-                                            principal=c.principal_starts, max_iterations=c.max_iterations)
+        self.registrar = c.engine.registrar(
+            inlier_radius=c.inlier_radius,
+            n_yaw=c.n_yaw_starts,
+            principal=c.principal_starts,
+            max_iterations=c.max_iterations,
+        )
         self._depth = depth_cloud_source(c.cloud.camera) if isinstance(c.cloud, DepthCloud) else None
         self._given = dict(databases) if databases is not None else None
         self._states: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -160,8 +195,13 @@ class ICPCandidates(CandidateGenerator):
         state = self._state(task)
         if gtype not in state.libraries:
             c = self.config
-            state.libraries[gtype] = TemplateLibrary(gtype, state.dbs.get(gtype), max_templates=c.max_templates,
-                                                     update_every=c.template_update_every, seed=c.seed)
+            state.libraries[gtype] = TemplateLibrary(
+                gtype,
+                state.dbs.get(gtype),
+                max_templates=c.max_templates,
+                update_every=c.template_update_every,
+                seed=c.seed,
+            )
         return state.libraries[gtype]
 
     def templates(self, task, grasp_type: str) -> list[Template]:
@@ -182,8 +222,9 @@ class ICPCandidates(CandidateGenerator):
             return
         names = tuple(task.option_names)
         if not 0 <= rollout.option < len(names):
-            raise InvalidData(f"rollout {rollout.index} has option {rollout.option}, not one of the task's grasp "
-                              f"types {names}")
+            raise InvalidData(
+                f"rollout {rollout.index} has option {rollout.option}, not one of the task's grasp types {names}"
+            )
         gtype = names[rollout.option]
         if self._library(task, gtype).add_rollout(rollout, task.object_for(rollout.context)):
             state = self._state(task)
@@ -201,8 +242,10 @@ class ICPCandidates(CandidateGenerator):
                 demos = []
             state.demos[rollout.option] = [(ctx.key, np.asarray(w, float)) for ctx, _, w in demos]
         omega = np.asarray(rollout.omega, float)
-        return any(key == rollout.context.key and w.shape == omega.shape and np.array_equal(w, omega)
-                   for key, w in state.demos[rollout.option])
+        return any(
+            key == rollout.context.key and w.shape == omega.shape and np.array_equal(w, omega)
+            for key, w in state.demos[rollout.option]
+        )
 
     # -- Algorithm 2 ---------------------------------------------------------------------------------------------
     def _generate(self, task, context, option, n, rng):
@@ -213,28 +256,33 @@ class ICPCandidates(CandidateGenerator):
         state = self._state(task)
         lib = self._library(task, gtype)
         if lib.base is None and not lib.templates:
-            raise InvalidData(f"no contact database for grasp type {gtype!r} (have {sorted(state.dbs)}) and no "
-                              "template learned yet")
+            raise InvalidData(
+                f"no contact database for grasp type {gtype!r} (have {sorted(state.dbs)}) and no template learned yet"
+            )
         if not lib.templates:
-            raise InvalidData(f"the contact database of grasp type {gtype!r} holds no template with thumb (or palm) "
-                              "and index contacts: no successful demonstration of that type to match against"
-                              + (f" ({lib.pending} learned successes wait for the next refresh)" if lib.pending
-                                 else ""))
+            raise InvalidData(
+                f"the contact database of grasp type {gtype!r} holds no template with thumb (or palm) "
+                "and index contacts: no successful demonstration of that type to match against"
+                + (f" ({lib.pending} learned successes wait for the next refresh)" if lib.pending else "")
+            )
         obj = task.object_for(context)
         pool = self._pool(state, option, gtype, lib, obj, context)
         drawn = pool.draw(max(n, self.config.n_patches or n), rng)
         if not drawn:
             radius, _ = self._patch_geometry(lib)
-            raise InvalidData(f"no partial cloud of {obj.name!r} was large enough to match (patch radius "
-                              f"{radius:.3f} m, {len(pool)} patches tried): increase patch_radius or the cloud's "
-                              "point density")
+            raise InvalidData(
+                f"no partial cloud of {obj.name!r} was large enough to match (patch radius "
+                f"{radius:.3f} m, {len(pool)} patches tried): increase patch_radius or the cloud's "
+                "point density"
+            )
         best = sorted(range(len(drawn)), key=lambda r: (drawn[r][1].error, r))[:n]
         R_w, t_w = _world(context.features)
         return [to_world(drawn[r][1], drawn[r][0], R_w, t_w) for r in best]
 
     def _patch_geometry(self, lib: TemplateLibrary) -> tuple[float, float]:
-        return patch_geometry(lib.templates, self.registrar.inlier_radius, self.config.patch_radius,
-                              self.config.patch_inset)
+        return patch_geometry(
+            lib.templates, self.registrar.inlier_radius, self.config.patch_radius, self.config.patch_inset
+        )
 
     def _cloud_key(self, lib: TemplateLibrary, obj, context) -> tuple:
         if self._depth is not None:

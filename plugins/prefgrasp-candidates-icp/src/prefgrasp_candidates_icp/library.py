@@ -27,14 +27,20 @@ class TemplateLibrary:
     """Templates of ``grasp_type``; ``base`` may be None (then only learned templates, with a default database's
     cloud parameters and ``seed``). ``max_templates`` None: no cap."""
 
-    def __init__(self, grasp_type: str, base: ContactDatabase | None, *, max_templates: int | None = None,
-                 update_every: int = 12, seed: int = 0):
+    def __init__(
+        self,
+        grasp_type: str,
+        base: ContactDatabase | None,
+        *,
+        max_templates: int | None = None,
+        update_every: int = 12,
+        seed: int = 0,
+    ):
         if update_every < 1:
             raise ValueError(f"update_every must be >= 1, got {update_every}")
         self.grasp_type = grasp_type
         self.base = base
-        params = (dict(radius=base.radius, density=base.density, seed=base.seed) if base is not None
-                  else dict(seed=seed))
+        params = dict(radius=base.radius, density=base.density, seed=base.seed) if base is not None else dict(seed=seed)
         # cut contact parts with the base database's parameters, so they come from the same object clouds
         self._cutter = ContactDatabase(grasp_type, **params)
         self.learned = ContactDatabase(grasp_type, **params)
@@ -78,7 +84,7 @@ class TemplateLibrary:
             return False
         kept = self._learned + new
         if self._room is not None:
-            kept = kept[-self._room:]
+            kept = kept[-self._room :]
         self._learned = kept
         self.learned.entries = [e for e, _ in kept]
         self.version += 1

@@ -50,8 +50,10 @@ class ObjectCloud:
     def __post_init__(self):
         pts, nrm = np.asarray(self.points, float), np.asarray(self.normals, float)
         if pts.ndim != 2 or pts.shape[1] != 3 or nrm.shape != pts.shape or len(pts) < MIN_POINTS:
-            raise InvalidData(f"the point cloud of {self.name!r} must be (n, 3) points and normals with n >= "
-                              f"{MIN_POINTS}, got {pts.shape} and {nrm.shape}")
+            raise InvalidData(
+                f"the point cloud of {self.name!r} must be (n, 3) points and normals with n >= "
+                f"{MIN_POINTS}, got {pts.shape} and {nrm.shape}"
+            )
         if not (np.all(np.isfinite(pts)) and np.all(np.isfinite(nrm))):
             raise InvalidData(f"the point cloud of {self.name!r} contains NaN or inf")
         object.__setattr__(self, "points", pts)
@@ -68,8 +70,9 @@ class PatchMatch:
     info: dict[str, Any]
 
 
-def patch_geometry(templates: Sequence[Template], inlier_radius: float, radius: float | None = None,
-                   inset: float | None = None) -> tuple[float, float]:
+def patch_geometry(
+    templates: Sequence[Template], inlier_radius: float, radius: float | None = None, inset: float | None = None
+) -> tuple[float, float]:
     """(radius, inset) of the partial clouds: given values, or from the templates (largest template radius + 2 inlier
     radii; median depth of a template's centroid below its nearest point)."""
     if radius is None:
@@ -79,8 +82,14 @@ def patch_geometry(templates: Sequence[Template], inlier_radius: float, radius: 
     return float(radius), float(inset)
 
 
-def match_patch(cloud: ObjectCloud, centre_index: int, templates: Sequence[Template], registrar: Registrar,
-                radius: float, inset: float) -> PatchMatch | None:
+def match_patch(
+    cloud: ObjectCloud,
+    centre_index: int,
+    templates: Sequence[Template],
+    registrar: Registrar,
+    radius: float,
+    inset: float,
+) -> PatchMatch | None:
     """Steps 1-4 for the partial cloud around point ``centre_index`` of ``cloud``; None if it is too small or
     degenerate to register, or the result is not finite."""
     P, N, tree = cloud.points, cloud.normals, cloud.tree
@@ -121,10 +130,17 @@ def match_patch(cloud: ObjectCloud, centre_index: int, templates: Sequence[Templ
     s = np.concatenate(s)
     if not np.all(np.isfinite(s)):
         return None
-    info = {"overlap": match.overlap, "mean_distance": match.mean_distance, "template": j,
-            "template_object": tpl.source, "template_rollout": tpl.rollout, "pose": H.tolist(),
-            "patch_centre": centre.tolist(), "mapped_contacts": mapped_contacts.tolist(),
-            "mapped_normals": mapped_normals.tolist()}
+    info = {
+        "overlap": match.overlap,
+        "mean_distance": match.mean_distance,
+        "template": j,
+        "template_object": tpl.source,
+        "template_rollout": tpl.rollout,
+        "pose": H.tolist(),
+        "patch_centre": centre.tolist(),
+        "mapped_contacts": mapped_contacts.tolist(),
+        "mapped_normals": mapped_normals.tolist(),
+    }
     if unseen:
         info["unseen"] = unseen
     return PatchMatch(s=s, error=float(match.error), info=info)

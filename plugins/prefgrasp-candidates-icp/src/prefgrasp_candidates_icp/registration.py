@@ -25,8 +25,17 @@ from scipy.spatial import cKDTree
 
 from prefgrasp_core.errors import InvalidData
 
-__all__ = ["MIN_POINTS", "Match", "RegistrationTarget", "Registrar", "best_over_starts", "check_cloud",
-           "matching_error", "starting_poses", "transform"]
+__all__ = [
+    "MIN_POINTS",
+    "Match",
+    "RegistrationTarget",
+    "Registrar",
+    "best_over_starts",
+    "check_cloud",
+    "matching_error",
+    "starting_poses",
+    "transform",
+]
 
 MIN_POINTS = 10
 _COLLINEAR_RATIO = 1e-3  # 2nd / 1st principal spread below this: a line (rotation about it is undetermined)
@@ -41,12 +50,16 @@ def check_cloud(points, name: str, min_points: int = MIN_POINTS) -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         raise InvalidData(f"{name} contains NaN or inf coordinates: drop or repair those points first")
     if len(arr) < min_points:
-        raise InvalidData(f"{name} has {len(arr)} points; registration needs at least {min_points} "
-                          "(enlarge the patch or the contact part)")
+        raise InvalidData(
+            f"{name} has {len(arr)} points; registration needs at least {min_points} "
+            "(enlarge the patch or the contact part)"
+        )
     spread = np.linalg.svd(arr - arr.mean(axis=0), compute_uv=False) / np.sqrt(len(arr))
     if spread[0] < 1e-9 or spread[1] < _COLLINEAR_RATIO * spread[0]:
-        raise InvalidData(f"{name} is degenerate (all points on one line or at one spot; principal spreads "
-                          f"{spread.tolist()} m): its pose cannot be estimated")
+        raise InvalidData(
+            f"{name} is degenerate (all points on one line or at one spot; principal spreads "
+            f"{spread.tolist()} m): its pose cannot be estimated"
+        )
     return arr
 
 
@@ -137,22 +150,33 @@ class Registrar:
     (default r/4). One thread: results are identical run to run.
     """
 
-    def __init__(self, voxel_size: float = 0.002, *, levels: int = 3, max_correspondence_distance: float | None = None,
-                 inlier_radius: float | None = None, n_yaw: int = 4, principal: bool = True,
-                 max_iterations: int = 100, convergence: float = 1e-6, good_error: float | None = None):
+    def __init__(
+        self,
+        voxel_size: float = 0.002,
+        *,
+        levels: int = 3,
+        max_correspondence_distance: float | None = None,
+        inlier_radius: float | None = None,
+        n_yaw: int = 4,
+        principal: bool = True,
+        max_iterations: int = 100,
+        convergence: float = 1e-6,
+        good_error: float | None = None,
+    ):
         from kiss_icp.registration import Registration
 
         if not (np.isfinite(voxel_size) and voxel_size > 0):
             raise InvalidData(f"voxel size must be a positive number of metres, got {voxel_size!r}")
         if levels < 1:
             raise InvalidData(f"need at least one registration level, got {levels}")
-        self.voxel_sizes = tuple(voxel_size * 2.0 ** k for k in range(levels - 1, -1, -1))
+        self.voxel_sizes = tuple(voxel_size * 2.0**k for k in range(levels - 1, -1, -1))
         self.max_correspondence_distance = float(max_correspondence_distance or 3.0 * voxel_size)
         self.inlier_radius = float(inlier_radius or 2.0 * voxel_size)
         self.n_yaw, self.principal = int(n_yaw), bool(principal)
         self.good_error = float(self.inlier_radius / 4 if good_error is None else good_error)
-        self._icp = Registration(max_num_iterations=int(max_iterations), convergence_criterion=float(convergence),
-                                 max_num_threads=1)
+        self._icp = Registration(
+            max_num_iterations=int(max_iterations), convergence_criterion=float(convergence), max_num_threads=1
+        )
 
     def target(self, points, name: str = "target cloud") -> RegistrationTarget:
         return RegistrationTarget(points, self.voxel_sizes, name)
@@ -179,8 +203,11 @@ def best_over_starts(engine, source, target, initial_poses=None) -> Match:
     src = check_cloud(source, "source cloud (contact template)")
     if not isinstance(target, engine.target_type):
         target = engine.target(target)
-    starts = initial_poses if initial_poses is not None else starting_poses(src, target.points, engine.n_yaw,
-                                                                          engine.principal)
+    starts = (
+        initial_poses
+        if initial_poses is not None
+        else starting_poses(src, target.points, engine.n_yaw, engine.principal)
+    )
     best = None
     for T0 in starts:
         T = engine.align(src, target, T0)

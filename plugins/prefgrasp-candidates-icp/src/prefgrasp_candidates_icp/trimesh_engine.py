@@ -47,8 +47,16 @@ class TrimeshRegistrar:
 
     target_type = PointTarget
 
-    def __init__(self, inlier_radius: float = 0.004, *, n_yaw: int = 4, principal: bool = True,
-                 max_iterations: int = 100, convergence: float = 1e-12, good_error: float | None = None):
+    def __init__(
+        self,
+        inlier_radius: float = 0.004,
+        *,
+        n_yaw: int = 4,
+        principal: bool = True,
+        max_iterations: int = 100,
+        convergence: float = 1e-12,
+        good_error: float | None = None,
+    ):
         if not (np.isfinite(inlier_radius) and inlier_radius > 0):
             raise InvalidData(f"inlier radius must be a positive number of metres, got {inlier_radius!r}")
         if int(max_iterations) < 1:
@@ -68,8 +76,15 @@ class TrimeshRegistrar:
         """trimesh ICP of ``source`` (m, 3) onto the target from ``initial`` (4, 4); the refined pose (4, 4)."""
         from trimesh.registration import icp
 
-        T, _, _ = icp(source, target.points, initial=np.asarray(initial, float), threshold=self.convergence,
-                      max_iterations=self.max_iterations, reflection=False, scale=False)
+        T, _, _ = icp(
+            source,
+            target.points,
+            initial=np.asarray(initial, float),
+            threshold=self.convergence,
+            max_iterations=self.max_iterations,
+            reflection=False,
+            scale=False,
+        )
         return np.asarray(T, float)
 
     def register(self, source, target: PointTarget | np.ndarray, initial_poses=None) -> Match:

@@ -59,8 +59,9 @@ class PlacedObject:
         return depth
 
 
-def hand_sample_points(hand: HandSpec, q, palm_pos=(0.0, 0.0, 0.0), palm_quat=(1.0, 0.0, 0.0, 0.0)
-                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def hand_sample_points(
+    hand: HandSpec, q, palm_pos=(0.0, 0.0, 0.0), palm_quat=(1.0, 0.0, 0.0, 0.0)
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Spheres covering the hand at a pose: centres (n, 3), radii (n,), and the palm box's 8 corners (8, 3).
 
     Capsules are covered by 4 spheres along their axis; the palm box by a 3 x 3 grid of spheres of half its

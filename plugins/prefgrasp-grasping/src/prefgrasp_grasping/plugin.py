@@ -5,7 +5,12 @@ from prefgrasp_core import hookimpl
 
 @hookimpl
 def prefgrasp_register_tasks(register):
-    register("grasping", "prefgrasp_grasping.task:GraspingTask", config="prefgrasp_grasping.task:GraspingConfig",
-             requires=("trimesh>=4",), install_hint="pip install prefgrasp-grasping",
-             summary="grasp and lift library objects with a five-fingered hand: pinch, power, medium wrap "
-                     "(thesis §4.2); runs on a grasp simulator backend, default mujoco")
+    register(
+        "grasping",
+        "prefgrasp_grasping.task:GraspingTask",
+        config="prefgrasp_grasping.task:GraspingConfig",
+        requires=("trimesh>=4",),
+        install_hint="pip install prefgrasp-grasping",
+        summary="grasp and lift library objects with a five-fingered hand: pinch, power, medium wrap "
+        "(thesis §4.2); runs on a grasp simulator backend, default mujoco",
+    )

@@ -61,11 +61,15 @@ NOMINAL_APERTURE = {"pinch": 0.035, "power": 0.066, "medium_wrap": 0.032}  # m, 
 
 
 class GraspingConfig(StrictModel):
-    objects: list[str] = Field(default_factory=lambda: list(KNOWN_OBJECTS), min_length=1,
-                               description="names of the library objects presented (global contexts)")
+    objects: list[str] = Field(
+        default_factory=lambda: list(KNOWN_OBJECTS),
+        min_length=1,
+        description="names of the library objects presented (global contexts)",
+    )
     include_extras: bool = Field(True, description="also offer pybullet_data meshes if that package is installed")
     simulator: Annotated[ComponentSpec, ComponentOf("simulators")] = component_field(
-        "mujoco", description="grasp simulator backend: name or {type = name, ...its params}")
+        "mujoco", description="grasp simulator backend: name or {type = name, ...its params}"
+    )
     object_pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
     object_yaw: float = 0.0
     candidate_yaw_std: float = Field(0.1, ge=0, description="std (rad) of the placeholder candidates' approach yaw")
@@ -73,10 +77,12 @@ class GraspingConfig(StrictModel):
     quat_std_floor: float = Field(0.03, gt=0, description="added to the demos' quaternion std")
     penetration_tolerance: float = Field(0.004, ge=0, description="m, hand-object/table overlap still feasible")
     demo_objects: Literal["known", "random"] | list[str] = Field(
-        "known", description='objects the demonstrations are given on, two per grasp type: "known" (the library\'s '
-                             'known objects, §4.2.2), "random" (drawn from the configured objects of each type with '
-                             '`demo_seed`, §4.2.3: "assign objects used for initialization randomly") or a list of '
-                             'names')
+        "known",
+        description='objects the demonstrations are given on, two per grasp type: "known" (the library\'s '
+        'known objects, §4.2.2), "random" (drawn from the configured objects of each type with '
+        '`demo_seed`, §4.2.3: "assign objects used for initialization randomly") or a list of '
+        "names",
+    )
     demo_seed: int = Field(0, description='seed of demo_objects = "random"')
 
     @field_validator("objects")
@@ -166,8 +172,10 @@ class GraspingTask(Task):
             gtype = GRASP_TYPES[option]
             demos = []
             for obj in self.demo_objects(gtype):
-                demos += [(self.context_for(obj), LocalContext(s=s, info={"demo": params}), omega)
-                          for params, omega, s in self._demo_plans(obj)]
+                demos += [
+                    (self.context_for(obj), LocalContext(s=s, info={"demo": params}), omega)
+                    for params, omega, s in self._demo_plans(obj)
+                ]
             if len(demos) != 12:
                 raise InvalidData(f"grasp type {gtype!r} has {len(demos)} demonstrations instead of 12")
             self._demos[option] = demos
@@ -197,18 +205,24 @@ class GraspingTask(Task):
             objs = [self.library.get(n) for n in choice]
             mine = [o for o in objs if o.grasp_type == grasp_type]
             if len(mine) != 2:
-                raise ConfigError(f"demo_objects must name two objects of each grasp type; {grasp_type!r} has "
-                                  f"{[o.name for o in mine]}")
+                raise ConfigError(
+                    f"demo_objects must name two objects of each grasp type; {grasp_type!r} has "
+                    f"{[o.name for o in mine]}"
+                )
             if any(self._demo_plans(o) is None for o in mine):
-                raise ConfigError(f"demo_objects: the scripted demonstrations cannot be shown on {mine[0].name!r} or "
-                                  f"{mine[1].name!r} (a variant starts inside the object)")
+                raise ConfigError(
+                    f"demo_objects: the scripted demonstrations cannot be shown on {mine[0].name!r} or "
+                    f"{mine[1].name!r} (a variant starts inside the object)"
+                )
             return mine
         rng = np.random.default_rng([self.config.demo_seed, GRASP_TYPES.index(grasp_type)])
         pool = [o for o in self.objects if o.grasp_type == grasp_type]
         picked = [o for o in (pool[i] for i in rng.permutation(len(pool))) if self._demo_plans(o) is not None][:2]
         if len(picked) != 2:
-            raise ConfigError(f'demo_objects = "random" needs two configured {grasp_type} objects the scripted '
-                              f"demonstrations can be shown on; the configured ones are {[o.name for o in pool]}")
+            raise ConfigError(
+                f'demo_objects = "random" needs two configured {grasp_type} objects the scripted '
+                f"demonstrations can be shown on; the configured ones are {[o.name for o in pool]}"
+            )
         return picked
 
     def initial_policy(self, option):
@@ -251,48 +265,86 @@ class GraspingTask(Task):
         if (corners0 @ R.T + lifted)[:, 2].min() < self.table.top_z:
             return False
         tol = self.config.penetration_tolerance
-        return not any(self._overlaps(placed, option, R, pose.pre + a * (pose.grasp - pose.pre), tol)
-                       for a in np.linspace(0.0, 1.0, 5))
+        return not any(
+            self._overlaps(placed, option, R, pose.pre + a * (pose.grasp - pose.pre), tol)
+            for a in np.linspace(0.0, 1.0, 5)
+        )
 
     def starts_inside(self, context, option, omega) -> bool:
         """The pre-shaped hand at the pre-grasp pose overlaps the object or the table by more than the protocol's
         :data:`~prefgrasp_scene.grasp.START_PENETRATION_TOLERANCE`: such a rollout is not simulated."""
         pose = parse_omega(omega)
-        return self._overlaps(self.placed(self.object_for(context)), option, quat_to_matrix(pose.quat), pose.pre,
-                              START_PENETRATION_TOLERANCE)
+        return self._overlaps(
+            self.placed(self.object_for(context)),
+            option,
+            quat_to_matrix(pose.quat),
+            pose.pre,
+            START_PENETRATION_TOLERANCE,
+        )
 
     # -- execution ---------------------------------------------------------------------------------------------------
     def setup_for(self, context, option, open_fingers=False) -> GraspSetup:
-        return GraspSetup(self.object_for(context), GRASP_TYPES[option], self.config.object_pos, self.config.object_yaw,
-                          self.timings, open_fingers=open_fingers)
+        return GraspSetup(
+            self.object_for(context),
+            GRASP_TYPES[option],
+            self.config.object_pos,
+            self.config.object_yaw,
+            self.timings,
+            open_fingers=open_fingers,
+        )
 
     def _execute(self, index, context, local, option, omega, *, phase, record, seed):
         if self.starts_inside(context, option, omega):
             # not simulated: no outcome (kept out of every model), but a failed grasp for the success rate
-            return Rollout(index=index, option=option, context=context, local=local, omega=omega,
-                           outcome=np.full(self.outcome_dim, np.nan), phase=phase, valid=False, success=False,
-                           info={"error": "the hand would start inside the object or the table (pre-grasp pose)",
-                                 "object": context.key, "lifted": False})
+            return Rollout(
+                index=index,
+                option=option,
+                context=context,
+                local=local,
+                omega=omega,
+                outcome=np.full(self.outcome_dim, np.nan),
+                phase=phase,
+                valid=False,
+                success=False,
+                info={
+                    "error": "the hand would start inside the object or the table (pre-grasp pose)",
+                    "object": context.key,
+                    "lifted": False,
+                },
+            )
         traj = self.simulator.execute(self.setup_for(context, option), omega, record=record, seed=seed)
         summary = GraspSummary.from_trajectory(traj)
         lifted = lift_flag(summary)
         info: dict[str, Any] = {
-            "contacts_grasp": summary.contacts_grasp, "contacts_lift": summary.contacts_lift, "lifted": lifted,
+            "contacts_grasp": summary.contacts_grasp,
+            "contacts_lift": summary.contacts_lift,
+            "lifted": lifted,
             "slip_angle": quat_angle(summary.object_quat_grasp, summary.object_quat_lift),
-            "object": context.key, "simulator": getattr(self.simulator, "name", "?"),
+            "object": context.key,
+            "simulator": getattr(self.simulator, "name", "?"),
         }
         contacts = contacts_from_trajectory(traj, self.hand.link_names)
         if contacts is not None:  # object frame, end of closing: what the contact databases store
             info["contacts"] = contacts.to_json()
-        return Rollout(index=index, option=option, context=context, local=local, omega=omega,
-                       outcome=outcome_features(summary), phase=phase, success=lifted, info=info,
-                       frames=traj.frames)
+        return Rollout(
+            index=index,
+            option=option,
+            context=context,
+            local=local,
+            omega=omega,
+            outcome=outcome_features(summary),
+            phase=phase,
+            success=lifted,
+            info=info,
+            frames=traj.frames,
+        )
 
     def true_reward(self, rollout) -> float:
         """Eq. 4.6 from the rollout's contact counts, lift flag and orientation change grasp -> lift."""
         i = rollout.info
-        return float(C1 * bool(i["lifted"]) + contact_term(i["contacts_grasp"], i["contacts_lift"])
-                     - C2 * float(i["slip_angle"]))
+        return float(
+            C1 * bool(i["lifted"]) + contact_term(i["contacts_grasp"], i["contacts_lift"]) - C2 * float(i["slip_angle"])
+        )
 
     def correct_options(self, context):
         return {GRASP_TYPES.index(self.object_for(context).grasp_type)}

@@ -25,8 +25,9 @@ Bounds = tuple[PositiveFloat, PositiveFloat]
 class AdditiveSEConfig(StrictModel):
     """Parameters of kernel ``additive-se`` (natural units)."""
 
-    active_dims: list[NonNegativeInt] | None = Field(None, description="input columns both processes read "
-                                                                       "(default: all)")
+    active_dims: list[NonNegativeInt] | None = Field(
+        None, description="input columns both processes read (default: all)"
+    )
     short_lengthscale: PositiveFloat = Field(0.3, description="initial lengthscale of the sharp process")
     long_lengthscale: PositiveFloat = Field(3.0, description="initial lengthscale of the smooth process")
     short_variance: PositiveFloat = 0.5
@@ -34,8 +35,9 @@ class AdditiveSEConfig(StrictModel):
     short_lengthscale_bounds: Bounds | list[Bounds] = (1e-2, 1e2)
     long_lengthscale_bounds: Bounds | list[Bounds] = (1e-2, 1e2)
     variance_bounds: Bounds = (1e-2, 1e2)
-    input_dim: PositiveInt | None = Field(None, description="default: the model's input dimension (unless "
-                                                            "active_dims is set)")
+    input_dim: PositiveInt | None = Field(
+        None, description="default: the model's input dimension (unless active_dims is set)"
+    )
 
 
 _DEFAULTS = AdditiveSEConfig()
@@ -56,12 +58,24 @@ def additive_se(
     """``SE(short) + SE(long)`` on ``input_dim`` dimensions or on ``active_dims`` (see the module docstring)."""
     if input_dim is None and active_dims is None:
         raise ConfigError("additive_se needs input_dim or active_dims.")
-    short = SquaredExponential(lengthscale=short_lengthscale, variance=short_variance, active_dims=active_dims,
-                               lengthscale_bounds=short_lengthscale_bounds, variance_bounds=variance_bounds,
-                               ard=True, input_dim=input_dim)
-    long = SquaredExponential(lengthscale=long_lengthscale, variance=long_variance, active_dims=active_dims,
-                              lengthscale_bounds=long_lengthscale_bounds, variance_bounds=variance_bounds,
-                              ard=True, input_dim=input_dim)
+    short = SquaredExponential(
+        lengthscale=short_lengthscale,
+        variance=short_variance,
+        active_dims=active_dims,
+        lengthscale_bounds=short_lengthscale_bounds,
+        variance_bounds=variance_bounds,
+        ard=True,
+        input_dim=input_dim,
+    )
+    long = SquaredExponential(
+        lengthscale=long_lengthscale,
+        variance=long_variance,
+        active_dims=active_dims,
+        lengthscale_bounds=long_lengthscale_bounds,
+        variance_bounds=variance_bounds,
+        ard=True,
+        input_dim=input_dim,
+    )
     return Sum(short, long)
 
 
@@ -69,7 +83,14 @@ def additive_se_kernel(input_dim: int, config: AdditiveSEConfig | None = None) -
     """Registry factory of kernel ``additive-se`` on ``input_dim`` dimensions (or on ``active_dims``)."""
     c = config or _DEFAULTS
     dim = c.input_dim if c.input_dim is not None or c.active_dims is not None else input_dim
-    return additive_se(input_dim=dim, active_dims=c.active_dims, short_lengthscale=c.short_lengthscale,
-                       long_lengthscale=c.long_lengthscale, short_variance=c.short_variance,
-                       long_variance=c.long_variance, short_lengthscale_bounds=c.short_lengthscale_bounds,
-                       long_lengthscale_bounds=c.long_lengthscale_bounds, variance_bounds=c.variance_bounds)
+    return additive_se(
+        input_dim=dim,
+        active_dims=c.active_dims,
+        short_lengthscale=c.short_lengthscale,
+        long_lengthscale=c.long_lengthscale,
+        short_variance=c.short_variance,
+        long_variance=c.long_variance,
+        short_lengthscale_bounds=c.short_lengthscale_bounds,
+        long_lengthscale_bounds=c.long_lengthscale_bounds,
+        variance_bounds=c.variance_bounds,
+    )

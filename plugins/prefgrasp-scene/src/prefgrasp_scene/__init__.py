@@ -12,6 +12,17 @@ from .hand import HandSpec, default_hand
 from .outcome import GraspSummary, lift_flag, outcome_features, true_reward
 
 __all__ = [
-    "GRASP_TYPES", "GraspPose", "GraspProtocol", "Timings", "make_local_context", "make_omega", "parse_omega",
-    "HandSpec", "default_hand", "GraspSummary", "lift_flag", "outcome_features", "true_reward",
+    "GRASP_TYPES",
+    "GraspPose",
+    "GraspProtocol",
+    "Timings",
+    "make_local_context",
+    "make_omega",
+    "parse_omega",
+    "HandSpec",
+    "default_hand",
+    "GraspSummary",
+    "lift_flag",
+    "outcome_features",
+    "true_reward",
 ]

@@ -35,8 +35,16 @@ from prefgrasp_core.errors import InvalidData
 from .contacts import GraspContacts
 from .grasp import GRASP_TYPES
 
-__all__ = ["ContactEntry", "ContactDatabase", "databases_from_rollouts", "seed_from_demonstrations",
-           "save_databases", "load_databases", "DEFAULT_RADIUS", "DEFAULT_DENSITY"]
+__all__ = [
+    "ContactEntry",
+    "ContactDatabase",
+    "databases_from_rollouts",
+    "seed_from_demonstrations",
+    "save_databases",
+    "load_databases",
+    "DEFAULT_RADIUS",
+    "DEFAULT_DENSITY",
+]
 
 DEFAULT_RADIUS = 0.015
 DEFAULT_DENSITY = 1.0e5  # points per m^2: ~3 mm spacing, ~70 points in a 15 mm neighbourhood
@@ -66,8 +74,9 @@ class ContactEntry:
 class ContactDatabase:
     """The contact database of one grasp type (see the module docstring)."""
 
-    def __init__(self, grasp_type: str, *, radius: float = DEFAULT_RADIUS, density: float = DEFAULT_DENSITY,
-                 seed: int = 0):
+    def __init__(
+        self, grasp_type: str, *, radius: float = DEFAULT_RADIUS, density: float = DEFAULT_DENSITY, seed: int = 0
+    ):
         if grasp_type not in GRASP_TYPES:
             raise InvalidData(f"unknown grasp type {grasp_type!r}; use one of {GRASP_TYPES}")
         if not (np.isfinite(radius) and radius > 0):
@@ -106,10 +115,14 @@ class ContactDatabase:
         pts, nrm = self.object_cloud(obj)
         d = np.linalg.norm(pts[:, None, :] - contacts.points[fingers][None, :, :], axis=2)  # (n, n_finger)
         near = d.min(axis=1) <= self.radius
-        entry = ContactEntry(object=obj.name, contacts=contacts, part_points=pts[near].copy(),
-                             part_normals=nrm[near].copy(),
-                             part_contact=fingers[np.argmin(d[near], axis=1)].astype(np.int64),
-                             rollout=None if rollout is None else int(rollout))
+        entry = ContactEntry(
+            object=obj.name,
+            contacts=contacts,
+            part_points=pts[near].copy(),
+            part_normals=nrm[near].copy(),
+            part_contact=fingers[np.argmin(d[near], axis=1)].astype(np.int64),
+            rollout=None if rollout is None else int(rollout),
+        )
         self.entries.append(entry)
         return entry
 
@@ -122,12 +135,15 @@ class ContactDatabase:
             raise InvalidData(f"rollout {rollout.index} grasped {rollout.context.key!r}, not {object_spec.name!r}")
         gtype = GRASP_TYPES[rollout.option] if 0 <= rollout.option < len(GRASP_TYPES) else None
         if gtype != self.grasp_type:
-            raise InvalidData(f"rollout {rollout.index} used grasp type {gtype!r}; this database is for "
-                              f"{self.grasp_type!r}")
+            raise InvalidData(
+                f"rollout {rollout.index} used grasp type {gtype!r}; this database is for {self.grasp_type!r}"
+            )
         record = (rollout.info or {}).get("contacts")
         if record is None:
-            raise InvalidData(f"rollout {rollout.index} has no contact record (info['contacts']): its grasp backend "
-                              "does not report contact points (see prefgrasp_scene.contacts)")
+            raise InvalidData(
+                f"rollout {rollout.index} has no contact record (info['contacts']): its grasp backend "
+                "does not report contact points (see prefgrasp_scene.contacts)"
+            )
         return self.add(object_spec, GraspContacts.from_json(record), rollout=rollout.index)
 
     # -- files -----------------------------------------------------------------------------------------------------
@@ -135,10 +151,23 @@ class ContactDatabase:
         """Write ``<path>.json`` and ``<path>.npz`` (any suffix of ``path`` is replaced); returns both paths."""
         path = Path(path)
         jpath, npath = path.with_suffix(".json"), path.with_suffix(".npz")
-        meta = {"format": FORMAT, "version": VERSION, "grasp_type": self.grasp_type, "radius": self.radius,
-                "density": self.density, "seed": self.seed,
-                "entries": [{"object": e.object, "rollout": e.rollout, "links": list(e.contacts.links),
-                             "n_part": int(len(e.part_points))} for e in self.entries]}
+        meta = {
+            "format": FORMAT,
+            "version": VERSION,
+            "grasp_type": self.grasp_type,
+            "radius": self.radius,
+            "density": self.density,
+            "seed": self.seed,
+            "entries": [
+                {
+                    "object": e.object,
+                    "rollout": e.rollout,
+                    "links": list(e.contacts.links),
+                    "n_part": int(len(e.part_points)),
+                }
+                for e in self.entries
+            ],
+        }
         cat = lambda arrs, shape: np.concatenate(arrs) if arrs else np.zeros(shape)  # noqa: E731
         arrays = {
             "contact_points": cat([e.contacts.points for e in self.entries], (0, 3)),
@@ -181,29 +210,45 @@ class ContactDatabase:
             raise InvalidData(f"contact database {where} lacks arrays {missing}")
         n_c = sum(len(e["links"]) for e in entries)
         n_p = sum(int(e["n_part"]) for e in entries)
-        if (len(arrays["contact_points"]) != n_c or len(arrays["contact_normals"]) != n_c
-                or len(arrays["part_points"]) != n_p or len(arrays["part_normals"]) != n_p
-                or len(arrays["part_contact"]) != n_p):
-            raise InvalidData(f"contact database {where}: array lengths do not match the entries' counts "
-                              f"({n_c} contacts, {n_p} part points)")
+        if (
+            len(arrays["contact_points"]) != n_c
+            or len(arrays["contact_normals"]) != n_c
+            or len(arrays["part_points"]) != n_p
+            or len(arrays["part_normals"]) != n_p
+            or len(arrays["part_contact"]) != n_p
+        ):
+            raise InvalidData(
+                f"contact database {where}: array lengths do not match the entries' counts "
+                f"({n_c} contacts, {n_p} part points)"
+            )
         for k in need[:4]:
             if not np.all(np.isfinite(arrays[k])):
                 raise InvalidData(f"contact database {where}: {k} contains NaN or inf")
         c = p = 0
         for e in entries:
             nc, nparts = len(e["links"]), int(e["n_part"])
-            contacts = GraspContacts(tuple(e["links"]), arrays["contact_points"][c:c + nc],
-                                     arrays["contact_normals"][c:c + nc])
-            owner = arrays["part_contact"][p:p + nparts].astype(np.int64)
+            contacts = GraspContacts(
+                tuple(e["links"]), arrays["contact_points"][c : c + nc], arrays["contact_normals"][c : c + nc]
+            )
+            owner = arrays["part_contact"][p : p + nparts].astype(np.int64)
             if owner.size and (owner.min() < 0 or owner.max() >= nc):
                 raise InvalidData(f"contact database {where}: part_contact of {e['object']!r} indexes no contact")
-            self.entries.append(ContactEntry(e["object"], contacts, arrays["part_points"][p:p + nparts].copy(),
-                                             arrays["part_normals"][p:p + nparts].copy(), owner, e.get("rollout")))
+            self.entries.append(
+                ContactEntry(
+                    e["object"],
+                    contacts,
+                    arrays["part_points"][p : p + nparts].copy(),
+                    arrays["part_normals"][p : p + nparts].copy(),
+                    owner,
+                    e.get("rollout"),
+                )
+            )
             c, p = c + nc, p + nparts
 
 
-def databases_from_rollouts(rollouts: Iterable, object_for: Callable[[Any], Any], *,
-                            grasp_types: Iterable[str] = GRASP_TYPES, **db_kw) -> dict[str, ContactDatabase]:
+def databases_from_rollouts(
+    rollouts: Iterable, object_for: Callable[[Any], Any], *, grasp_types: Iterable[str] = GRASP_TYPES, **db_kw
+) -> dict[str, ContactDatabase]:
     """{grasp type: database} from rollouts (option k = ``GRASP_TYPES[k]``); failed ones add nothing.
 
     ``object_for(context)`` returns the ObjectSpec a rollout's global context presents."""

@@ -38,8 +38,16 @@ from prefgrasp_core.errors import InvalidData
 from .hand import FINGERS, PHALANGES
 from .shapes import quat_to_matrix
 
-__all__ = ["CONTACT_KEYS", "MAX_PER_LINK", "MAX_POINTS", "FingerContact", "GraspContacts", "compact_contacts",
-           "to_object_frame", "contacts_from_trajectory"]
+__all__ = [
+    "CONTACT_KEYS",
+    "MAX_PER_LINK",
+    "MAX_POINTS",
+    "FingerContact",
+    "GraspContacts",
+    "compact_contacts",
+    "to_object_frame",
+    "contacts_from_trajectory",
+]
 
 CONTACT_KEYS = ("contact_links_grasp", "contact_points_grasp", "contact_normals_grasp")
 MAX_PER_LINK = 3
@@ -63,8 +71,10 @@ def _check_arrays(links, points, normals, what: str) -> tuple[np.ndarray, np.nda
     points = np.asarray(points, float).reshape(-1, 3) if np.size(points) else np.zeros((0, 3))
     normals = np.asarray(normals, float).reshape(-1, 3) if np.size(normals) else np.zeros((0, 3))
     if not (len(links) == len(points) == len(normals)):
-        raise InvalidData(f"{what}: {len(links)} links, {len(points)} points and {len(normals)} normals; "
-                          "each contact needs one of each")
+        raise InvalidData(
+            f"{what}: {len(links)} links, {len(points)} points and {len(normals)} normals; "
+            "each contact needs one of each"
+        )
     if not (np.all(np.isfinite(points)) and np.all(np.isfinite(normals))):
         raise InvalidData(f"{what}: contact points or normals contain NaN or inf")
     return links, points, normals
@@ -124,17 +134,25 @@ class GraspContacts:
 
     def to_json(self) -> dict[str, Any]:
         """JSON-safe record (rounded to 0.01 mm and 1e-4), with thumb and index contacts identified."""
+
         def finger(f):
             c = self.finger_contact(f)
             if c is None:
                 return None
-            return {"link": c.link, "point": np.round(c.point, _POINT_DECIMALS).tolist(),
-                    "normal": np.round(c.normal, _NORMAL_DECIMALS).tolist()}
+            return {
+                "link": c.link,
+                "point": np.round(c.point, _POINT_DECIMALS).tolist(),
+                "normal": np.round(c.normal, _NORMAL_DECIMALS).tolist(),
+            }
 
-        return {"frame": "object", "links": list(self.links),
-                "points": np.round(self.points, _POINT_DECIMALS).tolist(),
-                "normals": np.round(self.normals, _NORMAL_DECIMALS).tolist(),
-                "thumb": finger("thumb"), "index": finger("index")}
+        return {
+            "frame": "object",
+            "links": list(self.links),
+            "points": np.round(self.points, _POINT_DECIMALS).tolist(),
+            "normals": np.round(self.normals, _NORMAL_DECIMALS).tolist(),
+            "thumb": finger("thumb"),
+            "index": finger("index"),
+        }
 
     @classmethod
     def from_json(cls, data: Mapping[str, Any]) -> GraspContacts:
@@ -146,8 +164,9 @@ class GraspContacts:
             raise InvalidData(f"contact record lacks {exc.args[0]!r}") from None
 
 
-def compact_contacts(links, points, normals, *, per_link: int = MAX_PER_LINK, max_points: int = MAX_POINTS
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def compact_contacts(
+    links, points, normals, *, per_link: int = MAX_PER_LINK, max_points: int = MAX_POINTS
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Thin contacts to at most ``per_link`` per link and ``max_points`` in all (deterministic).
 
     Per link, points are kept by farthest-point order starting from the first (so the kept ones span the link's
@@ -178,8 +197,7 @@ def compact_contacts(links, points, normals, *, per_link: int = MAX_PER_LINK, ma
     return links[keep], points[keep], normals[keep]
 
 
-def to_object_frame(link_names: Sequence[str], points_world, normals_world, object_pos, object_quat
-                    ) -> GraspContacts:
+def to_object_frame(link_names: Sequence[str], points_world, normals_world, object_pos, object_quat) -> GraspContacts:
     """World-frame contacts -> :class:`GraspContacts` in the frame of an object at pose (object_pos (3,), quat)."""
     names, points, normals = _check_arrays(link_names, points_world, normals_world, "world-frame contacts")
     R = quat_to_matrix(object_quat)
@@ -196,5 +214,10 @@ def contacts_from_trajectory(traj: Mapping[str, Any], link_names: Sequence[str])
     if idx.size and (idx.dtype.kind not in "iu" or idx.min() < 0 or idx.max() >= len(link_names)):
         raise InvalidData(f"contact_links_grasp must index the hand's {len(link_names)} links, got {idx.tolist()}")
     names = [link_names[int(i)] for i in idx]
-    return to_object_frame(names, traj["contact_points_grasp"], traj["contact_normals_grasp"],
-                           traj["object_pos_grasp"], traj["object_quat_grasp"])
+    return to_object_frame(
+        names,
+        traj["contact_points_grasp"],
+        traj["contact_normals_grasp"],
+        traj["object_pos_grasp"],
+        traj["object_quat_grasp"],
+    )

@@ -43,9 +43,20 @@ from prefgrasp_core.errors import InvalidData
 from .shapes import normalise_quat
 
 __all__ = [
-    "GRASP_TYPES", "FINGER_TARGETS", "GraspPose", "parse_omega", "make_omega", "LOCAL_CONTEXT_NAMES",
-    "make_local_context", "split_local_context", "Timings", "GraspProtocol", "GraspSetup", "palm_quat_from_axes",
-    "START_PENETRATION_TOLERANCE", "rollout_protocol",
+    "GRASP_TYPES",
+    "FINGER_TARGETS",
+    "GraspPose",
+    "parse_omega",
+    "make_omega",
+    "LOCAL_CONTEXT_NAMES",
+    "make_local_context",
+    "split_local_context",
+    "Timings",
+    "GraspProtocol",
+    "GraspSetup",
+    "palm_quat_from_axes",
+    "START_PENETRATION_TOLERANCE",
+    "rollout_protocol",
 ]
 
 GRASP_TYPES = ("pinch", "power", "medium_wrap")
@@ -63,13 +74,17 @@ _T = {
     # power (large diameter): the thumb opposes, the fingers close to a ~7 cm cylinder and squeeze larger ones
     "power": {f: ((0.15, 0.1, 0.05), (1.2, 1.0, 0.8)) for f in ("thumb", "index", "middle", "ring", "little")},
     # medium wrap: the fingers curl tightly towards the palm, the thumb stays adducted (hardly flexed)
-    "medium_wrap": {"thumb": ((0.2, 0.1, 0.0), (0.6, 0.3, 0.2)),
-                    **{f: ((0.3, 0.2, 0.1), (1.6, 1.7, 1.4)) for f in ("index", "middle", "ring", "little")}},
+    "medium_wrap": {
+        "thumb": ((0.2, 0.1, 0.0), (0.6, 0.3, 0.2)),
+        **{f: ((0.3, 0.2, 0.1), (1.6, 1.7, 1.4)) for f in ("index", "middle", "ring", "little")},
+    },
 }
 #: ``FINGER_TARGETS[type] = (preshape (15,), closed (15,))`` in the hand's joint order (thumb_j1 ... little_j3).
 FINGER_TARGETS = {
-    t: (np.array([a for f in ("thumb", "index", "middle", "ring", "little") for a in _T[t][f][0]]),
-        np.array([a for f in ("thumb", "index", "middle", "ring", "little") for a in _T[t][f][1]]))
+    t: (
+        np.array([a for f in ("thumb", "index", "middle", "ring", "little") for a in _T[t][f][0]]),
+        np.array([a for f in ("thumb", "index", "middle", "ring", "little") for a in _T[t][f][1]]),
+    )
     for t in GRASP_TYPES
 }
 

@@ -68,8 +68,11 @@ class Link:
         lo, hi = self.bounds()
         ext = hi - lo
         m = self.mass
-        return (m * (ext[1] ** 2 + ext[2] ** 2) / 12, m * (ext[0] ** 2 + ext[2] ** 2) / 12,
-                m * (ext[0] ** 2 + ext[1] ** 2) / 12)
+        return (
+            m * (ext[1] ** 2 + ext[2] ** 2) / 12,
+            m * (ext[0] ** 2 + ext[2] ** 2) / 12,
+            m * (ext[0] ** 2 + ext[1] ** 2) / 12,
+        )
 
     def centre_of_mass(self) -> np.ndarray:
         lo, hi = self.bounds()
@@ -137,8 +140,13 @@ class HandSpec:
 PALM_HALF = (0.05, 0.045, 0.015)
 THUMB_ROOT = (-0.02, 0.0315, 0.01)  # on the inner face, behind the palm centre, in line with the index finger
 FINGER_Y = {"index": 0.0315, "middle": 0.0105, "ring": -0.0105, "little": -0.0315}
-FINGER_LENGTHS = {"thumb": (0.040, 0.030, 0.025), "index": (0.045, 0.030, 0.025), "middle": (0.048, 0.032, 0.025),
-                  "ring": (0.045, 0.030, 0.025), "little": (0.038, 0.025, 0.022)}
+FINGER_LENGTHS = {
+    "thumb": (0.040, 0.030, 0.025),
+    "index": (0.045, 0.030, 0.025),
+    "middle": (0.048, 0.032, 0.025),
+    "ring": (0.045, 0.030, 0.025),
+    "little": (0.038, 0.025, 0.022),
+}
 PHALANX_RADII = (0.0095, 0.009, 0.0085)
 JOINT_LIMITS = ((-0.2, 1.6), (0.0, 1.7), (0.0, 1.5))
 PHALANX_DENSITY = 1100.0  # kg/m^3: plastic-ish phalanges
@@ -153,20 +161,36 @@ def _finger_links(finger: str) -> list[Link]:
     along = quat_from_axis_angle((0, 1, 0), sign * np.pi / 2)  # capsule z axis -> +-x
     links, parent, pos = [], "palm", root
     for i, (phalanx, length, radius, (lo, hi)) in enumerate(
-            zip(PHALANGES, FINGER_LENGTHS[finger], PHALANX_RADII, JOINT_LIMITS)):
+        zip(PHALANGES, FINGER_LENGTHS[finger], PHALANX_RADII, JOINT_LIMITS)
+    ):
         capsule = Shape("capsule", (radius, length / 2), pos=(sign * length / 2, 0.0, 0.0), quat=tuple(along))
         name = f"{finger}_{phalanx}"
-        links.append(Link(name=name, parent=parent, pos=tuple(float(v) for v in pos), quat=IDENTITY_QUAT,
-                          joint=Joint(f"{finger}_j{i + 1}", axis, lo, hi), shapes=(capsule,),
-                          mass=float(PHALANX_DENSITY * capsule.volume())))
+        links.append(
+            Link(
+                name=name,
+                parent=parent,
+                pos=tuple(float(v) for v in pos),
+                quat=IDENTITY_QUAT,
+                joint=Joint(f"{finger}_j{i + 1}", axis, lo, hi),
+                shapes=(capsule,),
+                mass=float(PHALANX_DENSITY * capsule.volume()),
+            )
+        )
         parent, pos = name, (sign * length, 0.0, 0.0)
     return links
 
 
 def default_hand() -> HandSpec:
     """The project's five-fingered hand (see the module docstring for its geometry and gains)."""
-    palm = Link(name="palm", parent=None, pos=(0.0, 0.0, 0.0), quat=IDENTITY_QUAT, joint=None,
-                shapes=(Shape("box", PALM_HALF),), mass=PALM_MASS)
+    palm = Link(
+        name="palm",
+        parent=None,
+        pos=(0.0, 0.0, 0.0),
+        quat=IDENTITY_QUAT,
+        joint=None,
+        shapes=(Shape("box", PALM_HALF),),
+        mass=PALM_MASS,
+    )
     links = [palm]
     for finger in FINGERS:
         links.extend(_finger_links(finger))

@@ -32,8 +32,20 @@ from .grasp import GRASP_TYPES
 from .shapes import Shape, quat_from_axis_angle
 
 __all__ = [
-    "ObjectSpec", "ObjectLibrary", "default_library", "validate_mesh", "object_from_mesh", "cylinder", "box",
-    "sphere", "revolved", "mug", "bowl", "superquadric", "pybullet_data_objects", "Table",
+    "ObjectSpec",
+    "ObjectLibrary",
+    "default_library",
+    "validate_mesh",
+    "object_from_mesh",
+    "cylinder",
+    "box",
+    "sphere",
+    "revolved",
+    "mug",
+    "bowl",
+    "superquadric",
+    "pybullet_data_objects",
+    "Table",
 ]
 
 DEFAULT_FRICTION = 1.0
@@ -59,17 +71,23 @@ def validate_mesh(mesh, name: str, *, convex: bool = False) -> None:
     if not np.all(np.isfinite(verts)):
         raise InvalidData(f"mesh of object {name!r} has non-finite vertices")
     if not mesh.is_watertight:
-        raise InvalidData(f"mesh of object {name!r} is not watertight (it has holes or open edges): a collision "
-                          "body needs a closed surface; repair it (e.g. trimesh.repair.fill_holes) or pass its "
-                          "convex hull")
+        raise InvalidData(
+            f"mesh of object {name!r} is not watertight (it has holes or open edges): a collision "
+            "body needs a closed surface; repair it (e.g. trimesh.repair.fill_holes) or pass its "
+            "convex hull"
+        )
     volume = float(mesh.volume)
     extent = float(np.max(mesh.extents))
     if not np.isfinite(volume) or volume <= 1e-6 * max(extent, 1e-9) ** 3:
-        raise InvalidData(f"mesh of object {name!r} is degenerate: volume {volume:.3g} m^3 for extents "
-                          f"{np.round(mesh.extents, 4).tolist()} (flat, collapsed or inside-out)")
+        raise InvalidData(
+            f"mesh of object {name!r} is degenerate: volume {volume:.3g} m^3 for extents "
+            f"{np.round(mesh.extents, 4).tolist()} (flat, collapsed or inside-out)"
+        )
     if convex and not mesh.is_convex:
-        raise InvalidData(f"mesh piece of object {name!r} is not convex: collision pieces must be convex; "
-                          "split it into convex pieces or use its convex hull")
+        raise InvalidData(
+            f"mesh piece of object {name!r} is not convex: collision pieces must be convex; "
+            "split it into convex pieces or use its convex hull"
+        )
 
 
 def _mesh_shape(mesh) -> Shape:
@@ -193,29 +211,44 @@ class ObjectSpec:
         return np.concatenate(pts_out)[:n], np.concatenate(nrm_out)[:n]
 
     def with_mass(self, mass: float) -> ObjectSpec:
-        return ObjectSpec(self.name, self.grasp_type, self.shapes, float(mass), self.friction, self.category,
-                          self.known, self.source)
+        return ObjectSpec(
+            self.name, self.grasp_type, self.shapes, float(mass), self.friction, self.category, self.known, self.source
+        )
 
     def with_friction(self, friction: float) -> ObjectSpec:
-        return ObjectSpec(self.name, self.grasp_type, self.shapes, self.mass, float(friction), self.category,
-                          self.known, self.source)
+        return ObjectSpec(
+            self.name, self.grasp_type, self.shapes, self.mass, float(friction), self.category, self.known, self.source
+        )
 
 
 # -- generators ----------------------------------------------------------------------------------------------------
 def cylinder(name, grasp_type, radius, height, mass, **kw) -> ObjectSpec:
-    return ObjectSpec(name, grasp_type, (Shape("cylinder", (radius, height / 2), pos=(0, 0, height / 2)),), mass,
-                      category=kw.pop("category", "cylinder"), **kw)
+    return ObjectSpec(
+        name,
+        grasp_type,
+        (Shape("cylinder", (radius, height / 2), pos=(0, 0, height / 2)),),
+        mass,
+        category=kw.pop("category", "cylinder"),
+        **kw,
+    )
 
 
 def box(name, grasp_type, extents, mass, **kw) -> ObjectSpec:
     ex = np.asarray(extents, float)
-    return ObjectSpec(name, grasp_type, (Shape("box", tuple(ex / 2), pos=(0, 0, ex[2] / 2)),), mass,
-                      category=kw.pop("category", "box"), **kw)
+    return ObjectSpec(
+        name,
+        grasp_type,
+        (Shape("box", tuple(ex / 2), pos=(0, 0, ex[2] / 2)),),
+        mass,
+        category=kw.pop("category", "box"),
+        **kw,
+    )
 
 
 def sphere(name, grasp_type, radius, mass, **kw) -> ObjectSpec:
-    return ObjectSpec(name, grasp_type, (Shape("sphere", (radius,), pos=(0, 0, radius)),), mass,
-                      category="sphere", **kw)
+    return ObjectSpec(
+        name, grasp_type, (Shape("sphere", (radius,), pos=(0, 0, radius)),), mass, category="sphere", **kw
+    )
 
 
 def _frustum(z0, r0, z1, r1, sections):
@@ -224,8 +257,9 @@ def _frustum(z0, r0, z1, r1, sections):
 
     ang = np.linspace(0, 2 * np.pi, sections, endpoint=False)
     ring = np.stack([np.cos(ang), np.sin(ang)], axis=1)
-    pts = np.vstack([np.column_stack([r0 * ring, np.full(sections, z0)]),
-                     np.column_stack([r1 * ring, np.full(sections, z1)])])
+    pts = np.vstack(
+        [np.column_stack([r0 * ring, np.full(sections, z0)]), np.column_stack([r1 * ring, np.full(sections, z1)])]
+    )
     return trimesh.convex.convex_hull(pts)
 
 
@@ -253,14 +287,21 @@ def mug(name, grasp_type, radius, height, mass, wall=0.006, segments=12, handle=
     for i in range(segments):
         a = 2 * np.pi * i / segments
         c = (radius - wall / 2) * np.array([np.cos(a), np.sin(a)])
-        shapes.append(Shape("box", (wall / 2, seg_len / 2, wall_h), pos=(c[0], c[1], wall + wall_h),
-                            quat=tuple(quat_from_axis_angle((0, 0, 1), a))))
+        shapes.append(
+            Shape(
+                "box",
+                (wall / 2, seg_len / 2, wall_h),
+                pos=(c[0], c[1], wall + wall_h),
+                quat=tuple(quat_from_axis_angle((0, 0, 1), a)),
+            )
+        )
     if handle:
         reach, t = 0.03, 0.007
         for z in (0.25 * height, 0.8 * height):
             shapes.append(Shape("box", (t, reach / 2, t), pos=(0, radius + reach / 2 - 0.002, z)))
-        shapes.append(Shape("box", (t, t, 0.55 * height / 2 + t), pos=(0, radius + reach - 0.002 + t / 2,
-                                                                        0.525 * height)))
+        shapes.append(
+            Shape("box", (t, t, 0.55 * height / 2 + t), pos=(0, radius + reach - 0.002 + t / 2, 0.525 * height))
+        )
     return ObjectSpec(name, grasp_type, tuple(shapes), mass, category="mug", **kw)
 
 
@@ -297,8 +338,13 @@ def superquadric(name, grasp_type, a, b, c, e1, e2, mass, n=16, **kw) -> ObjectS
     eta = np.linspace(-np.pi / 2, np.pi / 2, n)[1:-1]  # the poles are added once: rings of near-equal points
     om = np.linspace(-np.pi, np.pi, 2 * n, endpoint=False)  # there break the hull's manifoldness
     E, Om = np.meshgrid(eta, om)
-    pts = np.column_stack([(a * f(np.cos(E), e1) * f(np.cos(Om), e2)).ravel(),
-                           (b * f(np.cos(E), e1) * f(np.sin(Om), e2)).ravel(), (c * f(np.sin(E), e1)).ravel()])
+    pts = np.column_stack(
+        [
+            (a * f(np.cos(E), e1) * f(np.cos(Om), e2)).ravel(),
+            (b * f(np.cos(E), e1) * f(np.sin(Om), e2)).ravel(),
+            (c * f(np.sin(E), e1)).ravel(),
+        ]
+    )
     pts = np.vstack([pts, [[0.0, 0.0, c], [0.0, 0.0, -c]]])
     hull = trimesh.convex.convex_hull(pts)
     hull.apply_translation([0, 0, c])
@@ -306,8 +352,18 @@ def superquadric(name, grasp_type, a, b, c, e1, e2, mass, n=16, **kw) -> ObjectS
     return ObjectSpec(name, grasp_type, (_mesh_shape(hull),), mass, category="superquadric", **kw)
 
 
-def object_from_mesh(name, grasp_type, mesh, mass, *, friction=DEFAULT_FRICTION, hull: bool = False,
-                     split: bool = False, category="mesh", source="user") -> ObjectSpec:
+def object_from_mesh(
+    name,
+    grasp_type,
+    mesh,
+    mass,
+    *,
+    friction=DEFAULT_FRICTION,
+    hull: bool = False,
+    split: bool = False,
+    category="mesh",
+    source="user",
+) -> ObjectSpec:
     """An object from a user's mesh (re-centred: base centre at the origin).
 
     The mesh is validated (:func:`validate_mesh`). Collision pieces must be convex: pass ``split=True`` to use each
@@ -333,8 +389,15 @@ def object_from_mesh(name, grasp_type, mesh, mass, *, friction=DEFAULT_FRICTION,
     for p in parts:
         p.apply_translation([-(lo[0] + hi[0]) / 2, -(lo[1] + hi[1]) / 2, -lo[2]])
         validate_mesh(p, name)
-    return ObjectSpec(name, grasp_type, tuple(_mesh_shape(p) for p in parts), float(mass), float(friction),
-                      category=category, source=source)
+    return ObjectSpec(
+        name,
+        grasp_type,
+        tuple(_mesh_shape(p) for p in parts),
+        float(mass),
+        float(friction),
+        category=category,
+        source=source,
+    )
 
 
 # -- pybullet_data extras ------------------------------------------------------------------------------------------
@@ -368,8 +431,9 @@ def pybullet_data_objects() -> list[ObjectSpec]:
             continue
         mesh = trimesh.load(path, force="mesh", process=True)
         mesh.apply_scale(scale)
-        obj = object_from_mesh(name, gtype, mesh.convex_hull if not mesh.is_watertight else mesh, mass, split=True,
-                               source="pybullet_data")
+        obj = object_from_mesh(
+            name, gtype, mesh.convex_hull if not mesh.is_watertight else mesh, mass, split=True, source="pybullet_data"
+        )
         if max(obj.extents[:2]) < 0.05:
             obj = ObjectSpec(obj.name, "pinch", obj.shapes, obj.mass, obj.friction, obj.category, False, obj.source)
         out.append(obj)
@@ -411,8 +475,11 @@ class ObjectLibrary:
         return [o for o in self._objects.values() if o.known and grasp_type in (None, o.grasp_type)]
 
     def familiar(self, grasp_type: str | None = None) -> list[ObjectSpec]:
-        return [o for o in self._objects.values()
-                if not o.known and o.source == "generated" and grasp_type in (None, o.grasp_type)]
+        return [
+            o
+            for o in self._objects.values()
+            if not o.known and o.source == "generated" and grasp_type in (None, o.grasp_type)
+        ]
 
     def of_type(self, grasp_type: str) -> list[ObjectSpec]:
         return [o for o in self._objects.values() if o.grasp_type == grasp_type]
@@ -438,18 +505,29 @@ def _generated_objects() -> list[ObjectSpec]:
         superquadric("pebble", "pinch", 0.025, 0.02, 0.015, 0.6, 0.8, 0.04),
         bowl("small_bowl", "pinch", 0.055, 0.035, 0.08),
         # familiar: power
-        revolved("wine_bottle", "power", [(0.0, 0.036), (0.17, 0.036), (0.2, 0.02), (0.22, 0.013), (0.28, 0.013)],
-                 0.45),
+        revolved(
+            "wine_bottle", "power", [(0.0, 0.036), (0.17, 0.036), (0.2, 0.02), (0.22, 0.013), (0.28, 0.013)], 0.45
+        ),
         cylinder("jar", "power", 0.04, 0.13, 0.35),
         mug("mug", "power", 0.04, 0.095, 0.3),
         cylinder("large_can", "power", 0.037, 0.14, 0.3),
-        revolved("vase", "power", [(0.0, 0.03), (0.06, 0.04), (0.12, 0.034), (0.16, 0.025), (0.19, 0.028)], 0.35,
-                 category="vase"),
+        revolved(
+            "vase",
+            "power",
+            [(0.0, 0.03), (0.06, 0.04), (0.12, 0.034), (0.16, 0.025), (0.19, 0.028)],
+            0.35,
+            category="vase",
+        ),
         superquadric("soap_bottle", "power", 0.04, 0.025, 0.08, 0.3, 0.4, 0.3),
         sphere("ball", "power", 0.045, 0.2),
         # familiar: medium wrap
-        revolved("flashlight", "medium_wrap", [(0.0, 0.017), (0.13, 0.017), (0.15, 0.023), (0.18, 0.023)], 0.2,
-                 category="cylinder"),
+        revolved(
+            "flashlight",
+            "medium_wrap",
+            [(0.0, 0.017), (0.13, 0.017), (0.15, 0.023), (0.18, 0.023)],
+            0.2,
+            category="cylinder",
+        ),
         box("book", "medium_wrap", (0.035, 0.15, 0.21), 0.35, category="book"),
         revolved("thin_bottle", "medium_wrap", [(0.0, 0.021), (0.14, 0.021), (0.16, 0.012), (0.2, 0.012)], 0.2),
         cylinder("candle", "medium_wrap", 0.02, 0.15, 0.18),

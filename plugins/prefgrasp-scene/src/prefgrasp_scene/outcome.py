@@ -40,8 +40,19 @@ from prefgrasp_core.errors import InvalidData
 
 from .shapes import quat_angle
 
-__all__ = ["C1", "C2", "MIN_LIFT_LINKS", "MIN_RISE_FRACTION", "OUTCOME_NAMES", "GraspSummary", "outcome_features",
-           "lift_flag", "true_reward", "contact_term", "SUMMARY_KEYS"]
+__all__ = [
+    "C1",
+    "C2",
+    "MIN_LIFT_LINKS",
+    "MIN_RISE_FRACTION",
+    "OUTCOME_NAMES",
+    "GraspSummary",
+    "outcome_features",
+    "lift_flag",
+    "true_reward",
+    "contact_term",
+    "SUMMARY_KEYS",
+]
 
 C1 = 3.0
 C2 = 1.0
@@ -50,8 +61,17 @@ MIN_RISE_FRACTION = 0.5
 OUTCOME_NAMES = ("horizontal_displacement", "vertical_displacement", "orientation_change")
 
 #: Keys of the trajectory summary every grasp backend returns (positions (3,), quaternions (4,) w-first, counts).
-SUMMARY_KEYS = ("object_pos_start", "object_quat_start", "object_pos_grasp", "object_quat_grasp", "object_pos_lift",
-                "object_quat_lift", "contacts_grasp", "contacts_lift", "lift_height")
+SUMMARY_KEYS = (
+    "object_pos_start",
+    "object_quat_start",
+    "object_pos_grasp",
+    "object_quat_grasp",
+    "object_pos_lift",
+    "object_quat_lift",
+    "contacts_grasp",
+    "contacts_lift",
+    "lift_height",
+)
 
 
 @dataclass(frozen=True)
@@ -90,8 +110,9 @@ class GraspSummary:
 def outcome_features(summary: GraspSummary) -> np.ndarray:
     """o (3,) = [horizontal displacement, vertical displacement, orientation change] (see module docstring)."""
     d = summary.object_pos_lift - summary.object_pos_start
-    return np.array([float(np.hypot(d[0], d[1])), float(d[2]),
-                     quat_angle(summary.object_quat_start, summary.object_quat_lift)])
+    return np.array(
+        [float(np.hypot(d[0], d[1])), float(d[2]), quat_angle(summary.object_quat_start, summary.object_quat_lift)]
+    )
 
 
 def lift_flag(summary: GraspSummary) -> bool:
@@ -108,5 +129,8 @@ def contact_term(gamma_grasp: int, gamma_lift: int) -> float:
 
 def true_reward(summary: GraspSummary, c1: float = C1, c2: float = C2) -> float:
     """Eq. 4.6: c1 delta_lift + 1/2 log(gamma_grasp gamma_lift) - c2 angle(q_grasp, q_lift)."""
-    return float(c1 * lift_flag(summary) + contact_term(summary.contacts_grasp, summary.contacts_lift)
-                 - c2 * quat_angle(summary.object_quat_grasp, summary.object_quat_lift))
+    return float(
+        c1 * lift_flag(summary)
+        + contact_term(summary.contacts_grasp, summary.contacts_lift)
+        - c2 * quat_angle(summary.object_quat_grasp, summary.object_quat_lift)
+    )

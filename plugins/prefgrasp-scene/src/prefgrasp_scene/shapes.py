@@ -16,8 +16,15 @@ import numpy as np
 
 from prefgrasp_core.errors import InvalidData
 
-__all__ = ["Shape", "quat_from_axis_angle", "quat_multiply", "quat_to_matrix", "quat_angle", "normalise_quat",
-           "IDENTITY_QUAT"]
+__all__ = [
+    "Shape",
+    "quat_from_axis_angle",
+    "quat_multiply",
+    "quat_to_matrix",
+    "quat_angle",
+    "normalise_quat",
+    "IDENTITY_QUAT",
+]
 
 IDENTITY_QUAT = (1.0, 0.0, 0.0, 0.0)
 ShapeKind = Literal["box", "sphere", "capsule", "cylinder", "mesh"]
@@ -46,22 +53,26 @@ def quat_multiply(a, b) -> np.ndarray:
     """Hamilton product a * b (rotate by b, then by a)."""
     w1, x1, y1, z1 = a
     w2, x2, y2, z2 = b
-    return np.array([
-        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-    ])
+    return np.array(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ]
+    )
 
 
 def quat_to_matrix(q) -> np.ndarray:
     """(3, 3) rotation matrix of a unit quaternion (w, x, y, z)."""
     w, x, y, z = normalise_quat(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def matrix_to_quat(R) -> np.ndarray:

@@ -33,9 +33,18 @@ class SteppedScene(Protocol):
     def advance(self, t: float, protocol: GraspProtocol) -> None: ...  # one step towards the targets at time t
 
 
-def run_protocol(scene: SteppedScene, protocol: GraspProtocol, dt: float, *, body_names: Sequence[str],
-                 record: bool, record_every: int, check_start_at: int = 0, check_every: int = 50,
-                 on_frame: Callable[[int], None] | None = None) -> Trajectory:
+def run_protocol(
+    scene: SteppedScene,
+    protocol: GraspProtocol,
+    dt: float,
+    *,
+    body_names: Sequence[str],
+    record: bool,
+    record_every: int,
+    check_start_at: int = 0,
+    check_every: int = 50,
+    on_frame: Callable[[int], None] | None = None,
+) -> Trajectory:
     """Step ``scene`` through ``protocol`` with timestep ``dt`` (s) and report the trajectory.
 
     ``check_start_at``: the step before which the start is checked (an engine whose collision detection sees the
@@ -76,9 +85,13 @@ def run_protocol(scene: SteppedScene, protocol: GraspProtocol, dt: float, *, bod
     out["palm_pos_lift"] = scene.palm_pos()
     out["lift_height"] = protocol.timings.lift_height
     out["touching_links_lift"] = np.array(touching, dtype=np.int64)
-    traj = Trajectory({k: (np.asarray(v, float) if not isinstance(v, (int, float, np.ndarray)) else v)
-                       for k, v in out.items()})
+    traj = Trajectory(
+        {k: (np.asarray(v, float) if not isinstance(v, (int, float, np.ndarray)) else v) for k, v in out.items()}
+    )
     if record:
-        traj.frames = {"times": np.arange(len(frames)) * record_every * dt,
-                       "bodies": list(body_names) + ["object"], "poses": np.stack(frames)}
+        traj.frames = {
+            "times": np.arange(len(frames)) * record_every * dt,
+            "bodies": list(body_names) + ["object"],
+            "poses": np.stack(frames),
+        }
     return traj

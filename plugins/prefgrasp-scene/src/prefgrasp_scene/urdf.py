@@ -52,7 +52,7 @@ def _geometry(shape: Shape, mesh_file: str | None) -> str:
         return f'<cylinder radius="{shape.size[0]:.9g}" length="{2 * shape.size[1]:.9g}"/>'
     if shape.kind == "capsule":
         return f'<capsule radius="{shape.size[0]:.9g}" length="{2 * shape.size[1]:.9g}"/>'
-    return f'<mesh filename={quoteattr(mesh_file)}/>'
+    return f"<mesh filename={quoteattr(mesh_file)}/>"
 
 
 def _write_obj(shape: Shape, path: str) -> None:
@@ -64,10 +64,15 @@ def _write_obj(shape: Shape, path: str) -> None:
 
 
 def _link(name, shapes, mass, com, inertia, mesh_dir: str | None, prefix: str) -> list[str]:
-    lines = [f'  <link name="{name}">', "    <inertial>", f'      <origin xyz="{_f(com)}" rpy="0 0 0"/>',
-             f'      <mass value="{mass:.9g}"/>',
-             f'      <inertia ixx="{inertia[0]:.9g}" ixy="0" ixz="0" iyy="{inertia[1]:.9g}" iyz="0" '
-             f'izz="{inertia[2]:.9g}"/>', "    </inertial>"]
+    lines = [
+        f'  <link name="{name}">',
+        "    <inertial>",
+        f'      <origin xyz="{_f(com)}" rpy="0 0 0"/>',
+        f'      <mass value="{mass:.9g}"/>',
+        f'      <inertia ixx="{inertia[0]:.9g}" ixy="0" ixz="0" iyy="{inertia[1]:.9g}" iyz="0" '
+        f'izz="{inertia[2]:.9g}"/>',
+        "    </inertial>",
+    ]
     for i, shape in enumerate(shapes):
         mesh_file = None
         if shape.kind == "mesh":
@@ -75,8 +80,12 @@ def _link(name, shapes, mass, com, inertia, mesh_dir: str | None, prefix: str) -
                 raise ValueError("mesh pieces need a directory to write their OBJ files to")
             mesh_file = f"{prefix}_{i}.obj"
             _write_obj(shape, os.path.join(mesh_dir, mesh_file))
-        lines += ["    <collision>", "      " + _origin(shape.pos, shape.quat),
-                  f"      <geometry>{_geometry(shape, mesh_file)}</geometry>", "    </collision>"]
+        lines += [
+            "    <collision>",
+            "      " + _origin(shape.pos, shape.quat),
+            f"      <geometry>{_geometry(shape, mesh_file)}</geometry>",
+            "    </collision>",
+        ]
     lines.append("  </link>")
     return lines
 
@@ -89,11 +98,15 @@ def hand_urdf(hand: HandSpec | None = None) -> str:
         lines += _link(link.name, link.shapes, link.mass, link.centre_of_mass(), link.inertia_diagonal(), None, "")
     for link in hand.links[1:]:
         j = link.joint
-        lines += [f'  <joint name="{j.name}" type="revolute">', f'    <parent link="{link.parent}"/>',
-                  f'    <child link="{link.name}"/>', "    " + _origin(link.pos, link.quat),
-                  f'    <axis xyz="{_f(j.axis)}"/>',
-                  f'    <limit lower="{j.lower}" upper="{j.upper}" effort="{hand.gains.max_torque}" velocity="10"/>',
-                  "  </joint>"]
+        lines += [
+            f'  <joint name="{j.name}" type="revolute">',
+            f'    <parent link="{link.parent}"/>',
+            f'    <child link="{link.name}"/>',
+            "    " + _origin(link.pos, link.quat),
+            f'    <axis xyz="{_f(j.axis)}"/>',
+            f'    <limit lower="{j.lower}" upper="{j.upper}" effort="{hand.gains.max_torque}" velocity="10"/>',
+            "  </joint>",
+        ]
     lines.append("</robot>")
     return "\n".join(lines)
 
@@ -106,8 +119,11 @@ def object_urdf(obj: ObjectSpec, mesh_dir: str) -> str:
     com = np.asarray(obj.bounds.mean(axis=0))
     ext = obj.extents
     m = obj.mass
-    inertia = (m * (ext[1] ** 2 + ext[2] ** 2) / 12, m * (ext[0] ** 2 + ext[2] ** 2) / 12,
-               m * (ext[0] ** 2 + ext[1] ** 2) / 12)
+    inertia = (
+        m * (ext[1] ** 2 + ext[2] ** 2) / 12,
+        m * (ext[0] ** 2 + ext[2] ** 2) / 12,
+        m * (ext[0] ** 2 + ext[1] ** 2) / 12,
+    )
     lines = ['<?xml version="1.0"?>', f'<robot name="{obj.name}">']
     lines += _link(obj.name, obj.shapes, obj.mass, com, inertia, mesh_dir, obj.name)
     lines.append("</robot>")
@@ -122,8 +138,9 @@ def table_urdf(table: Table | None = None) -> str:
     return "\n".join(lines)
 
 
-def write_scene_urdfs(directory: str, obj: ObjectSpec | None = None, hand: HandSpec | None = None,
-                      table: Table | None = None) -> dict[str, str]:
+def write_scene_urdfs(
+    directory: str, obj: ObjectSpec | None = None, hand: HandSpec | None = None, table: Table | None = None
+) -> dict[str, str]:
     """Write ``hand.urdf``, ``table.urdf`` and (if given) ``<object>.urdf`` with its meshes; return their paths."""
     os.makedirs(directory, exist_ok=True)
     paths = {"hand": os.path.join(directory, "hand.urdf"), "table": os.path.join(directory, "table.urdf")}

@@ -75,8 +75,9 @@ class MujocoGraspSimulator(Simulator):
         if key in self._models:
             self._models.move_to_end(key)
             return self._models[key]
-        xml = scene_mjcf(obj, self.hand, object_pos=setup.object_pos, object_quat=setup.object_quat(),
-                         timestep=self.config.timestep)
+        xml = scene_mjcf(
+            obj, self.hand, object_pos=setup.object_pos, object_quat=setup.object_quat(), timestep=self.config.timestep
+        )
         try:
             model = mujoco.MjModel.from_xml_string(xml)
         except ValueError as exc:
@@ -91,8 +92,8 @@ class MujocoGraspSimulator(Simulator):
         pose, protocol = rollout_protocol(setup, omega, "mujoco")
         cm = self.model_for(setup)
         model, data = cm.model, mujoco.MjData(cm.model)
-        data.qpos[cm.palm_qadr:cm.palm_qadr + 3] = pose.pre
-        data.qpos[cm.palm_qadr + 3:cm.palm_qadr + 7] = pose.quat
+        data.qpos[cm.palm_qadr : cm.palm_qadr + 3] = pose.pre
+        data.qpos[cm.palm_qadr + 3 : cm.palm_qadr + 7] = pose.quat
         data.qpos[cm.finger_qadr] = protocol.fingers(0.0)
         data.mocap_pos[0], data.mocap_quat[0] = pose.pre, pose.quat
         data.ctrl[:] = protocol.fingers(0.0)
@@ -100,9 +101,17 @@ class MujocoGraspSimulator(Simulator):
         scene = _SteppedData(cm, data)
         camera = _Camera(model, data, setup, self.config) if record and self.config.render else None
         try:
-            traj = run_protocol(scene, protocol, model.opt.timestep, body_names=self.hand.link_names, record=record,
-                                record_every=self.config.record_every, check_start_at=0, check_every=50,
-                                on_frame=camera.capture if camera is not None else None)
+            traj = run_protocol(
+                scene,
+                protocol,
+                model.opt.timestep,
+                body_names=self.hand.link_names,
+                record=record,
+                record_every=self.config.record_every,
+                check_start_at=0,
+                check_every=50,
+                on_frame=camera.capture if camera is not None else None,
+            )
         finally:
             if camera is not None:
                 camera.close()
@@ -128,18 +137,18 @@ class _Compiled:
             raise BackendError("compiled scene lacks the hand or the object body")
         self.is_hand = np.zeros(model.nbody, bool)
         self.is_hand[self.hand_bodies] = True
-        self.table_geoms = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n)
-                                     for n in ("table", "floor")])
+        self.table_geoms = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in ("table", "floor")])
         self.palm_qadr = int(model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "palm_free")])
         self.object_qadr = int(model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "object_free")])
-        self.finger_qadr = np.array([model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)]
-                                     for j in hand.joint_names])
+        self.finger_qadr = np.array(
+            [model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in hand.joint_names]
+        )
         self.frame_bodies = tuple(hand.link_names) + ("object",)
         self._frame_ids = np.concatenate([self.hand_bodies, [self.object_body]])
         self._warn_ids = [int(getattr(mujoco.mjtWarning, w)) for w in _DIVERGENCE_WARNINGS]
 
     def object_pose(self, data) -> tuple[np.ndarray, np.ndarray]:
-        q = data.qpos[self.object_qadr:self.object_qadr + 7]
+        q = data.qpos[self.object_qadr : self.object_qadr + 7]
         quat = q[3:7] / np.linalg.norm(q[3:7])
         return q[:3].copy(), quat.copy()
 
@@ -174,8 +183,11 @@ class _Compiled:
             links.append(int(np.flatnonzero(self.hand_bodies == hand_body)[0]))
             points.append(c.pos - 0.5 * c.dist * n_out)
             normals.append(n_out)
-        return (np.array(links, dtype=np.int64), np.array(points, float).reshape(-1, 3),
-                np.array(normals, float).reshape(-1, 3))
+        return (
+            np.array(links, dtype=np.int64),
+            np.array(points, float).reshape(-1, 3),
+            np.array(normals, float).reshape(-1, 3),
+        )
 
     def body_poses(self, data) -> np.ndarray:
         """(n_bodies, 7) world position and quaternion (w, x, y, z) of every hand link and the object."""
@@ -192,19 +204,24 @@ class _Compiled:
             other_body, other_geom = (b2, g2) if self.is_hand[b1] else (b1, g1)
             if other_body == self.object_body or other_geom in self.table_geoms:
                 what = "the object" if other_body == self.object_body else "the table"
-                raise InvalidRollout(f"the hand starts {-c.dist * 1000:.1f} mm inside {what} (at the pre-grasp "
-                                     "pose): a rollout must start with the hand outside it")
+                raise InvalidRollout(
+                    f"the hand starts {-c.dist * 1000:.1f} mm inside {what} (at the pre-grasp "
+                    "pose): a rollout must start with the hand outside it"
+                )
 
     def check_divergence(self, data, step: int) -> None:
         counts = {w: int(data.warning[i].number) for w, i in zip(_DIVERGENCE_WARNINGS, self._warn_ids)}
         if any(counts.values()):
-            raise InvalidRollout(f"MuJoCo diverged by step {step} and reset the state silently (warnings "
-                                 f"{ {k: v for k, v in counts.items() if v} }): no outcome is reported")
+            raise InvalidRollout(
+                f"MuJoCo diverged by step {step} and reset the state silently (warnings "
+                f"{ {k: v for k, v in counts.items() if v} }): no outcome is reported"
+            )
         if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))):
             raise InvalidRollout(f"MuJoCo state became non-finite by step {step}")
-        if np.max(np.abs(data.qpos[self.object_qadr:self.object_qadr + 3])) > 5.0:
-            raise InvalidRollout(f"the object left the workspace (|position| > 5 m) by step {step}: the "
-                                 "simulation exploded")
+        if np.max(np.abs(data.qpos[self.object_qadr : self.object_qadr + 3])) > 5.0:
+            raise InvalidRollout(
+                f"the object left the workspace (|position| > 5 m) by step {step}: the simulation exploded"
+            )
 
 
 class _SteppedData:
@@ -221,7 +238,7 @@ class _SteppedData:
         return self.cm.contact_points(self.data)
 
     def palm_pos(self) -> np.ndarray:
-        return self.data.qpos[self.cm.palm_qadr:self.cm.palm_qadr + 3].copy()
+        return self.data.qpos[self.cm.palm_qadr : self.cm.palm_qadr + 3].copy()
 
     def body_poses(self) -> np.ndarray:
         mujoco.mj_kinematics(self.cm.model, self.data)  # xpos lags qpos by a step; mj_step recomputes it anyway

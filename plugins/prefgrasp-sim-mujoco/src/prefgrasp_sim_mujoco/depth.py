@@ -50,8 +50,17 @@ from prefgrasp_core.errors import BackendError, DependencyNotInstalled, InvalidD
 from prefgrasp_scene.objects import ObjectSpec, Table
 from prefgrasp_scene.shapes import Shape
 
-__all__ = ["DepthCameraConfig", "Camera", "cameras", "depth_scene_mjcf", "render_depth", "backproject",
-           "estimate_normals", "depth_cloud", "clear_cache"]
+__all__ = [
+    "DepthCameraConfig",
+    "Camera",
+    "cameras",
+    "depth_scene_mjcf",
+    "render_depth",
+    "backproject",
+    "estimate_normals",
+    "depth_cloud",
+    "clear_cache",
+]
 
 _ZNEAR, _ZFAR = 0.01, 10.0  # m (the scene's extent is fixed to 1 m, so these are metres)
 _MEMORY_CACHE = 32
@@ -97,8 +106,9 @@ def _yaw_matrix(yaw: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def cameras(obj: ObjectSpec, config: DepthCameraConfig, object_pos=(0.0, 0.0, 0.0), object_yaw: float = 0.0
-            ) -> list[Camera]:
+def cameras(
+    obj: ObjectSpec, config: DepthCameraConfig, object_pos=(0.0, 0.0, 0.0), object_yaw: float = 0.0
+) -> list[Camera]:
     """The config's cameras around ``obj`` placed at ``object_pos`` with ``object_yaw`` (world frame)."""
     lo, hi = obj.bounds
     target = np.asarray(object_pos, float) + _yaw_matrix(object_yaw) @ ((lo + hi) / 2)
@@ -110,8 +120,16 @@ def cameras(obj: ObjectSpec, config: DepthCameraConfig, object_pos=(0.0, 0.0, 0.
         right = np.cross(forward, [0.0, 0.0, 1.0])
         right /= np.linalg.norm(right)
         up = np.cross(-forward, right)
-        out.append(Camera(f"depth{i}", target - config.distance * forward, np.column_stack([right, up, -forward]),
-                          config.fovy, config.width, config.height))
+        out.append(
+            Camera(
+                f"depth{i}",
+                target - config.distance * forward,
+                np.column_stack([right, up, -forward]),
+                config.fovy,
+                config.width,
+                config.height,
+            )
+        )
     return out
 
 
@@ -122,14 +140,17 @@ def _f(values) -> str:
 def _geom(shape: Shape, name: str, meshes: list[str]) -> str:
     where = f'name="{name}" pos="{_f(shape.pos)}" quat="{_f(shape.quat)}"'
     if shape.kind == "mesh":
-        meshes.append(f'<mesh name="{name}_mesh" vertex="{_f(np.ravel(shape.vertices))}" '
-                      f'face="{" ".join(str(int(i)) for i in np.ravel(shape.faces))}"/>')
+        meshes.append(
+            f'<mesh name="{name}_mesh" vertex="{_f(np.ravel(shape.vertices))}" '
+            f'face="{" ".join(str(int(i)) for i in np.ravel(shape.faces))}"/>'
+        )
         return f'<geom type="mesh" mesh="{name}_mesh" {where}/>'
     return f'<geom type="{shape.kind}" size="{_f(shape.size)}" {where}/>'
 
 
-def depth_scene_mjcf(obj: ObjectSpec, cams: list[Camera], object_pos=(0.0, 0.0, 0.0), object_yaw: float = 0.0,
-                     table: Table | None = None) -> str:
+def depth_scene_mjcf(
+    obj: ObjectSpec, cams: list[Camera], object_pos=(0.0, 0.0, 0.0), object_yaw: float = 0.0, table: Table | None = None
+) -> str:
     """MJCF of the table, the object (static) and the cameras."""
     table = table or Table()
     meshes: list[str] = []
@@ -143,14 +164,20 @@ def depth_scene_mjcf(obj: ObjectSpec, cams: list[Camera], object_pos=(0.0, 0.0, 
         geoms.append(f'    <camera name="{c.name}" pos="{_f(c.position)}" xyaxes="{_f(xy)}" fovy="{c.fovy:.9g}"/>')
     w = max(c.width for c in cams)
     h = max(c.height for c in cams)
-    return "\n".join([
-        '<mujoco model="prefgrasp_depth">',
-        '  <statistic extent="1" center="0 0 0"/>',
-        f'  <visual><global offwidth="{w}" offheight="{h}"/><map znear="{_ZNEAR}" zfar="{_ZFAR}"/></visual>',
-        "  <asset>", *("    " + m for m in meshes), "  </asset>",
-        "  <worldbody>", *geoms, "  </worldbody>",
-        "</mujoco>",
-    ])
+    return "\n".join(
+        [
+            '<mujoco model="prefgrasp_depth">',
+            '  <statistic extent="1" center="0 0 0"/>',
+            f'  <visual><global offwidth="{w}" offheight="{h}"/><map znear="{_ZNEAR}" zfar="{_ZFAR}"/></visual>',
+            "  <asset>",
+            *("    " + m for m in meshes),
+            "  </asset>",
+            "  <worldbody>",
+            *geoms,
+            "  </worldbody>",
+            "</mujoco>",
+        ]
+    )
 
 
 # -- rendering ---------------------------------------------------------------------------------------------------
@@ -193,11 +220,14 @@ def _render_subprocess(xml: str, names: list[str], width: int, height: int) -> n
         job.write_text(json.dumps({"xml": xml, "names": names, "width": width, "height": height}))
         env = dict(os.environ, MUJOCO_GL="osmesa", PYOPENGL_PLATFORM="osmesa")
         code = "import sys; from prefgrasp_sim_mujoco.depth import _render_job; _render_job(sys.argv[1], sys.argv[2])"
-        res = subprocess.run([sys.executable, "-c", code, str(job), str(result)], env=env, capture_output=True,
-                             text=True, timeout=600)
+        res = subprocess.run(
+            [sys.executable, "-c", code, str(job), str(result)], env=env, capture_output=True, text=True, timeout=600
+        )
         if res.returncode != 0 or not result.exists():
-            raise BackendError(f"off-screen depth rendering in a subprocess failed (exit {res.returncode}): "
-                               f"{res.stderr.strip()[-1500:]}")
+            raise BackendError(
+                f"off-screen depth rendering in a subprocess failed (exit {res.returncode}): "
+                f"{res.stderr.strip()[-1500:]}"
+            )
         return np.load(result, allow_pickle=False)
 
 
@@ -207,19 +237,24 @@ def _render_job(job_path: str, out_path: str) -> None:
     np.save(out_path, _render_here(job["xml"], job["names"], job["width"], job["height"]), allow_pickle=False)
 
 
-def render_depth(xml: str, names: list[str], width: int, height: int,
-                 where: Literal["auto", "process", "subprocess"] = "auto") -> np.ndarray:
+def render_depth(
+    xml: str, names: list[str], width: int, height: int, where: Literal["auto", "process", "subprocess"] = "auto"
+) -> np.ndarray:
     """Metric depth images (views, height, width) of the named cameras of ``xml`` (row 0 at the top); the far
     plane where nothing is seen. ``where``: "auto" renders in this process when it can (see the module docstring)."""
     if not ctypes.util.find_library("OSMesa") and os.environ.get("MUJOCO_GL", "osmesa").lower() == "osmesa":
-        raise DependencyNotInstalled("depth rendering needs the OSMesa library for off-screen OpenGL on the CPU "
-                                     "(Debian/Ubuntu: apt-get install libosmesa6)")
+        raise DependencyNotInstalled(
+            "depth rendering needs the OSMesa library for off-screen OpenGL on the CPU "
+            "(Debian/Ubuntu: apt-get install libosmesa6)"
+        )
     if where == "process" or (where == "auto" and _in_process_possible()):
         try:
             return _render_here(xml, names, width, height)
         except Exception as exc:  # GL context creation and the like
-            raise BackendError(f"off-screen depth rendering failed in this process ({type(exc).__name__}: {exc}); "
-                               "set MUJOCO_GL=osmesa before mujoco is imported") from exc
+            raise BackendError(
+                f"off-screen depth rendering failed in this process ({type(exc).__name__}: {exc}); "
+                "set MUJOCO_GL=osmesa before mujoco is imported"
+            ) from exc
     return _render_subprocess(xml, names, width, height)
 
 
@@ -255,8 +290,17 @@ def estimate_normals(points: np.ndarray, viewpoints: np.ndarray, k: int) -> np.n
 
 def _key(obj: ObjectSpec, config: DepthCameraConfig, object_pos, object_yaw) -> str:
     h = hashlib.sha256()
-    h.update(json.dumps({"config": config.model_dump(exclude={"cache_dir"}), "pos": [float(v) for v in object_pos],
-                         "yaw": float(object_yaw), "name": obj.name}, sort_keys=True).encode())
+    h.update(
+        json.dumps(
+            {
+                "config": config.model_dump(exclude={"cache_dir"}),
+                "pos": [float(v) for v in object_pos],
+                "yaw": float(object_yaw),
+                "name": obj.name,
+            },
+            sort_keys=True,
+        ).encode()
+    )
     for s in obj.shapes:
         h.update(json.dumps([s.kind, list(s.size), list(s.pos), list(s.quat)]).encode())
         if s.kind == "mesh":
@@ -281,16 +325,23 @@ def _compute(obj: ObjectSpec, config: DepthCameraConfig, object_pos, object_yaw,
         eyes.append(np.broadcast_to(cam.position, p.shape))
     points, viewpoints = np.concatenate(pts), np.concatenate(eyes)
     if len(points) < 3:
-        raise InvalidData(f"the depth camera sees {len(points)} points of {obj.name!r}: move it closer (distance "
-                          f"{config.distance} m) or raise the resolution ({config.width}x{config.height})")
+        raise InvalidData(
+            f"the depth camera sees {len(points)} points of {obj.name!r}: move it closer (distance "
+            f"{config.distance} m) or raise the resolution ({config.width}x{config.height})"
+        )
     normals = estimate_normals(points, viewpoints, config.normal_neighbours)
     R = _yaw_matrix(object_yaw)
     return (points - np.asarray(object_pos, float)) @ R, normals @ R
 
 
-def depth_cloud(obj: ObjectSpec, config: DepthCameraConfig | dict | None = None, *, object_pos=(0.0, 0.0, 0.0),
-                object_yaw: float = 0.0, where: Literal["auto", "process", "subprocess"] = "auto"
-                ) -> tuple[np.ndarray, np.ndarray]:
+def depth_cloud(
+    obj: ObjectSpec,
+    config: DepthCameraConfig | dict | None = None,
+    *,
+    object_pos=(0.0, 0.0, 0.0),
+    object_yaw: float = 0.0,
+    where: Literal["auto", "process", "subprocess"] = "auto",
+) -> tuple[np.ndarray, np.ndarray]:
     """The depth camera's cloud of ``obj`` on the table: points (n, 3) and outward unit normals (n, 3), object
     frame (see the module docstring). Same object, config and pose: the same cloud (cached)."""
     if isinstance(config, dict):

@@ -70,8 +70,14 @@ from prefgrasp_scene.shapes import quat_to_matrix
 from prefgrasp_scene.stepping import run_protocol
 from prefgrasp_scene.urdf import hand_urdf, object_urdf, table_urdf
 
-__all__ = ["PyBulletConfig", "PyBulletGraspSimulator", "validate_urdf", "TOUCH_DISTANCE", "PALM_MAX_FORCE",
-           "WORKSPACE_RADIUS"]
+__all__ = [
+    "PyBulletConfig",
+    "PyBulletGraspSimulator",
+    "validate_urdf",
+    "TOUCH_DISTANCE",
+    "PALM_MAX_FORCE",
+    "WORKSPACE_RADIUS",
+]
 
 GRAVITY = 9.81
 TOUCH_DISTANCE = 0.0005  # m: a manifold point at most this far apart (or penetrating) is a touch
@@ -117,9 +123,17 @@ def validate_urdf(path: str) -> None:
     links = {link.get("name") for link in root.iter("link")}
     if not links or None in links:
         raise BackendError(f"URDF {path!r} has no links or a link without a name")
-    numeric = {"origin": ("xyz", "rpy"), "box": ("size",), "sphere": ("radius",), "cylinder": ("radius", "length"),
-               "capsule": ("radius", "length"), "mass": ("value",), "axis": ("xyz",),
-               "inertia": ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"), "limit": ("lower", "upper", "effort")}
+    numeric = {
+        "origin": ("xyz", "rpy"),
+        "box": ("size",),
+        "sphere": ("radius",),
+        "cylinder": ("radius", "length"),
+        "capsule": ("radius", "length"),
+        "mass": ("value",),
+        "axis": ("xyz",),
+        "inertia": ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"),
+        "limit": ("lower", "upper", "effort"),
+    }
     for tag, attrs in numeric.items():
         for el in root.iter(tag):
             for attr in attrs:
@@ -192,8 +206,9 @@ class PyBulletGraspSimulator(Simulator):
         try:
             return self._client.loadURDF(path, **kw)
         except pybullet.error as exc:
-            raise BackendError(f"PyBullet could not load {os.path.basename(path)} (it passed the URDF checks): "
-                               f"{exc}") from exc
+            raise BackendError(
+                f"PyBullet could not load {os.path.basename(path)} (it passed the URDF checks): {exc}"
+            ) from exc
 
     # -- scene -------------------------------------------------------------------------------------------------
     def _build(self, setup: GraspSetup, pose, q0) -> _Scene:
@@ -202,14 +217,21 @@ class PyBulletGraspSimulator(Simulator):
             raise BackendError("the PyBullet simulator has been closed")
         p.resetSimulation()
         p.setGravity(0.0, 0.0, 0.0)
-        p.setPhysicsEngineParameter(fixedTimeStep=self.config.timestep, numSubSteps=0,
-                                    numSolverIterations=self.config.solver_iterations,
-                                    deterministicOverlappingPairs=1, enableConeFriction=1)
+        p.setPhysicsEngineParameter(
+            fixedTimeStep=self.config.timestep,
+            numSubSteps=0,
+            numSolverIterations=self.config.solver_iterations,
+            deterministicOverlappingPairs=1,
+            enableConeFriction=1,
+        )
         table = self._load(self._table_path, useFixedBase=True)
         floor_shape = p.createCollisionShape(pybullet.GEOM_PLANE)
         floor = p.createMultiBody(0.0, floor_shape, basePosition=[0.0, 0.0, self.table.top_z - FLOOR_DEPTH])
-        obj = self._load(self.object_path(setup.object), basePosition=list(setup.object_pos),
-                         baseOrientation=_xyzw(setup.object_quat()))
+        obj = self._load(
+            self.object_path(setup.object),
+            basePosition=list(setup.object_pos),
+            baseOrientation=_xyzw(setup.object_quat()),
+        )
         hand = self._load(self._hand_path, basePosition=list(pose.pre), baseOrientation=_xyzw(pose.quat))
         return _Scene(p, self.hand, setup, hand, obj, (table, floor), q0, pose)
 
@@ -217,8 +239,16 @@ class PyBulletGraspSimulator(Simulator):
     def _execute(self, setup, omega, *, record, seed) -> Trajectory:
         pose, protocol = rollout_protocol(setup, omega, "pybullet")
         sc = self._build(setup, pose, protocol.fingers(0.0))
-        return run_protocol(sc, protocol, self.config.timestep, body_names=self.hand.link_names, record=record,
-                            record_every=self.config.record_every, check_start_at=0, check_every=_CHECK_EVERY)
+        return run_protocol(
+            sc,
+            protocol,
+            self.config.timestep,
+            body_names=self.hand.link_names,
+            record=record,
+            record_every=self.config.record_every,
+            check_start_at=0,
+            check_every=_CHECK_EVERY,
+        )
 
     def close(self) -> None:
         if self._client is not None:
@@ -256,8 +286,14 @@ class _Scene:
         g = hand.gains
         for body in (hand_id, obj_id):
             for link in range(-1, p.getNumJoints(body)):
-                p.changeDynamics(body, link, linearDamping=0.0, angularDamping=0.0, rollingFriction=0.0,
-                                 activationState=pybullet.ACTIVATION_STATE_DISABLE_SLEEPING)
+                p.changeDynamics(
+                    body,
+                    link,
+                    linearDamping=0.0,
+                    angularDamping=0.0,
+                    rollingFriction=0.0,
+                    activationState=pybullet.ACTIVATION_STATE_DISABLE_SLEEPING,
+                )
         for link in range(-1, p.getNumJoints(hand_id)):
             p.changeDynamics(hand_id, link, lateralFriction=1.0, spinningFriction=1.0)
         for link, spec in zip(self._frame_links, hand.links[1:]):
@@ -270,8 +306,18 @@ class _Scene:
         for j, q in zip(self.joints, q0):
             p.resetJointState(hand_id, j, float(q), 0.0)
         p.setJointMotorControlArray(hand_id, self.joints, pybullet.VELOCITY_CONTROL, forces=[0.0] * len(self.joints))
-        self.drive = p.createConstraint(hand_id, -1, -1, -1, pybullet.JOINT_FIXED, [0, 0, 0], [0, 0, 0],
-                                        list(pose.pre), [0, 0, 0, 1], _xyzw(pose.quat))
+        self.drive = p.createConstraint(
+            hand_id,
+            -1,
+            -1,
+            -1,
+            pybullet.JOINT_FIXED,
+            [0, 0, 0],
+            [0, 0, 0],
+            list(pose.pre),
+            [0, 0, 0, 1],
+            _xyzw(pose.quat),
+        )
         p.changeConstraint(self.drive, maxForce=PALM_MAX_FORCE)
         p.performCollisionDetection()
 
@@ -297,8 +343,12 @@ class _Scene:
 
     def step(self, palm_pos, palm_quat, tau) -> None:
         p = self.p
-        p.changeConstraint(self.drive, jointChildPivot=list(palm_pos), jointChildFrameOrientation=_xyzw(palm_quat),
-                           maxForce=PALM_MAX_FORCE)
+        p.changeConstraint(
+            self.drive,
+            jointChildPivot=list(palm_pos),
+            jointChildFrameOrientation=_xyzw(palm_quat),
+            maxForce=PALM_MAX_FORCE,
+        )
         p.setJointMotorControlArray(self.hand_id, self.joints, pybullet.TORQUE_CONTROL, forces=tau.tolist())
         com = p.getBasePositionAndOrientation(self.obj_id)[0]
         p.applyExternalForce(self.obj_id, -1, self.weight, com, pybullet.WORLD_FRAME)
@@ -324,8 +374,11 @@ class _Scene:
                 links.append(self.link_index[c[3]])
                 points.append(c[6])
                 normals.append(c[7])
-        return (np.array(links, dtype=np.int64), np.array(points, float).reshape(-1, 3),
-                np.array(normals, float).reshape(-1, 3))
+        return (
+            np.array(links, dtype=np.int64),
+            np.array(points, float).reshape(-1, 3),
+            np.array(normals, float).reshape(-1, 3),
+        )
 
     def touching(self) -> list[int]:
         """Indices (into the hand's link list) of hand links touching the object."""
@@ -336,16 +389,24 @@ class _Scene:
         for other, what in ((self.obj_id, "the object"), (self.statics[0], "the table")):
             depth = max((-c[8] for c in self.p.getContactPoints(bodyA=self.hand_id, bodyB=other)), default=0.0)
             if depth > START_PENETRATION_TOLERANCE:
-                raise InvalidRollout(f"the hand starts {depth * 1000:.1f} mm inside {what} (at the pre-grasp "
-                                     "pose): a rollout must start with the hand outside it")
+                raise InvalidRollout(
+                    f"the hand starts {depth * 1000:.1f} mm inside {what} (at the pre-grasp "
+                    "pose): a rollout must start with the hand outside it"
+                )
 
     def check_divergence(self, step: int) -> None:
         p = self.p
-        state = [*p.getBasePositionAndOrientation(self.obj_id), *p.getBaseVelocity(self.obj_id),
-                 *p.getBasePositionAndOrientation(self.hand_id), *p.getBaseVelocity(self.hand_id)]
+        state = [
+            *p.getBasePositionAndOrientation(self.obj_id),
+            *p.getBaseVelocity(self.obj_id),
+            *p.getBasePositionAndOrientation(self.hand_id),
+            *p.getBaseVelocity(self.hand_id),
+        ]
         finger = self.finger_state()
         if not (all(np.all(np.isfinite(v)) for v in state) and np.all(np.isfinite(finger))):
             raise InvalidRollout(f"PyBullet state became non-finite by step {step}: the simulation diverged")
         if np.max(np.abs(state[0])) > WORKSPACE_RADIUS:
-            raise InvalidRollout(f"the object left the workspace (|position| > {WORKSPACE_RADIUS:g} m) by step "
-                                 f"{step}: the simulation exploded")
+            raise InvalidRollout(
+                f"the object left the workspace (|position| > {WORKSPACE_RADIUS:g} m) by step "
+                f"{step}: the simulation exploded"
+            )

@@ -84,10 +84,12 @@ class SapienConfig(StrictModel):
     # (10/1: 1.0 mm, 0.5 mm, 0.023 rad; 30/4: 0.5 mm, 0.3 mm, 0.013 rad at about 1.5 times the cost)
     position_iterations: int = Field(20, ge=1, le=255, description="TGS position iterations per step")
     velocity_iterations: int = Field(1, ge=0, le=255, description="TGS velocity iterations per step")
-    contact_offset: float = Field(0.002, gt=0, le=0.02,
-                                  description="distance (m) at which PhysX starts generating contacts")
-    palm_time_constant: float = Field(WELD_SOLREF[0], gt=0, le=0.1,
-                                      description="time constant (s) of the critically damped palm drive")
+    contact_offset: float = Field(
+        0.002, gt=0, le=0.02, description="distance (m) at which PhysX starts generating contacts"
+    )
+    palm_time_constant: float = Field(
+        WELD_SOLREF[0], gt=0, le=0.1, description="time constant (s) of the critically damped palm drive"
+    )
     record_every: int = Field(10, ge=1, description="steps between recorded frames when record=True")
 
 
@@ -121,8 +123,15 @@ class SapienGraspSimulator(Simulator):
         contact = build.ContactModel(c.contact_offset)
         iterations = (c.position_iterations, c.velocity_iterations)
         statics = build.add_static(scene, self.table, self.table.top_z - FLOOR_DEPTH, material, contact)
-        body = build.add_object(scene, obj, setup.object_pos, setup.object_quat(), material,
-                                build.object_contact_model(c.contact_offset, obj.friction), iterations)
+        body = build.add_object(
+            scene,
+            obj,
+            setup.object_pos,
+            setup.object_quat(),
+            material,
+            build.object_contact_model(c.contact_offset, obj.friction),
+            iterations,
+        )
         hand = build.add_hand(scene, self.hand, pose.pre, pose.quat, q0, material, contact, iterations)
         return _Scene(scene, system, self.hand, hand, body, statics, pose, c.palm_time_constant)
 
@@ -131,8 +140,16 @@ class SapienGraspSimulator(Simulator):
         pose, protocol = rollout_protocol(setup, omega, "sapien")
         sc = self._build(setup, pose, protocol.fingers(0.0))
         # check_start_at=1: the first step's collision detection still sees the initial poses
-        return run_protocol(sc, protocol, self.config.timestep, body_names=self.hand.link_names, record=record,
-                            record_every=self.config.record_every, check_start_at=1, check_every=_CHECK_EVERY)
+        return run_protocol(
+            sc,
+            protocol,
+            self.config.timestep,
+            body_names=self.hand.link_names,
+            record=record,
+            record_every=self.config.record_every,
+            check_start_at=1,
+            check_every=_CHECK_EVERY,
+        )
 
     def close(self) -> None:
         """Refuse further rollouts (each rollout's scene is released when it ends)."""
@@ -149,8 +166,9 @@ class _Scene:
         self.link_list = [self.links[name] for name in hand.link_names]
         by_name = {j.name: j for j in art.active_joints}
         if sorted(by_name) != sorted(hand.joint_names):
-            raise BackendError(f"the articulation's joints {sorted(by_name)} are not the hand's "
-                               f"{sorted(hand.joint_names)}")
+            raise BackendError(
+                f"the articulation's joints {sorted(by_name)} are not the hand's {sorted(hand.joint_names)}"
+            )
         self.joints = [by_name[name] for name in hand.joint_names]  # the hand's order
         palm = self.links[hand.palm.name]
         self.palm = palm
@@ -196,15 +214,27 @@ class _Scene:
         for other, what in ((self.body, "the object"), (self.statics[0], "the table")):
             depth = max_penetration(contacts, self.link_index, other)
             if depth > START_PENETRATION_TOLERANCE:
-                raise InvalidRollout(f"the hand starts {depth * 1000:.1f} mm inside {what} (at the pre-grasp "
-                                     "pose): a rollout must start with the hand outside it")
+                raise InvalidRollout(
+                    f"the hand starts {depth * 1000:.1f} mm inside {what} (at the pre-grasp "
+                    "pose): a rollout must start with the hand outside it"
+                )
 
     def check_divergence(self, step: int) -> None:
         obj = self.body
-        state = [obj.entity_pose.p, obj.entity_pose.q, obj.linear_velocity, obj.angular_velocity,
-                 self.palm.entity_pose.p, self.palm.entity_pose.q, self.art.qpos, self.art.qvel]
+        state = [
+            obj.entity_pose.p,
+            obj.entity_pose.q,
+            obj.linear_velocity,
+            obj.angular_velocity,
+            self.palm.entity_pose.p,
+            self.palm.entity_pose.q,
+            self.art.qpos,
+            self.art.qvel,
+        ]
         if not all(np.all(np.isfinite(v)) for v in state):
             raise InvalidRollout(f"PhysX state became non-finite by step {step}: the simulation diverged")
         if np.max(np.abs(state[0])) > WORKSPACE_RADIUS:
-            raise InvalidRollout(f"the object left the workspace (|position| > {WORKSPACE_RADIUS:g} m) by step "
-                                 f"{step}: the simulation exploded")
+            raise InvalidRollout(
+                f"the object left the workspace (|position| > {WORKSPACE_RADIUS:g} m) by step "
+                f"{step}: the simulation exploded"
+            )

@@ -27,8 +27,18 @@ from prefgrasp_scene.mjcf import TORSIONAL
 from prefgrasp_scene.objects import ObjectSpec, Table
 from prefgrasp_scene.shapes import Shape, matrix_to_quat, quat_multiply
 
-__all__ = ["ContactModel", "object_contact_model", "make_system", "physx_shape", "object_mass_properties",
-           "add_static", "add_object", "add_hand", "add_palm_drive", "pose"]
+__all__ = [
+    "ContactModel",
+    "object_contact_model",
+    "make_system",
+    "physx_shape",
+    "object_mass_properties",
+    "add_static",
+    "add_object",
+    "add_hand",
+    "add_palm_drive",
+    "pose",
+]
 
 HAND_GROUPS = [2, 1, 0, 0]
 WORLD_GROUPS = [1, 3, 0, 0]
@@ -66,9 +76,16 @@ def make_system(timestep: float, gravity: float) -> tuple[sapien.Scene, physx.Ph
     is put back afterwards, so other SAPIEN users in the process are not affected (except for the CPU worker count,
     which SAPIEN's config object does not expose: it stays 0)."""
     previous = physx.get_scene_config()
-    physx.set_scene_config(gravity=np.array([0.0, 0.0, -gravity], np.float32), bounce_threshold=2.0,
-                           enable_pcm=True, enable_tgs=True, enable_ccd=False, enable_enhanced_determinism=True,
-                           enable_friction_every_iteration=True, cpu_workers=0)
+    physx.set_scene_config(
+        gravity=np.array([0.0, 0.0, -gravity], np.float32),
+        bounce_threshold=2.0,
+        enable_pcm=True,
+        enable_tgs=True,
+        enable_ccd=False,
+        enable_enhanced_determinism=True,
+        enable_friction_every_iteration=True,
+        cpu_workers=0,
+    )
     try:
         system = physx.PhysxCpuSystem()
     finally:
@@ -78,8 +95,9 @@ def make_system(timestep: float, gravity: float) -> tuple[sapien.Scene, physx.Ph
     return scene, system
 
 
-def physx_shape(shape: Shape, material: physx.PhysxMaterial, contact: ContactModel,
-                groups) -> physx.PhysxCollisionShape:
+def physx_shape(
+    shape: Shape, material: physx.PhysxMaterial, contact: ContactModel, groups
+) -> physx.PhysxCollisionShape:
     """The PhysX collision shape of a neutral :class:`~prefgrasp_scene.shapes.Shape`, posed in its owner."""
     quat = np.asarray(shape.quat, float)
     if shape.kind == "box":
@@ -150,8 +168,9 @@ def add_static(scene: sapien.Scene, table: Table, floor_z: float, material, cont
     return tuple(out)
 
 
-def add_object(scene: sapien.Scene, obj: ObjectSpec, position, quat, material, contact: ContactModel,
-               iterations: tuple[int, int]) -> physx.PhysxRigidDynamicComponent:
+def add_object(
+    scene: sapien.Scene, obj: ObjectSpec, position, quat, material, contact: ContactModel, iterations: tuple[int, int]
+) -> physx.PhysxRigidDynamicComponent:
     """The object as a dynamic rigid body at (position (3,), quat (4,)) of its frame (base centre)."""
     body = physx.PhysxRigidDynamicComponent()
     for shape in obj.shapes:
@@ -187,8 +206,16 @@ def _link_inertial(link: Link) -> tuple[float, np.ndarray, np.ndarray]:
     return float(link.mass), np.asarray(link.centre_of_mass(), float), np.asarray(link.inertia_diagonal(), float)
 
 
-def add_hand(scene: sapien.Scene, hand: HandSpec, palm_pos, palm_quat, q0, material, contact: ContactModel,
-             iterations: tuple[int, int]) -> physx.PhysxArticulation:
+def add_hand(
+    scene: sapien.Scene,
+    hand: HandSpec,
+    palm_pos,
+    palm_quat,
+    q0,
+    material,
+    contact: ContactModel,
+    iterations: tuple[int, int],
+) -> physx.PhysxArticulation:
     """The hand as a floating-base articulation: the palm is the root, each phalanx a revolute link.
 
     Links carry the neutral hand's masses and solid-box inertias (as in its URDF and MJCF); gravity is disabled on
@@ -248,8 +275,9 @@ def add_hand(scene: sapien.Scene, hand: HandSpec, palm_pos, palm_quat, q0, mater
     return art
 
 
-def add_palm_drive(palm: physx.PhysxArticulationLinkComponent, target_pos, target_quat,
-                   time_constant: float) -> physx.PhysxDriveComponent:
+def add_palm_drive(
+    palm: physx.PhysxArticulationLinkComponent, target_pos, target_quat, time_constant: float
+) -> physx.PhysxDriveComponent:
     """A 6-DoF drive between the world and the palm, targeting (target_pos (3,), target_quat (4,)) in the world.
 
     Linear and angular (slerp) springs in acceleration units, critically damped with time constant ``tau``:

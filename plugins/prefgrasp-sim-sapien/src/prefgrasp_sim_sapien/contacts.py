@@ -29,8 +29,9 @@ def hand_pairs(contacts: Iterable, hand_links: Mapping, other) -> Iterator[tuple
             yield hand_links[b], c.points, False
 
 
-def touching_contacts(contacts: Iterable, hand_links: Mapping, body, max_separation: float
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def touching_contacts(
+    contacts: Iterable, hand_links: Mapping, body, max_separation: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Touching hand-``body`` contacts: link indices (n,), points on ``body``'s surface (n, 3) and its outward unit
     normals (n, 3), world frame, sorted by link, then point, then normal.
 
@@ -57,5 +58,6 @@ def touching_contacts(contacts: Iterable, hand_links: Mapping, body, max_separat
 
 def max_penetration(contacts: Iterable, hand_links: Mapping, other) -> float:
     """The deepest penetration (m, >= 0) of any hand link into ``other`` among the reported points."""
-    return max((-float(p.separation) for _, pts, _ in hand_pairs(contacts, hand_links, other) for p in pts),
-               default=0.0)
+    return max(
+        (-float(p.separation) for _, pts, _ in hand_pairs(contacts, hand_links, other) for p in pts), default=0.0
+    )

@@ -65,7 +65,8 @@ class QuestionBoard:
                 if self._closed:
                     raise OracleClosed(
                         f"the web oracle was closed while question {qid} was open; the question is logged without "
-                        "an answer and `prefgrasp resume RUN_DIR` asks it again")
+                        "an answer and `prefgrasp resume RUN_DIR` asks it again"
+                    )
                 self._cond.wait(poll_s)  # a timeout keeps Ctrl-C responsive
             if self._open_id == qid:
                 self._open_id, self._payload = None, None
@@ -79,6 +80,7 @@ class QuestionBoard:
         (long polling), so a page learns of a new question at once without polling fast.
         """
         with self._cond:
+
             def ready() -> bool:
                 return self._closed or (self._open_id is not None and self._open_id != after)
 
@@ -96,11 +98,15 @@ class QuestionBoard:
                 first = self._answers[qid]
                 if first == answer:
                     return AnswerResult(200, "already answered", f"question {qid} was already answered {first!r}")
-                return AnswerResult(409, "conflict",
-                                    f"question {qid} was already answered {first!r}; that answer stands")
+                return AnswerResult(
+                    409, "conflict", f"question {qid} was already answered {first!r}; that answer stands"
+                )
             if self._open_id != qid:
-                return AnswerResult(409, "stale", f"question {qid} is not open (unknown, or from an earlier "
-                                                  f"session of the run); reload the page")
+                return AnswerResult(
+                    409,
+                    "stale",
+                    f"question {qid} is not open (unknown, or from an earlier session of the run); reload the page",
+                )
             self._answers[qid] = answer
             self._cond.notify_all()
             return AnswerResult(200, "recorded", f"question {qid}: {answer!r} recorded")

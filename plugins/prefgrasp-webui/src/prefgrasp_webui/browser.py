@@ -12,8 +12,16 @@ from pathlib import Path
 __all__ = ["CHROMIUM_FLAGS", "find_chromium", "missing_reason", "chromium_driver"]
 
 #: as root Chromium needs --no-sandbox; the rest keep a test browser quiet and off the network
-CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                  "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-dev-shm-usage")
+CHROMIUM_FLAGS = (
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--disable-dev-shm-usage",
+)
 CHROMEDRIVER = "/usr/bin/chromedriver"
 
 

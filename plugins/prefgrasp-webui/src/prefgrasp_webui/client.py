@@ -47,12 +47,20 @@ class WebOracleClient:
     def from_run_dir(cls, run_dir: str | Path, timeout_s: float = 60.0, stop=None) -> WebOracleClient:
         return cls(wait_for_url(run_dir, timeout_s, stop))
 
-    def request(self, method: str, path: str, body: Any = None, headers: dict[str, str] | None = None,
-                raw: bytes | None = None, timeout: float = 40.0) -> tuple[int, Any]:
+    def request(
+        self,
+        method: str,
+        path: str,
+        body: Any = None,
+        headers: dict[str, str] | None = None,
+        raw: bytes | None = None,
+        timeout: float = 40.0,
+    ) -> tuple[int, Any]:
         """(HTTP status, decoded JSON or text) of one request; HTTP errors are returned, not raised."""
         data = raw if raw is not None else (json.dumps(body).encode() if body is not None else None)
-        req = urllib.request.Request(self.base + path, data=data, method=method, headers={
-            "Content-Type": "application/json", **(headers or {})})
+        req = urllib.request.Request(
+            self.base + path, data=data, method=method, headers={"Content-Type": "application/json", **(headers or {})}
+        )
         try:
             with urllib.request.urlopen(req, timeout=timeout) as res:
                 status, payload, ctype = res.status, res.read(), res.headers.get("Content-Type", "")
@@ -74,8 +82,9 @@ class WebOracleClient:
         return self.request("POST", "/api/answer", body)
 
 
-def answer_all(client: WebOracleClient, choose: Callable[[dict], str], stop: Callable[[], bool],
-               seen: list[dict] | None = None) -> list[dict]:
+def answer_all(
+    client: WebOracleClient, choose: Callable[[dict], str], stop: Callable[[], bool], seen: list[dict] | None = None
+) -> list[dict]:
     """Answer every question until ``stop()`` is true or the oracle closes; returns the questions seen."""
     seen = [] if seen is None else seen
     last = None

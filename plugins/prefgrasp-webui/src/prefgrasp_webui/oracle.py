@@ -38,8 +38,11 @@ URL_FILE = "webui.url"
 
 
 class WebOracleConfig(StrictModel):
-    host: str = Field("127.0.0.1", description="address to listen on; anything but loopback exposes the page to "
-                                               "the network (anyone with the URL can answer)")
+    host: str = Field(
+        "127.0.0.1",
+        description="address to listen on; anything but loopback exposes the page to "
+        "the network (anyone with the URL can answer)",
+    )
     port: int = Field(0, ge=0, le=65535, description="0 picks a free port")
     open_browser: bool = Field(False, description="open the page in the default browser when the server starts")
     playback_speed: float = Field(1.0, gt=0, le=10, description="animation speed (1 = real time)")
@@ -57,8 +60,16 @@ class WebOracleConfig(StrictModel):
 class WebOracle(PreferenceOracle):
     """Asks a person through a local web page; ``stream`` receives the printed URL (default stderr)."""
 
-    def __init__(self, task, config: WebOracleConfig | None = None, seed: int = 0, run_dir=None, *,
-                 stream: TextIO | None = None, renderer: Renderer | None = None):
+    def __init__(
+        self,
+        task,
+        config: WebOracleConfig | None = None,
+        seed: int = 0,
+        run_dir=None,
+        *,
+        stream: TextIO | None = None,
+        renderer: Renderer | None = None,
+    ):
         self.task = task
         self.config = config or WebOracleConfig()
         self.seed = int(seed)
@@ -83,13 +94,16 @@ class WebOracle(PreferenceOracle):
         self._scene = to_json_frames(self.renderer.scene(self.task))
         title = f"prefgrasp · {getattr(self.task, 'name', 'task')}"
         drawers = {self.renderer.drawer: self.renderer.drawer_source()}
-        self._server = WebServer(self.board, secrets.token_urlsafe(24), drawers, title, self.progress.snapshot,
-                                 host=cfg.host, port=cfg.port).start()
+        self._server = WebServer(
+            self.board, secrets.token_urlsafe(24), drawers, title, self.progress.snapshot, host=cfg.host, port=cfg.port
+        ).start()
         url = self._server.url
         self._say(f"prefgrasp: answer the preference questions at {url}")
         if not is_loopback(cfg.host):
-            self._say(f"prefgrasp: warning: listening on {cfg.host}, not only on this machine; anyone who can reach "
-                      "it and has the URL can answer")
+            self._say(
+                f"prefgrasp: warning: listening on {cfg.host}, not only on this machine; anyone who can reach "
+                "it and has the URL can answer"
+            )
         if self.run_dir is not None:
             self._write_url_file(url)
         if cfg.open_browser:
@@ -141,15 +155,25 @@ class WebOracle(PreferenceOracle):
         if self._scene is None:
             self._scene = to_json_frames(self.renderer.scene(self.task))
         return {
-            "id": int(query.id), "task": getattr(self.task, "name", ""), "drawer": self.renderer.drawer,
+            "id": int(query.id),
+            "task": getattr(self.task, "name", ""),
+            "drawer": self.renderer.drawer,
             "question": self.renderer.question,
-            "info_gain": float(query.info_gain) if query.info_gain is not None and np.isfinite(query.info_gain)
+            "info_gain": float(query.info_gain)
+            if query.info_gain is not None and np.isfinite(query.info_gain)
             else None,
-            "playback_speed": self.config.playback_speed, "scene": self._scene,
-            "sides": [{"role": role, "rollout": int(r.index), "option": int(r.option),
-                       "caption": self.renderer.describe(self.task, r),
-                       "frames": to_json_frames(self.renderer.rollout(self.task, r))}
-                      for role, r in sides],
+            "playback_speed": self.config.playback_speed,
+            "scene": self._scene,
+            "sides": [
+                {
+                    "role": role,
+                    "rollout": int(r.index),
+                    "option": int(r.option),
+                    "caption": self.renderer.describe(self.task, r),
+                    "frames": to_json_frames(self.renderer.rollout(self.task, r)),
+                }
+                for role, r in sides
+            ],
         }
 
     def _ask(self, query: Query):

@@ -5,5 +5,9 @@ from prefgrasp_core import hookimpl
 
 @hookimpl
 def prefgrasp_register_oracles(register):
-    register("web", "prefgrasp_webui.oracle:WebOracle", config="prefgrasp_webui.oracle:WebOracleConfig",
-             summary="a person answers in the browser: the two rollouts animated side by side (local HTTP server)")
+    register(
+        "web",
+        "prefgrasp_webui.oracle:WebOracle",
+        config="prefgrasp_webui.oracle:WebOracleConfig",
+        summary="a person answers in the browser: the two rollouts animated side by side (local HTTP server)",
+    )

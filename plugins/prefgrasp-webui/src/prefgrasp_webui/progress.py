@@ -74,8 +74,12 @@ class RunProgress:
         with self._lock:
             self._read_new()
             return {
-                "init_rollouts": self.init_rollouts, "learning_rollouts": self.learning_rollouts,
-                "questions": self.answered + int(open_question), "answered": self.answered - self.skipped,
-                "skipped": self.skipped, "equal": self.equal, "curve": [list(p) for p in self.curve],
+                "init_rollouts": self.init_rollouts,
+                "learning_rollouts": self.learning_rollouts,
+                "questions": self.answered + int(open_question),
+                "answered": self.answered - self.skipped,
+                "skipped": self.skipped,
+                "equal": self.equal,
+                "curve": [list(p) for p in self.curve],
                 "source": "events" if self.path is not None else "none",
             }

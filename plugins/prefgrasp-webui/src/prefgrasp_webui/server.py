@@ -67,8 +67,16 @@ class _Server(ThreadingHTTPServer):
 class WebServer:
     """Serves one :class:`QuestionBoard`. ``progress()`` returns the progress panel's JSON (called per request)."""
 
-    def __init__(self, board: QuestionBoard, token: str, drawers: dict[str, str], title: str,
-                 progress: Callable[[bool], dict[str, Any]], host: str = "127.0.0.1", port: int = 0):
+    def __init__(
+        self,
+        board: QuestionBoard,
+        token: str,
+        drawers: dict[str, str],
+        title: str,
+        progress: Callable[[bool], dict[str, Any]],
+        host: str = "127.0.0.1",
+        port: int = 0,
+    ):
         self.board = board
         self.token = token
         self.drawers = dict(drawers)
@@ -78,8 +86,9 @@ class WebServer:
         server_cls = type("_Server6", (_Server,), {"address_family": socket.AF_INET6}) if ":" in host else _Server
         self._httpd = server_cls((host, port), self._handler())
         self.port = int(self._httpd.server_address[1])
-        self._thread = threading.Thread(target=self._httpd.serve_forever, kwargs={"poll_interval": 0.05},
-                                        name="prefgrasp-webui", daemon=True)
+        self._thread = threading.Thread(
+            target=self._httpd.serve_forever, kwargs={"poll_interval": 0.05}, name="prefgrasp-webui", daemon=True
+        )
         self._page = _static("index.html")
         self._assets = {name: _static(name) for name in _STATIC}
 
@@ -106,8 +115,7 @@ class WebServer:
         return isinstance(token, str) and hmac.compare_digest(token.encode(), self.token.encode())
 
     def page(self, drawer: str) -> str:
-        return (self._page.replace("{{title}}", self.title.replace("<", "&lt;"))
-                .replace("{{drawer}}", drawer))
+        return self._page.replace("{{title}}", self.title.replace("<", "&lt;")).replace("{{drawer}}", drawer)
 
     def _handler(self):
         server = self
@@ -145,8 +153,10 @@ class WebServer:
                 return parts.path, parse_qs(parts.query)
 
             def _forbidden(self) -> None:
-                self._error(HTTPStatus.FORBIDDEN, "missing or wrong access token: open the URL the run printed "
-                                                  "(also in RUN_DIR/webui.url)")
+                self._error(
+                    HTTPStatus.FORBIDDEN,
+                    "missing or wrong access token: open the URL the run printed (also in RUN_DIR/webui.url)",
+                )
 
             # ------------------------------------------------------------------------------- routes --
             def do_GET(self):
@@ -154,20 +164,29 @@ class WebServer:
                 token = (qs.get("token") or [None])[0]
                 if path == "/":
                     if not server.token_ok(token):
-                        return self._send(HTTPStatus.FORBIDDEN, b"<!doctype html><title>prefgrasp</title><p>Missing "
-                                          b"or wrong access token: open the URL the run printed (also in "
-                                          b"RUN_DIR/webui.url).", "text/html; charset=utf-8")
+                        return self._send(
+                            HTTPStatus.FORBIDDEN,
+                            b"<!doctype html><title>prefgrasp</title><p>Missing "
+                            b"or wrong access token: open the URL the run printed (also in "
+                            b"RUN_DIR/webui.url).",
+                            "text/html; charset=utf-8",
+                        )
                     drawer = next(iter(server.drawers))
-                    return self._send(HTTPStatus.OK, server.page(drawer).encode(), "text/html; charset=utf-8",
-                                      {"Content-Security-Policy": _CSP})
-                if path.startswith("/static/") and path[len("/static/"):] in _STATIC:
-                    name = path[len("/static/"):]
+                    return self._send(
+                        HTTPStatus.OK,
+                        server.page(drawer).encode(),
+                        "text/html; charset=utf-8",
+                        {"Content-Security-Policy": _CSP},
+                    )
+                if path.startswith("/static/") and path[len("/static/") :] in _STATIC:
+                    name = path[len("/static/") :]
                     return self._send(HTTPStatus.OK, server._assets[name].encode(), _STATIC[name] + "; charset=utf-8")
                 if path.startswith("/drawers/") and path.endswith(".js"):
-                    name = path[len("/drawers/"):-3]
+                    name = path[len("/drawers/") : -3]
                     if name in server.drawers:
-                        return self._send(HTTPStatus.OK, server.drawers[name].encode(),
-                                          "application/javascript; charset=utf-8")
+                        return self._send(
+                            HTTPStatus.OK, server.drawers[name].encode(), "application/javascript; charset=utf-8"
+                        )
                     return self._error(HTTPStatus.NOT_FOUND, f"no drawer {name!r}")
                 if path == "/api/question":
                     if not server.token_ok(token):
@@ -178,8 +197,10 @@ class WebServer:
                     except ValueError:
                         return self._error(HTTPStatus.BAD_REQUEST, "after must be an integer, wait a number")
                     status, payload = server.board.current(after=after, wait_s=wait)
-                    return self._json(HTTPStatus.OK, {"status": status, "question": payload,
-                                                      "progress": server.progress(status == "question")})
+                    return self._json(
+                        HTTPStatus.OK,
+                        {"status": status, "question": payload, "progress": server.progress(status == "question")},
+                    )
                 if path == "/favicon.ico":
                     return self._send(HTTPStatus.NO_CONTENT, b"", "image/x-icon")
                 return self._error(HTTPStatus.NOT_FOUND, f"no such page {path!r}")
@@ -216,8 +237,10 @@ class WebServer:
                 if answer not in ANSWERS:
                     return self._error(HTTPStatus.BAD_REQUEST, f"answer must be one of {list(ANSWERS)}, got {answer!r}")
                 result = server.board.answer(qid, answer)
-                return self._json(result.http_status, {"status": result.status, "message": result.message,
-                                                       "id": qid, "answer": answer})
+                return self._json(
+                    result.http_status,
+                    {"status": result.status, "message": result.message, "id": qid, "answer": answer},
+                )
 
             def do_PUT(self):
                 self._error(HTTPStatus.METHOD_NOT_ALLOWED, "use GET or POST")

@@ -38,8 +38,18 @@ from ..objects import default_library
 from ..outcome import GraspSummary, lift_flag, outcome_features
 from .grasps import side_omega, top_omega
 
-__all__ = ["DifferentialCase", "CaseResult", "Comparison", "DIFFERENTIAL_CASES", "run_cases", "compare",
-           "CrossBackendChecks", "MIN_AGREEMENT", "RISE_TOLERANCE", "HORIZONTAL_TOLERANCE"]
+__all__ = [
+    "DifferentialCase",
+    "CaseResult",
+    "Comparison",
+    "DIFFERENTIAL_CASES",
+    "run_cases",
+    "compare",
+    "CrossBackendChecks",
+    "MIN_AGREEMENT",
+    "RISE_TOLERANCE",
+    "HORIZONTAL_TOLERANCE",
+]
 
 MIN_AGREEMENT = 0.9
 RISE_TOLERANCE = 0.01  # m
@@ -85,9 +95,14 @@ def _grid() -> tuple[DifferentialCase, ...]:
     cases = []
     for name in KNOWN:
         own = lib.get(name).grasp_type
-        cases += [DifferentialCase(name, own, "nominal", "lift"), DifferentialCase(name, own, "away", "fail"),
-                  DifferentialCase(name, own, "open", "fail"), DifferentialCase(name, own, "heavy"),
-                  DifferentialCase(name, own, "slippery"), DifferentialCase(name, own, "shifted")]
+        cases += [
+            DifferentialCase(name, own, "nominal", "lift"),
+            DifferentialCase(name, own, "away", "fail"),
+            DifferentialCase(name, own, "open", "fail"),
+            DifferentialCase(name, own, "heavy"),
+            DifferentialCase(name, own, "slippery"),
+            DifferentialCase(name, own, "shifted"),
+        ]
         for other in GRASP_TYPES:
             if other != own:
                 clear = "fail" if (name, other) == ("rod", "power") else None
@@ -106,8 +121,9 @@ class CaseResult:
     error: str = ""
 
 
-def run_cases(sim, cases: Sequence[DifferentialCase] = DIFFERENTIAL_CASES,
-              progress: Callable[[int], None] | None = None) -> list[CaseResult]:
+def run_cases(
+    sim, cases: Sequence[DifferentialCase] = DIFFERENTIAL_CASES, progress: Callable[[int], None] | None = None
+) -> list[CaseResult]:
     """Execute every case on ``sim``; a refused start is a result, any other error propagates."""
     lib = default_library()
     out = []
@@ -150,15 +166,21 @@ class Comparison:
             o = r.outcome
             return f"{r.status:7s} {o[0] * 100:5.1f} {o[1] * 100:5.1f} {np.degrees(o[2]):5.1f}"
 
-        head = (f"{'case':38s} {'expect':6s} | {self.reference + ' (cm cm deg)':26s} | "
-                f"{self.backend + ' (cm cm deg)':26s} | agree")
+        head = (
+            f"{'case':38s} {'expect':6s} | {self.reference + ' (cm cm deg)':26s} | "
+            f"{self.backend + ' (cm cm deg)':26s} | agree"
+        )
         lines = [head, "-" * len(head)]
         for a, b in self.rows:
-            lines.append(f"{a.case.name:38s} {a.case.expect or '-':6s} | {fmt(a):26s} | {fmt(b):26s} | "
-                         f"{'yes' if a.status == b.status else 'NO'}")
-        lines.append(f"lift outcomes agree on {self.agree}/{len(self.rows)} = {self.agreement:.0%} "
-                     f"(needed {MIN_AGREEMENT:.0%}); clear-cut mismatches: {len(self.clear_mismatches)}; "
-                     f"displacement mismatches: {len(self.displacement_mismatches)}")
+            lines.append(
+                f"{a.case.name:38s} {a.case.expect or '-':6s} | {fmt(a):26s} | {fmt(b):26s} | "
+                f"{'yes' if a.status == b.status else 'NO'}"
+            )
+        lines.append(
+            f"lift outcomes agree on {self.agree}/{len(self.rows)} = {self.agreement:.0%} "
+            f"(needed {MIN_AGREEMENT:.0%}); clear-cut mismatches: {len(self.clear_mismatches)}; "
+            f"displacement mismatches: {len(self.displacement_mismatches)}"
+        )
         return "\n".join(lines)
 
 
@@ -172,8 +194,10 @@ def compare(reference: Sequence[CaseResult], other: Sequence[CaseResult], names=
             if a.case.expect is not None and r.status != a.case.expect:
                 cmp.clear_mismatches.append(f"{a.case.name}: {who} {r.status}, expected {a.case.expect}")
         if a.status == b.status == "lift":
-            if abs(a.outcome[1] - b.outcome[1]) > RISE_TOLERANCE or \
-                    abs(a.outcome[0] - b.outcome[0]) > HORIZONTAL_TOLERANCE:
+            if (
+                abs(a.outcome[1] - b.outcome[1]) > RISE_TOLERANCE
+                or abs(a.outcome[0] - b.outcome[0]) > HORIZONTAL_TOLERANCE
+            ):
                 cmp.displacement_mismatches.append(f"{a.case.name}: displacement {a.outcome[:2]} vs {b.outcome[:2]}")
         elif a.status == b.status == "fail" and max(a.outcome[1], b.outcome[1]) > 0.02:
             cmp.displacement_mismatches.append(

@@ -46,9 +46,16 @@ from .grasps import grasp, side_omega, top_omega
 __all__ = ["GRASP_TRAJECTORY_KEYS", "GraspSimulatorChecks"]
 
 GRASP_TRAJECTORY_KEYS = SUMMARY_KEYS + CONTACT_KEYS + ("palm_pos_grasp", "palm_pos_lift", "touching_links_lift")
-_VECTOR_SHAPES = {"object_pos_start": (3,), "object_quat_start": (4,), "object_pos_grasp": (3,),
-                  "object_quat_grasp": (4,), "object_pos_lift": (3,), "object_quat_lift": (4,),
-                  "palm_pos_grasp": (3,), "palm_pos_lift": (3,)}
+_VECTOR_SHAPES = {
+    "object_pos_start": (3,),
+    "object_quat_start": (4,),
+    "object_pos_grasp": (3,),
+    "object_quat_grasp": (4,),
+    "object_pos_lift": (3,),
+    "object_quat_lift": (4,),
+    "palm_pos_grasp": (3,),
+    "palm_pos_lift": (3,),
+}
 
 
 def _capsule_distance(point, pose, shape) -> float:
@@ -80,7 +87,8 @@ class GraspSimulatorChecks(SimulatorChecks):
     def break_the_engine(self, sim, setup, monkeypatch, how: str) -> None:
         raise NotImplementedError(
             "give break_the_engine(monkeypatch, how) to check divergence detection, or declare "
-            "'test_divergence_raises_instead_of_an_outcome' in expected_failures with the reason")
+            "'test_divergence_raises_instead_of_an_outcome' in expected_failures with the reason"
+        )
 
     @pytest.fixture
     def sim(self):
@@ -146,8 +154,10 @@ class GraspSimulatorChecks(SimulatorChecks):
             name = sim.hand.link_names[i]
             shape = sim.hand.link(name).shapes[0]
             d = _capsule_distance(p, f["poses"][frame, f["bodies"].index(name)], shape)
-            assert shape.size[0] - 0.002 - self.surface_margin < d < shape.size[0] + 0.0005 + self.surface_margin, \
-                (name, d)
+            assert shape.size[0] - 0.002 - self.surface_margin < d < shape.size[0] + 0.0005 + self.surface_margin, (
+                name,
+                d,
+            )
 
     def test_recorded_frames_are_link_frames(self, sim, library):
         bottle = library.get("bottle")
@@ -189,8 +199,10 @@ class GraspSimulatorChecks(SimulatorChecks):
     def test_pinch_lifts_a_small_box_with_two_tips(self, sim, library):
         box = library.get("small_box")
         _, lifted, traj = grasp(sim, box, "pinch", top_omega(box))
-        assert lifted and {sim.hand.link_names[i] for i in traj["touching_links_lift"]} == {"thumb_distal",
-                                                                                             "index_distal"}
+        assert lifted and {sim.hand.link_names[i] for i in traj["touching_links_lift"]} == {
+            "thumb_distal",
+            "index_distal",
+        }
 
     @pytest.mark.parametrize("name,gtype", [("bottle", "power"), ("small_box", "pinch")])
     def test_grasp_10cm_away_does_not_lift(self, sim, library, name, gtype):

@@ -70,8 +70,10 @@ class Renderer:
         names = tuple(getattr(task, "option_names", ()) or ())
         outcome_names = tuple(getattr(task, "outcome_names", ()) or ())
         option = names[rollout.option] if rollout.option < len(names) else f"option {rollout.option}"
-        feats = ", ".join(f"{outcome_names[j] if j < len(outcome_names) else f'o{j}'} {float(v):.3g}"
-                          for j, v in enumerate(np.ravel(rollout.outcome)))
+        feats = ", ".join(
+            f"{outcome_names[j] if j < len(outcome_names) else f'o{j}'} {float(v):.3g}"
+            for j, v in enumerate(np.ravel(rollout.outcome))
+        )
         return [f"{option} · rollout {rollout.index}", f"context {rollout.context.key}", feats]
 
     def drawer_source(self) -> str:
@@ -92,8 +94,14 @@ class GenericRenderer(Renderer):
         names = list(getattr(task, "outcome_names", ()) or ())
         outcome = np.ravel(rollout.outcome)
         names += [f"o{j}" for j in range(len(names), outcome.size)]
-        return to_json_frames({"duration": 1.0 if path is not None else 0.0, "outcome": outcome,
-                               "outcome_names": names[: outcome.size], "path": path})
+        return to_json_frames(
+            {
+                "duration": 1.0 if path is not None else 0.0,
+                "outcome": outcome,
+                "outcome_names": names[: outcome.size],
+                "path": path,
+            }
+        )
 
 
 def check_drawer_name(name: str) -> str:
@@ -119,10 +127,13 @@ def registered_renderers(plugin_manager=None) -> dict[str, tuple[Any, str]]:
     _add_hookspecs(plugin_manager.pm)
     found: dict[str, tuple[Any, str]] = {}
     for impl in plugin_manager.pm.hook.prefgrasp_webui_register_renderers.get_hookimpls():
+
         def register(task_name: str, factory: Any, _plugin=impl.plugin_name) -> None:
             if task_name in found:
-                raise PrefGraspError(f"plugins {found[task_name][1]!r} and {_plugin!r} both register a web renderer "
-                                     f"for task {task_name!r}; disable one with PREFGRASP_DISABLE_PLUGINS")
+                raise PrefGraspError(
+                    f"plugins {found[task_name][1]!r} and {_plugin!r} both register a web renderer "
+                    f"for task {task_name!r}; disable one with PREFGRASP_DISABLE_PLUGINS"
+                )
             found[task_name] = (factory, _plugin)
 
         impl.function(register=register)
@@ -137,7 +148,8 @@ def get_renderer(task_name: str, plugin_manager=None) -> Renderer:
     try:
         renderer = resolve_object(factory)()
     except ImportError as exc:
-        raise PrefGraspError(f"the web renderer of task {task_name!r} ({factory}, plugin {plugin!r}) failed to "
-                             f"import: {exc}") from exc
+        raise PrefGraspError(
+            f"the web renderer of task {task_name!r} ({factory}, plugin {plugin!r}) failed to import: {exc}"
+        ) from exc
     check_drawer_name(renderer.drawer)
     return renderer
