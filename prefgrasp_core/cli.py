@@ -37,7 +37,9 @@ def _cmd_resume(args) -> int:
 def _print_result(agg: dict) -> None:
     for name, a in agg.items():
         f = a["final"]
-        parts = [f"{name}: {a['rollouts']} rollouts, {a['queries']:.0f} queries"]
+        learning = a.get("learning_queries")
+        asked = f"{a['queries']:.0f} queries" + ("" if learning is None else f" ({learning:.0f} while learning)")
+        parts = [f"{name}: {a['rollouts']} rollouts, {asked}"]
         if f.get("mean_reward") is not None:
             parts.append(f"mean reward {f['mean_reward']:.3f}")
         if f.get("regret") is not None:

@@ -41,11 +41,12 @@ class Evaluator:
         self.contexts = list(contexts)
         self.seed = seed
 
-    def evaluate(self, number: int, rollouts: int, queries: int) -> EvaluationResult:
-        """Evaluation ``number`` after ``rollouts`` learning rollouts and ``queries`` answered queries."""
+    def evaluate(self, number: int, rollouts: int, queries: int, learning_queries: int) -> EvaluationResult:
+        """Evaluation ``number`` after ``rollouts`` learning rollouts and ``queries`` answered queries
+        (``learning_queries`` of them about learning rollouts)."""
         rng = np.random.default_rng(np.random.SeedSequence([self.seed, number]))
         results = [self._test(j, ctx, rng) for j, ctx in enumerate(self.contexts)]
-        return summarise(results, rollouts, queries)
+        return summarise(results, rollouts, queries, learning_queries)
 
     def _test(self, j: int, ctx: GlobalContext, rng: np.random.Generator) -> ContextResult:
         option, local = self.planner.choose(ctx, rng, explore=False)
@@ -64,7 +65,9 @@ class Evaluator:
         )
 
 
-def summarise(results: Sequence[ContextResult], rollouts: int, queries: int) -> EvaluationResult:
+def summarise(
+    results: Sequence[ContextResult], rollouts: int, queries: int, learning_queries: int = 0
+) -> EvaluationResult:
     """Means over the test contexts; a metric the task does not define at any context is None."""
     rewards = [r.reward for r in results]
     regrets = [r.regret for r in results if r.regret is not None]
@@ -74,6 +77,7 @@ def summarise(results: Sequence[ContextResult], rollouts: int, queries: int) -> 
     return EvaluationResult(
         rollouts=rollouts,
         queries=queries,
+        learning_queries=learning_queries,
         mean_reward=float(np.mean(finite)) if finite else float("nan"),
         regret=float(np.nanmean(regrets)) if regrets else None,
         correct_option_rate=float(np.mean(correct)) if correct else None,

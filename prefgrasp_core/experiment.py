@@ -139,6 +139,7 @@ def _learn(learner, cfg: ExperimentConfig, out_dir: Path, bar) -> None:
             e = learner.evaluations[-1]
             bar.set_postfix(
                 queries=learner.n_queries,
+                learn=learner.answered["learn"],
                 reward=f"{e.mean_reward:.2f}",
                 correct="-" if e.correct_option_rate is None else f"{e.correct_option_rate:.0%}",
             )
@@ -150,6 +151,8 @@ def _trial_summary(learner, cfg: ExperimentConfig, trial: int) -> dict:
         "seed": cfg.seed,
         "trial": trial,
         "init_rollouts": sum(1 for r in learner.rollouts if r.phase == "init"),
+        "init_queries": learner.answered["init"],
+        "learning_queries": learner.answered["learn"],
         "skipped": learner.n_skipped,
         "ties": len(learner.ties),
         "invalid_rollouts": sum(1 for r in learner.rollouts if not r.valid),
@@ -191,6 +194,7 @@ def aggregate(summaries: list[dict]) -> dict:
         "trials": len(summaries),
         "rollouts": summaries[0]["rollouts"],
         "queries": float(np.mean([s["queries"] for s in summaries])),
+        "learning_queries": float(np.mean([s.get("learning_queries", 0) for s in summaries])),
         "final": final,
         "curve": curve,
     }

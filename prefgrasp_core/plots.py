@@ -13,6 +13,7 @@ PANELS = (
     ("correct_option_rate", "correct option"),
     ("success_rate", "success rate"),
     ("queries", "preference queries"),
+    ("learning_queries", "learning-phase queries"),
 )
 
 

@@ -107,10 +107,15 @@ class Query:
 
 @dataclass(frozen=True)
 class EvaluationResult:
-    """Learning-free evaluation on the fixed test contexts after ``rollouts`` learning rollouts."""
+    """Learning-free evaluation on the fixed test contexts after ``rollouts`` learning rollouts.
+
+    ``queries``: answered questions so far, ``learning_queries`` of them asked about learning rollouts (the rest are
+    the initial questions about the initial rollouts or demonstrations, which the query gate does not decide).
+    """
 
     rollouts: int
     queries: int
+    learning_queries: int
     mean_reward: float
     regret: float | None
     correct_option_rate: float | None

@@ -88,6 +88,7 @@ class HierarchicalLearner:
         self.rollouts: list[Rollout] = []
         self.n_queries = 0  # questions asked (answered or skipped)
         self.n_skipped = 0
+        self.answered = {"init": 0, "learn": 0}  # answered questions by the phase of the newer rollout
         self.counts = {k: 0 for k in self.options}
         self.valid_since_update = {k: 0 for k in self.options}
         self.evaluations: list[EvaluationResult] = []
@@ -265,7 +266,7 @@ class HierarchicalLearner:
                 self.log.append("no_query", item=new, partner=partner, info_gain=gain)
                 return
         answer = self._ask(new, partner, gain, rollout)
-        self._record_answer(new, partner, answer)
+        self._record_answer(new, partner, answer, rollout.phase)
 
     def _ask(self, new: int, partner: int, gain: float | None, rollout: Rollout) -> str:
         """Ask the oracle (or take the logged answer) whether item ``new`` is better than ``partner``."""
@@ -283,10 +284,11 @@ class HierarchicalLearner:
         self.n_queries += 1
         return answer
 
-    def _record_answer(self, new: int, partner: int, answer: str) -> None:
+    def _record_answer(self, new: int, partner: int, answer: str, phase: str) -> None:
         if answer == "skip":
             self.n_skipped += 1
             return
+        self.answered[phase] += 1
         if answer == "equal":
             self.data.ties.append((new, partner))
             return
@@ -312,7 +314,9 @@ class HierarchicalLearner:
     # -------------------------------------------------------------------------------------------- evaluation --
     def evaluate(self) -> EvaluationResult:
         """Learning-free evaluation on the fixed test contexts (:mod:`prefgrasp_core.evaluation`)."""
-        res = self.evaluator.evaluate(len(self.evaluations), self.learning_rollouts, self.n_queries - self.n_skipped)
+        res = self.evaluator.evaluate(
+            len(self.evaluations), self.learning_rollouts, self.n_queries - self.n_skipped, self.answered["learn"]
+        )
         self.evaluations.append(res)
         self.log.append("evaluation", **vars(res))
         return res

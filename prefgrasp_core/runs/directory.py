@@ -29,7 +29,15 @@ from .serialize import to_jsonable
 
 __all__ = ["write_json", "write_metrics", "summary", "write_checkpoint", "trial_dir", "METRIC_FIELDS"]
 
-METRIC_FIELDS = ("rollouts", "queries", "mean_reward", "regret", "correct_option_rate", "success_rate")
+METRIC_FIELDS = (
+    "rollouts",
+    "queries",
+    "learning_queries",
+    "mean_reward",
+    "regret",
+    "correct_option_rate",
+    "success_rate",
+)
 
 
 def write_json(path: Path, data: Any) -> None:
