@@ -82,9 +82,16 @@ class ScheduleConfig(StrictModel):
 
 
 class ActiveConfig(StrictModel):
-    """When to ask (Eq. 3.7). ``threshold`` lambda is in nats of the chosen criterion."""
+    """When to ask (Eq. 3.7): a question is asked when its expected information exceeds ``threshold`` lambda.
 
-    criterion: Literal["always", "laplace-kl", "bald"] = "laplace-kl"
+    Criteria: ``mutual-information`` — the mutual information between the answer and the latent rewards in bits
+    (BALD / ln 2): at most 1 bit per pairwise question, so lambda in [0, 1) is a calibrated "how sure must the model
+    be unsure"; ``laplace-kl`` — the thesis's Eq. 3.7 (expected KL between the Laplace posteriors, nats, not bounded;
+    the thesis's lambda = 0.3 / 0.5 / 0.9 are in these units); ``bald`` — the mutual information in nats (< ln 2);
+    ``always`` — every question.
+    """
+
+    criterion: Literal["always", "laplace-kl", "bald", "mutual-information"] = "laplace-kl"
     threshold: float = Field(0.0, ge=0.0)
     during_init: Literal["always", "criterion"] = Field(
         "always",
@@ -96,6 +103,11 @@ class ActiveConfig(StrictModel):
     def _check(self):
         if self.criterion == "bald" and self.threshold >= 0.6931471805599453:
             raise ValueError("threshold: BALD information is at most ln 2 = 0.693 nats, so this threshold never asks")
+        if self.criterion == "mutual-information" and self.threshold >= 1.0:
+            raise ValueError(
+                "threshold: a pairwise answer carries at most 1 bit of mutual information, so a threshold of 1 bit "
+                "or more never asks; use a value in [0, 1), e.g. 0.05"
+            )
         return self
 
 

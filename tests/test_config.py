@@ -20,6 +20,7 @@ def test_defaults_validate():
         ({"active": {"threshold": float("nan")}}, "active.threshold"),
         ({"active": {"threshold": -0.1}}, "active.threshold"),
         ({"active": {"criterion": "bald", "threshold": 0.9}}, "BALD"),
+        ({"active": {"criterion": "mutual-information", "threshold": 1.0}}, "at most 1 bit"),
         ({"options": [0, 0]}, "options"),
         ({"schedule": {"policy_update_every": 0}}, "schedule.policy_update_every"),
     ],

@@ -118,11 +118,11 @@ class GPPreferenceModel(PreferenceRewardModel):
     def prob_prefer(self, Xa, Xb) -> np.ndarray:
         return self.model.prob_prefer(np.asarray(Xa, float), np.asarray(Xb, float))
 
-    def information_gain(self, X, pairs, candidate) -> float:
+    def information_gain(self, X, pairs, candidate, criterion=None) -> float:
         """Expected information gain (nats) of ``candidate`` with hyperparameters fixed (Eq. 3.7, or BALD)."""
         X = np.asarray(X, dtype=float)
         pairs = as_pairs(pairs, X.shape[0])
-        if self.config.criterion == "bald":
+        if (criterion or self.config.criterion) == "bald":
             a, b = candidate
             Z = X[[a, b]]
             if self.n_train == 0:

@@ -100,8 +100,14 @@ class PreferenceRewardModel(RewardModel):
         """p(a > b | D) for rows of Xa (q, d) and Xb (q, d) (Eq. 3.6)."""
 
     @abstractmethod
-    def information_gain(self, X: np.ndarray, pairs: np.ndarray, candidate: tuple[int, int]) -> float:
-        """Expected information gain (nats) of asking ``candidate`` given data (X, pairs) (Eq. 3.7 or variant)."""
+    def information_gain(
+        self, X: np.ndarray, pairs: np.ndarray, candidate: tuple[int, int], criterion: str | None = None
+    ) -> float:
+        """Expected information gain (nats) of asking ``candidate`` given data (X, pairs) (Eq. 3.7 or variant).
+
+        ``criterion``: ``"laplace-kl"`` (Eq. 3.7: the expected KL between the Laplace posteriors after and before the
+        answer) or ``"bald"`` (the mutual information between the answer and the latent rewards, at most ln 2);
+        None: the model's configured one."""
 
     @property
     def fit_info(self) -> dict[str, Any]:

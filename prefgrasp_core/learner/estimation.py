@@ -46,9 +46,12 @@ class RewardEstimation(ABC):
         X = self.data.item_matrix()[items]
         return self.preference_model.predict(X)[0]
 
-    def information_gain(self, a: int, b: int) -> float:
-        """Expected information gain (nats) of asking whether item a is better than item b (Eq. 3.7)."""
-        return self.preference_model.information_gain(self.data.item_matrix(), self.data.pair_array(), (a, b))
+    def information_gain(self, a: int, b: int, criterion: str | None = None) -> float:
+        """Expected information gain (nats) of asking whether item a is better than item b (Eq. 3.7; ``criterion``:
+        see :meth:`PreferenceRewardModel.information_gain`)."""
+        return self.preference_model.information_gain(
+            self.data.item_matrix(), self.data.pair_array(), (a, b), criterion=criterion
+        )
 
     def refit_preferences(self, optimize: bool) -> None:
         """Refit the preference model to all items and pairs (hyperparameters too if ``optimize``)."""

@@ -15,6 +15,7 @@ This module imports no backend: everything task-specific comes through the inter
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any
 
@@ -261,12 +262,20 @@ class HierarchicalLearner:
             rollout.phase == "init" and self.cfg.active.during_init == "always"
         )
         if not always:
-            gain = self.estimation.information_gain(new, partner)
+            gain = self._gate_information(new, partner)
             if not gain > self.cfg.active.threshold:
                 self.log.append("no_query", item=new, partner=partner, info_gain=gain)
                 return
         answer = self._ask(new, partner, gain, rollout)
         self._record_answer(new, partner, answer, rollout.phase)
+
+    def _gate_information(self, new: int, partner: int) -> float:
+        """What the gate compares with lambda (Eq. 3.7), in the criterion's units: nats for ``laplace-kl`` and
+        ``bald``, bits for ``mutual-information`` (the BALD mutual information / ln 2, at most 1 per question)."""
+        criterion = self.cfg.active.criterion
+        if criterion == "mutual-information":
+            return self.estimation.information_gain(new, partner, criterion="bald") / math.log(2)
+        return self.estimation.information_gain(new, partner, criterion=criterion)
 
     def _ask(self, new: int, partner: int, gain: float | None, rollout: Rollout) -> str:
         """Ask the oracle (or take the logged answer) whether item ``new`` is better than ``partner``."""
