@@ -9,6 +9,9 @@ Floating-point results depend on the CPU and the BLAS build, so the recordings a
 machine that made them (``machine.json``: CPU model, BLAS kernels, numpy and scipy versions); elsewhere the test is
 skipped and the script warns. Re-record on a new machine at a commit whose behaviour is the reference.
 
+A case whose example config has changed since its recording runs a frozen copy of the recorded config
+(``tests/golden/configs/``), so that the check keeps measuring the code, not the example.
+
 Wall-clock fields (``time`` of every event, timings inside ``info``) are dropped before comparing; everything else —
 contexts, omegas, outcomes, questions, answers, model and policy updates, evaluations — is compared exactly.
 """
@@ -34,7 +37,7 @@ CASES = {
         "no_orm",
     ),
     "ball_throw_informative": (
-        "examples/ball_throw_active.toml",
+        "tests/golden/configs/ball_throw_active.toml",  # frozen: the example's variants have changed since
         ["rollouts=60", "trials=1", "evaluation.every=30"],
         "informative_0_3",
     ),
