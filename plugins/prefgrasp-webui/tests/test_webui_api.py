@@ -270,3 +270,21 @@ def test_missing_browser_reason_names_the_install_command(monkeypatch):
 
     monkeypatch.setattr(browser, "find_chromium", lambda: None)
     assert "apt-get install -y chromium chromium-driver" in browser.missing_reason()
+
+
+def test_progress_counts_initial_and_learning_phase_questions_apart(tmp_path):
+    events = [
+        {"type": "rollout", "index": 0, "phase": "init"},
+        {"type": "rollout", "index": 1, "phase": "init"},
+        {"type": "query", "query": 0, "first": 1, "second": 0},
+        {"type": "answer", "query": 0, "answer": "first"},
+        {"type": "rollout", "index": 2, "phase": "learn"},
+        {"type": "query", "query": 1, "first": 2, "second": 1},
+        {"type": "answer", "query": 1, "answer": "skip"},
+        {"type": "rollout", "index": 3, "phase": "learn"},
+        {"type": "query", "query": 2, "first": 3, "second": 2},
+    ]
+    (tmp_path / "events.jsonl").write_text("".join(json.dumps(e) + "\n" for e in events))
+    snap = RunProgress(tmp_path).snapshot(open_question=True)
+    assert (snap["init_questions"], snap["learning_questions"], snap["questions"]) == (1, 2, 3)
+    assert RunProgress(tmp_path).snapshot()["learning_questions"] == 1

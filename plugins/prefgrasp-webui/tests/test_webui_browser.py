@@ -47,7 +47,7 @@ def test_a_person_answers_by_click_and_key(tmp_path, webui_registry, live_oracle
                 driver.save_screenshot(str(tmp_path / "question.png"))
                 ActionChains(driver).send_keys(keys["r"]).perform()
                 assert body(driver, "playing") == "1"  # replay restarted it
-                assert driver.find_element("id", "p-questions").text == "2"
+                assert driver.find_element("id", "p-questions").text == "2 + 0"  # initial + while learning
                 caption = driver.find_element("id", "caption-0").text
                 assert "arm" in caption and "goal at x" in caption
             if how == "click":

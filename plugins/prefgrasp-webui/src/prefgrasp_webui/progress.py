@@ -33,15 +33,23 @@ class RunProgress:
         self.skipped = 0
         self.equal = 0
         self.curve: list[tuple[int, float | None]] = []
+        self._phase: dict[int, str] = {}  # rollout index -> phase
+        self._asked_about: dict[int, str] = {}  # question id -> phase of its newer rollout
+        self.answered_by_phase = {"init": 0, "learn": 0}
 
     def _consume(self, event: dict[str, Any]) -> None:
         kind = event.get("type")
         if kind == "rollout":
+            self._phase[int(event.get("index", -1))] = str(event.get("phase"))
             if event.get("phase") == "init":
                 self.init_rollouts += 1
             elif event.get("phase") == "learn":
                 self.learning_rollouts += 1
+        elif kind == "query":
+            self._asked_about[int(event.get("query", -1))] = self._phase.get(int(event.get("first", -1)), "init")
         elif kind == "answer":
+            phase = self._asked_about.get(int(event.get("query", -1)), "init")
+            self.answered_by_phase[phase if phase in self.answered_by_phase else "init"] += 1
             self.answered += 1
             self.skipped += event.get("answer") == "skip"
             self.equal += event.get("answer") == "equal"
@@ -70,10 +78,18 @@ class RunProgress:
                 self._consume({"type": "answer", "answer": answer})
 
     def snapshot(self, open_question: bool = False) -> dict[str, Any]:
-        """JSON for the page: ``questions`` counts the open one too; ``curve`` is [[rollouts, mean reward], ...]."""
+        """JSON for the page: ``questions`` counts the open one too, and so do ``init_questions`` (about the initial
+        rollouts, asked every time) and ``learning_questions`` (the ones the query gate chose to ask);
+        ``curve`` is [[rollouts, mean reward], ...]."""
         with self._lock:
             self._read_new()
+            by_phase = dict(self.answered_by_phase)
+            if open_question:
+                open_phase = self._asked_about.get(max(self._asked_about), "init") if self._asked_about else "init"
+                by_phase[open_phase if open_phase in by_phase else "init"] += 1
             return {
+                "init_questions": by_phase["init"],
+                "learning_questions": by_phase["learn"],
                 "init_rollouts": self.init_rollouts,
                 "learning_rollouts": self.learning_rollouts,
                 "questions": self.answered + int(open_question),

@@ -118,7 +118,8 @@
     if (!p) return;
     progress = p;
     $("p-rollouts").textContent = `${p.init_rollouts} + ${p.learning_rollouts}`;
-    $("p-questions").textContent = String(p.questions);
+    $("p-questions").textContent =
+      p.learning_questions === undefined ? String(p.questions) : `${p.init_questions} + ${p.learning_questions}`;
     $("p-answered").textContent = String(p.answered);
     $("p-skipped").textContent = String(p.skipped);
     $("p-equal").textContent = String(p.equal);
