@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import multiprocessing as mp
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
@@ -29,18 +29,18 @@ class LocalExecutor(Executor):
         on_done: Callable[[Any], None] | None = None,
     ) -> list[Any]:
         if workers <= 1 or len(jobs) <= 1:
-            results = []
-            for job in jobs:
-                results.append(fn(*job))
-                if on_done:
-                    on_done(results[-1])
-            return results
+            return _collect((fn(*job) for job in jobs), on_done)
         ctx = mp.get_context("spawn")
         with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as pool:
             futures = [pool.submit(fn, *job) for job in jobs]
-            results = []
-            for fut in futures:
-                results.append(fut.result())
-                if on_done:
-                    on_done(results[-1])
-            return results
+            return _collect((fut.result() for fut in futures), on_done)
+
+
+def _collect(results: Iterable[Any], on_done: Callable[[Any], None] | None) -> list[Any]:
+    """The results in job order, calling ``on_done`` after each as it arrives."""
+    out = []
+    for result in results:
+        out.append(result)
+        if on_done:
+            on_done(result)
+    return out

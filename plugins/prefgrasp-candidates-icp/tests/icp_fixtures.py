@@ -69,3 +69,18 @@ def moved(points, R, t):
     back[:3, :3] = R.T
     back[:3, 3] = mu - R.T @ (mu + t)
     return (points - mu) @ R.T + mu + t, back
+
+
+def _collinear():
+    return np.column_stack([np.linspace(0, 0.05, 30), np.zeros(30), np.zeros(30)])
+
+
+#: (cloud, what the refusal names): clouds every registration engine must refuse, as source and as target
+INVALID_CLOUDS = [
+    (np.zeros((0, 3)), "points"),
+    (np.random.default_rng(0).normal(size=(5, 3)) * 0.01, "points"),
+    (_collinear(), "degenerate"),
+    (np.full((30, 3), 0.01), "degenerate"),
+    (np.where(np.arange(90).reshape(30, 3) == 7, np.nan, np.random.default_rng(1).normal(size=(30, 3))), "NaN"),
+    (np.ones((30, 2)), "shape"),
+]

@@ -8,6 +8,7 @@ from icp_fixtures import (
     BOX,
     CAN,
     CENTRE,
+    INVALID_CLOUDS,
     moved as _moved,
     patch as _patch,
     pose_errors as _pose_errors,
@@ -87,21 +88,7 @@ def test_far_away_source_scores_worst_not_best():
     assert m.error == pytest.approx(2 * reg.inlier_radius) and m.overlap == 0.0
 
 
-def _collinear():
-    return np.column_stack([np.linspace(0, 0.05, 30), np.zeros(30), np.zeros(30)])
-
-
-@pytest.mark.parametrize(
-    "cloud, what",
-    [
-        (np.zeros((0, 3)), "points"),
-        (np.random.default_rng(0).normal(size=(5, 3)) * 0.01, "points"),
-        (_collinear(), "degenerate"),
-        (np.full((30, 3), 0.01), "degenerate"),
-        (np.where(np.arange(90).reshape(30, 3) == 7, np.nan, np.random.default_rng(1).normal(size=(30, 3))), "NaN"),
-        (np.ones((30, 2)), "shape"),
-    ],
-)
+@pytest.mark.parametrize("cloud, what", INVALID_CLOUDS)
 def test_degenerate_clouds_refused_as_source_and_target(cloud, what):
     good = _patch(CAN, 6000, 0, CENTRE)
     reg = Registrar(0.002)

@@ -10,6 +10,7 @@ from icp_fixtures import (
     BOX,
     CAN,
     CENTRE,
+    INVALID_CLOUDS,
     moved as _moved,
     patch as _patch,
     pose_errors as _pose_errors,
@@ -120,21 +121,7 @@ def test_same_input_same_result(can_patch):
     assert np.array_equal(a.pose, b.pose) and a.error == b.error
 
 
-def _collinear():
-    return np.column_stack([np.linspace(0, 0.05, 30), np.zeros(30), np.zeros(30)])
-
-
-@pytest.mark.parametrize(
-    "cloud, what",
-    [
-        (np.zeros((0, 3)), "points"),
-        (np.random.default_rng(0).normal(size=(5, 3)) * 0.01, "points"),
-        (_collinear(), "degenerate"),
-        (np.full((30, 3), 0.01), "degenerate"),
-        (np.where(np.arange(90).reshape(30, 3) == 7, np.nan, np.random.default_rng(1).normal(size=(30, 3))), "NaN"),
-        (np.ones((30, 2)), "shape"),
-    ],
-)
+@pytest.mark.parametrize("cloud, what", INVALID_CLOUDS)
 def test_degenerate_clouds_refused_as_source_and_target(can_patch, cloud, what):
     reg = TrimeshRegistrar()
     with pytest.raises(InvalidData, match=what):

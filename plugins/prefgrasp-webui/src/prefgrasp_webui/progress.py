@@ -36,6 +36,7 @@ class RunProgress:
         self._phase: dict[int, str] = {}  # rollout index -> phase
         self._asked_about: dict[int, str] = {}  # question id -> phase of its newer rollout
         self.answered_by_phase = {"init": 0, "learn": 0}
+        self._latest_phase = "init"  # of the newest question (the open one, if any)
 
     def _consume(self, event: dict[str, Any]) -> None:
         kind = event.get("type")
@@ -46,7 +47,8 @@ class RunProgress:
             elif event.get("phase") == "learn":
                 self.learning_rollouts += 1
         elif kind == "query":
-            self._asked_about[int(event.get("query", -1))] = self._phase.get(int(event.get("first", -1)), "init")
+            self._latest_phase = self._phase.get(int(event.get("first", -1)), "init")
+            self._asked_about[int(event.get("query", -1))] = self._latest_phase
         elif kind == "answer":
             phase = self._asked_about.get(int(event.get("query", -1)), "init")
             self.answered_by_phase[phase if phase in self.answered_by_phase else "init"] += 1
@@ -85,8 +87,7 @@ class RunProgress:
             self._read_new()
             by_phase = dict(self.answered_by_phase)
             if open_question:
-                open_phase = self._asked_about.get(max(self._asked_about), "init") if self._asked_about else "init"
-                by_phase[open_phase if open_phase in by_phase else "init"] += 1
+                by_phase[self._latest_phase if self._latest_phase in by_phase else "init"] += 1
             return {
                 "init_questions": by_phase["init"],
                 "learning_questions": by_phase["learn"],
