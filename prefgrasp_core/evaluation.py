@@ -12,10 +12,14 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .interfaces import EvaluationResult, GlobalContext, LowerPolicy
 
-__all__ = ["Evaluator", "ContextResult"]
+__all__ = ["Evaluator", "ContextResult", "ranking_concordance", "RECENT_ITEMS"]
+
+RECENT_ITEMS = 50  # the newest stored rollouts of the "recent" reward-model concordance
+_PAIR_CHUNK = 1024  # rows of the pairwise comparison computed at once (memory ~ chunk x n)
 
 
 @dataclass(frozen=True)
@@ -85,3 +89,25 @@ def summarise(
         chosen_options=tuple(r.option for r in results),
         rewards=tuple(rewards),
     )
+
+
+def ranking_concordance(predicted: ArrayLike, truth: ArrayLike) -> float | None:
+    """Harrell's concordance of ``predicted`` (n,) with ``truth`` (n,): over the pairs whose true values differ, the
+    fraction that ``predicted`` orders alike (a predicted tie counts one half). For a binary truth (success or not) it
+    is the area under the ROC curve. None when fewer than two distinct true values exist; non-finite entries refused.
+    """
+    pred = np.asarray(predicted, dtype=float)
+    true = np.asarray(truth, dtype=float)
+    if pred.shape != true.shape or pred.ndim != 1:
+        raise ValueError(f"predicted {pred.shape} and truth {true.shape} must be vectors of one length")
+    if not (np.all(np.isfinite(pred)) and np.all(np.isfinite(true))):
+        raise ValueError("ranking_concordance: predicted and true values must be finite")
+    concordant = 0.0
+    comparable = 0
+    for start in range(0, len(true), _PAIR_CHUNK):
+        dt = true[start : start + _PAIR_CHUNK, None] - true[None, :]
+        dp = pred[start : start + _PAIR_CHUNK, None] - pred[None, :]
+        above = dt > 0  # each comparable pair once: the row's truth is the larger
+        comparable += int(above.sum())
+        concordant += float((dp[above] > 0).sum()) + 0.5 * float((dp[above] == 0).sum())
+    return concordant / comparable if comparable else None

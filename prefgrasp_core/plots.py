@@ -14,6 +14,7 @@ PANELS = (
     ("success_rate", "success rate"),
     ("queries", "preference queries"),
     ("learning_queries", "learning-phase queries"),
+    ("recent_reward_model_concordance", "reward model's ranking (newest rollouts)"),
 )
 
 
@@ -56,7 +57,7 @@ def plot_run(run_dir: Path) -> list[Path]:
         ax.set_title(title)
         ax.set_xlabel("rollouts")
         ax.grid(alpha=0.3)
-        if key in ("correct_option_rate", "success_rate"):
+        if key in ("correct_option_rate", "success_rate", "recent_reward_model_concordance"):
             ax.set_ylim(0, 1.02)
     if len(curves) > 1:
         axes[0][0].legend(fontsize=8)

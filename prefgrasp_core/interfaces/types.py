@@ -111,6 +111,11 @@ class EvaluationResult:
 
     ``queries``: answered questions so far, ``learning_queries`` of them asked about learning rollouts (the rest are
     the initial questions about the initial rollouts or demonstrations, which the query gate does not decide).
+    ``reward_model_concordance``: how well the reward model ranks the rollouts it has seen by their true reward (the
+    fraction of pairs with different true rewards that it orders alike, 0.5 for a coin, 1 for a perfect ranking;
+    :func:`prefgrasp_core.evaluation.ranking_concordance`); ``recent_reward_model_concordance`` the same over the
+    newest :data:`prefgrasp_core.evaluation.RECENT_ITEMS` of them. None where it is undefined (fewer than two
+    distinct true rewards).
     """
 
     rollouts: int
@@ -122,3 +127,5 @@ class EvaluationResult:
     success_rate: float | None
     chosen_options: tuple[int, ...]
     rewards: tuple[float, ...]
+    reward_model_concordance: float | None = None
+    recent_reward_model_concordance: float | None = None

@@ -15,6 +15,7 @@ This module imports no backend: everything task-specific comes through the inter
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from typing import Any
@@ -23,7 +24,7 @@ import numpy as np
 
 from ..config import ExperimentConfig
 from ..errors import InvalidData, ModelFittingError
-from ..evaluation import Evaluator
+from ..evaluation import RECENT_ITEMS, Evaluator, ranking_concordance
 from ..interfaces import EvaluationResult, GlobalContext, LocalContext, Query, QueryView, Rollout
 from ..interfaces.types import Phase
 from ..runs.events import EventLog
@@ -326,9 +327,22 @@ class HierarchicalLearner:
         res = self.evaluator.evaluate(
             len(self.evaluations), self.learning_rollouts, self.n_queries - self.n_skipped, self.answered["learn"]
         )
+        overall, recent = self._reward_model_concordance()
+        res = dataclasses.replace(res, reward_model_concordance=overall, recent_reward_model_concordance=recent)
         self.evaluations.append(res)
         self.log.append("evaluation", **vars(res))
         return res
+
+    def _reward_model_concordance(self) -> tuple[float | None, float | None]:
+        """How the reward model ranks the stored rollouts against their true rewards: all, and the newest ones."""
+        items = [i for i, it in enumerate(self.data.items) if self.rollouts[it.rollout].true_reward is not None]
+        if len(items) < 2:
+            return None, None
+        predicted = np.asarray(self.estimation.outcome_reward(items), float)
+        truth = np.array([self.rollouts[self.data.items[i].rollout].true_reward for i in items], float)
+        return ranking_concordance(predicted, truth), ranking_concordance(
+            predicted[-RECENT_ITEMS:], truth[-RECENT_ITEMS:]
+        )
 
     # ------------------------------------------------------------------------------------------- checkpoint --
     def state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:

@@ -37,6 +37,8 @@ METRIC_FIELDS = (
     "regret",
     "correct_option_rate",
     "success_rate",
+    "reward_model_concordance",
+    "recent_reward_model_concordance",
 )
 
 

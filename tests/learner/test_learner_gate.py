@@ -37,3 +37,14 @@ def test_mutual_information_is_the_bald_value_over_ln_2(short, run, tmp_path):
     nats = [e["info_gain"] for e in _gate_events(tmp_path / "nats")[0]]
     assert len(bits) == len(nats) > 0
     np.testing.assert_allclose(np.array(bits) * math.log(2), nats, rtol=1e-12)
+
+
+def test_evaluations_report_how_the_reward_model_ranks_the_rollouts_it_has_seen(short, run, tmp_path):
+    run(short, tmp_path / "c")
+    events = [json.loads(line) for line in (tmp_path / "c" / "events.jsonl").read_text().splitlines()]
+    evals = [e for e in events if e["type"] == "evaluation"]
+    values = [e["reward_model_concordance"] for e in evals] + [e["recent_reward_model_concordance"] for e in evals]
+    assert evals and all(0.0 <= v <= 1.0 for v in values)
+    assert evals[-1]["reward_model_concordance"] > 0.6, "answered comparisons rank rollouts better than a coin"
+    header = (tmp_path / "c" / "metrics.csv").read_text().splitlines()[0]
+    assert "reward_model_concordance" in header.split(",")
