@@ -24,6 +24,7 @@ from .config import ExperimentConfig, apply_overrides, dump_toml, load_config, p
 from .errors import ConfigError, RunDirectoryError
 from .runs.directory import summary, trial_dir, write_checkpoint, write_json, write_metrics
 from .runs.events import EventLog
+from .runs.provenance import provenance
 
 __all__ = ["run_experiment", "resume_experiment", "run_trial", "expand_variants", "LocalExecutor", "aggregate"]
 
@@ -156,6 +157,7 @@ def _trial_summary(learner, cfg: ExperimentConfig, trial: int) -> dict:
         "skipped": learner.n_skipped,
         "ties": len(learner.ties),
         "invalid_rollouts": sum(1 for r in learner.rollouts if not r.valid),
+        "provenance": provenance(),
     }
     return summary(
         learner.task.name,
@@ -267,7 +269,7 @@ def run_experiment(
     if not flat:
         for name, a in agg.items():
             write_json(out / "variants" / name / "summary.json", a)
-        write_json(out / "summary.json", {"variants": agg})
+        write_json(out / "summary.json", {"variants": agg, "provenance": provenance()})
     try:
         from .plots import plot_run
 

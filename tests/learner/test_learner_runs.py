@@ -87,3 +87,17 @@ def test_run_directory_layout(tmp_path, short, run):
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["task"] == "toy" and summary["rollouts"] == 20
     assert [c["rollouts"] for c in summary["curve"]] == [0, 10, 20]
+
+
+def test_summary_records_the_commit_and_the_package_versions(short, run, tmp_path):
+    import json
+    import subprocess
+    from pathlib import Path
+
+    run(short, tmp_path / "p")
+    prov = json.loads((tmp_path / "p" / "summary.json").read_text())["provenance"]
+    assert prov["packages"]["numpy"] and prov["packages"]["prefgrasp-core"]
+    repo = Path(__file__).resolve().parents[2]
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo, capture_output=True, text=True)
+    if head.returncode == 0:  # a checkout (CI's clean clone is one); an unpacked sdist has no commit to record
+        assert prov["git_commit"] == head.stdout.strip()
