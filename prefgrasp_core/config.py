@@ -153,6 +153,12 @@ class ExperimentConfig(StrictModel):
     rollouts: int = Field(500, ge=0, description="learning rollouts after initialisation")
     options: list[int] | None = Field(None, description="subset of the task's options to learn (K = 1 baseline: [0])")
     use_outcome_model: bool = Field(True, description="False: the thesis's no-ORM baseline")
+    reward_source: Literal["preferences", "true-reward"] = Field(
+        "preferences",
+        description='what the policies and the parameter models learn from: "preferences" (the answers, through '
+        'the reward models) or "true-reward" (a reference: the task\'s true reward of each rollout, e.g. Eq. 4.6, '
+        "in place of the outcome model; no question is asked)",
+    )
     candidates_per_option: int = Field(1, ge=1)
     checkpoint_every: int = Field(100, ge=1)
 
@@ -194,6 +200,15 @@ class ExperimentConfig(StrictModel):
             if len(set(v)) != len(v) or min(v) < 0:
                 raise ValueError(f"must be distinct non-negative option indices, got {v}")
         return v
+
+    @model_validator(mode="after")
+    def _reward_source(self):
+        if self.reward_source == "true-reward" and not self.use_outcome_model:
+            raise ValueError(
+                "reward_source: 'true-reward' replaces the outcome model by the true reward, so use_outcome_model = "
+                "false (the no-ORM baseline) has no meaning with it; set one of the two"
+            )
+        return self
 
     @field_validator("variants")
     @classmethod

@@ -16,6 +16,7 @@ __all__ = [
     "InvalidPreference",
     "InvalidData",
     "InvalidRollout",
+    "NoCandidates",
     "RunDirectoryError",
     "ConformanceUnavailable",
 ]
@@ -60,6 +61,12 @@ class InvalidPreference(InvalidData):
 
 class InvalidRollout(InvalidData):
     """A rollout whose motion parameters or outcome cannot be used."""
+
+
+class NoCandidates(InvalidData):
+    """A candidate generator found no local context for an option at a global context (e.g. no antipodal pair on a
+    thin object for one grasp type). The learner leaves that option out there; an object for which no option has a
+    candidate is refused before learning."""
 
 
 class RunDirectoryError(PrefGraspError, OSError):

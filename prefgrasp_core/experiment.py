@@ -191,6 +191,9 @@ def aggregate(summaries: list[dict]) -> dict:
             row[f + "_std"] = float(np.std(vals)) if vals else None
         curve.append(row)
     final = {k: v for k, v in curve[-1].items() if k != "rollouts"} if curve else {}
+    per_context = _aggregate_per_context([s["final"].get("per_context") for s in summaries])
+    if per_context is not None:
+        final["per_context"] = per_context
     return {
         "task": summaries[0]["task"],
         "trials": len(summaries),
@@ -200,6 +203,25 @@ def aggregate(summaries: list[dict]) -> dict:
         "final": final,
         "curve": curve,
     }
+
+
+def _aggregate_per_context(blocks: list[dict[str, dict[str, Any]] | None]) -> dict[str, dict[str, Any]] | None:
+    """Mean and std over trials of each context key's final metrics (None unless every trial reports them)."""
+    present = [b for b in blocks if b is not None]
+    if not present or len(present) != len(blocks):
+        return None
+    out: dict[str, dict[str, Any]] = {}
+    for key, first in present[0].items():
+        row: dict[str, Any] = {"tests": first.get("tests")}
+        for f in first:
+            if f == "tests":
+                continue
+            vals = [b[key][f] for b in present if key in b and isinstance(b[key].get(f), (int, float))]
+            vals = [v for v in vals if math.isfinite(v)]
+            row[f] = float(np.mean(vals)) if vals else None
+            row[f + "_std"] = float(np.std(vals)) if vals else None
+        out[key] = row
+    return out
 
 
 def _prepare(raw: dict[str, Any], out: Path, resume: bool):

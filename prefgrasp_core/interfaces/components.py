@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
-from ..errors import InvalidData, InvalidPreference
+from ..errors import InvalidData, InvalidPreference, NoCandidates
 from ..validation import as_matrix, as_pairs  # re-exported: one rule for items and pairs
 from .types import ANSWERS, Answer, GlobalContext, LocalContext, Query, Rollout
 
@@ -36,7 +36,11 @@ __all__ = [
 
 
 class CandidateGenerator(ABC):
-    """Proposes local contexts s^k_i (with matching errors d) for an option given the global context."""
+    """Proposes local contexts s^k_i (with matching errors d) for an option given the global context.
+
+    A generator that finds nothing for an option at a context returns an empty list or raises
+    :class:`~prefgrasp_core.errors.NoCandidates` (``generate`` raises it for an empty list): the learner then leaves
+    that option out at that context."""
 
     def generate(
         self, task: Task, context: GlobalContext, option: int, n: int, rng: np.random.Generator
@@ -45,7 +49,10 @@ class CandidateGenerator(ABC):
             raise InvalidData(f"number of candidates must be >= 1, got {n}")
         cands = self._generate(task, context, option, n, rng)
         if not cands:
-            raise InvalidData(f"candidate generator {type(self).__name__} produced no candidates for {context.key!r}")
+            raise NoCandidates(
+                f"candidate generator {type(self).__name__} produced no candidates for option {option} at "
+                f"{context.key!r}"
+            )
         for c in cands:
             if c.s.shape != (task.context_dim,) or not np.all(np.isfinite(c.s)) or not np.isfinite(c.matching_error):
                 raise InvalidData(f"candidate generator {type(self).__name__} produced an invalid candidate {c.s!r}")

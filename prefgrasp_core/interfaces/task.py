@@ -84,6 +84,12 @@ class Task(ABC):
     def evaluation_contexts(self, n: int, rng: np.random.Generator) -> list[GlobalContext]:
         """The fixed test contexts of learning-free evaluations."""
 
+    def global_contexts(self) -> list[GlobalContext] | None:
+        """Every global context the task can present, when they are a finite set (the objects of a grasping task);
+        None (the default) for a continuum. With a finite set the learner checks before learning that each has a
+        candidate for some option, and evaluations report their results per context key."""
+        return None
+
     @abstractmethod
     def candidates(self, context: GlobalContext, option: int, n: int, rng: np.random.Generator) -> list[LocalContext]:
         """The task's own local-context candidates (used by the built-in ``task`` candidate generator)."""
@@ -102,6 +108,11 @@ class Task(ABC):
     def demonstrations(self, option: int) -> list[tuple[GlobalContext, LocalContext, np.ndarray]]:
         """Hand-made (context, local context, omega) demonstrations; tasks without any raise."""
         raise InvalidData(f"task {self.name!r} provides no demonstrations; use init = {{type = 'random'}}")
+
+    def check_demonstrations(self, rollouts: Sequence[Rollout]) -> None:  # noqa: B027  (optional hook)
+        """Called once with the executed demonstrations (phase "init", in execution order) before anything is learned
+        from them; raise :class:`~prefgrasp_core.errors.InvalidData` to refuse them (e.g. a grasping task whose
+        demonstrations lift nothing on an object). Default: accept."""
 
     # -- execution ---------------------------------------------------------------------------------------------
     def is_feasible(self, context: GlobalContext, local: LocalContext, option: int, omega: np.ndarray) -> bool:

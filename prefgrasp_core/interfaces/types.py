@@ -116,6 +116,8 @@ class EvaluationResult:
     :func:`prefgrasp_core.evaluation.ranking_concordance`); ``recent_reward_model_concordance`` the same over the
     newest :data:`prefgrasp_core.evaluation.RECENT_ITEMS` of them. None where it is undefined (fewer than two
     distinct true rewards).
+    ``per_context``: for tasks with a finite set of global contexts (the objects of a grasping task), the metrics per
+    context key, ``{key: {"tests", "success_rate", "correct_option_rate", "mean_reward", "regret"}}``; None otherwise.
     """
 
     rollouts: int
@@ -129,3 +131,4 @@ class EvaluationResult:
     rewards: tuple[float, ...]
     reward_model_concordance: float | None = None
     recent_reward_model_concordance: float | None = None
+    per_context: dict[str, dict[str, Any]] | None = None

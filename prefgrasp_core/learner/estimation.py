@@ -1,5 +1,5 @@
-"""Reward estimation from preferences: the strategy that turns answered comparisons into the rewards the policies
-are learned from. The learner picks one from the config once (``use_outcome_model``).
+"""Reward estimation: the strategy that turns answered comparisons into the rewards the policies are learned from.
+The learner picks one from the config once (``reward_source`` and ``use_outcome_model``).
 
 * :class:`DualEstimation` — the thesis's dual reward estimation (Algorithm 1): an outcome reward model
   p(R_o | D_>, o) learned from preferences over outcome features o = phi(tau) (Eq. 3.3–3.6), and per option a
@@ -8,6 +8,10 @@ are learned from. The learner picks one from the config once (``use_outcome_mode
 * :class:`JointPreferenceEstimation` — the thesis's no-ORM baseline: one preference GP directly over
   z = (k, s, omega), with a kernel that is zero across options (independent latent rewards per option, tied to each
   other only by cross-option preferences). It is both the items' and the policies' reward model.
+* :class:`TrueRewardEstimation` — a reference, not a learner from preferences (``reward_source = "true-reward"``):
+  the task's true reward of each rollout (Eq. 4.6 for grasping) stands in for the outcome model, the per-option
+  context-parameter models regress it as in :class:`DualEstimation`, and no question is asked. It separates policy
+  search from reward learning: the gap between it and the preference learner is what learning the reward costs.
 """
 
 from __future__ import annotations
@@ -18,28 +22,66 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import InvalidData
 from ..interfaces import LowerPolicy, PreferenceRewardModel, RegressionRewardModel, Rollout
 from ..runs.serialize import plain_info
 from .data import PreferenceData
 
-__all__ = ["RewardEstimation", "DualEstimation", "JointPreferenceEstimation", "make_estimation"]
+__all__ = [
+    "RewardEstimation",
+    "PreferenceEstimation",
+    "DualEstimation",
+    "JointPreferenceEstimation",
+    "TrueRewardEstimation",
+    "make_estimation",
+]
 
 
 class RewardEstimation(ABC):
     """What the learner asks of its reward models. Items are indices into ``data.items``."""
 
-    def __init__(self, preference_model: PreferenceRewardModel, data: PreferenceData, fit_rng: np.random.Generator):
-        self.preference_model = preference_model
+    #: False: the strategy learns from no answer, so the learner asks no question at all
+    asks_questions: bool = True
+
+    def __init__(self, data: PreferenceData, fit_rng: np.random.Generator):
         self.data = data
         self.fit_rng = fit_rng
 
     @abstractmethod
     def item_features(self, rollout: Rollout) -> np.ndarray:
-        """The preference model's input for a valid rollout about to be stored as an item."""
+        """The stored input of a valid rollout about to become an item (the preference model's, if there is one)."""
 
     @abstractmethod
     def predict_reward(self, option: int, S: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Context-parameter reward of ``option``: mean (q,) and variance (q,) of R_{s omega} at rows of (S, W)."""
+
+    @abstractmethod
+    def outcome_reward(self, items: Sequence[int]) -> np.ndarray:
+        """Estimated reward (len(items),) of stored items: the targets of policy updates and query schemes."""
+
+    @abstractmethod
+    def information_gain(self, a: int, b: int, criterion: str | None = None) -> float:
+        """Expected information gain (nats) of asking whether item a is better than item b (Eq. 3.7)."""
+
+    @abstractmethod
+    def refit_preferences(self, optimize: bool) -> None:
+        """Refit to all items and answered pairs (hyperparameters too if ``optimize``)."""
+
+    @abstractmethod
+    def update_models(self) -> dict[str, Any]:
+        """Refit every reward model with its hyperparameters; returns the ``model_update`` event's payload."""
+
+    @abstractmethod
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe state of the models for checkpoints."""
+
+
+class PreferenceEstimation(RewardEstimation):
+    """A strategy built on a preference model fitted to the answered comparisons of the items."""
+
+    def __init__(self, preference_model: PreferenceRewardModel, data: PreferenceData, fit_rng: np.random.Generator):
+        super().__init__(data, fit_rng)
+        self.preference_model = preference_model
 
     def outcome_reward(self, items: Sequence[int]) -> np.ndarray:
         """Predicted mean reward (len(items),) of stored items: the targets of policy updates and query schemes."""
@@ -47,20 +89,17 @@ class RewardEstimation(ABC):
         return self.preference_model.predict(X)[0]
 
     def information_gain(self, a: int, b: int, criterion: str | None = None) -> float:
-        """Expected information gain (nats) of asking whether item a is better than item b (Eq. 3.7; ``criterion``:
-        see :meth:`PreferenceRewardModel.information_gain`)."""
+        """Eq. 3.7 (``criterion``: see :meth:`PreferenceRewardModel.information_gain`)."""
         return self.preference_model.information_gain(
             self.data.item_matrix(), self.data.pair_array(), (a, b), criterion=criterion
         )
 
     def refit_preferences(self, optimize: bool) -> None:
-        """Refit the preference model to all items and pairs (hyperparameters too if ``optimize``)."""
         if not self.data.items:
             return
         self.preference_model.fit(self.data.item_matrix(), self.data.pair_array(), rng=self.fit_rng, optimize=optimize)
 
     def update_models(self) -> dict[str, Any]:
-        """Refit every reward model with its hyperparameters; returns the ``model_update`` event's payload."""
         self.refit_preferences(optimize=True)
         self._refit_others()
         return {
@@ -73,11 +112,20 @@ class RewardEstimation(ABC):
         """Models fitted after the preference model (default: none)."""
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-safe state of the models for checkpoints."""
         return {"outcome_model": self.preference_model.to_dict(), "parameter_models": {}}
 
 
-class DualEstimation(RewardEstimation):
+def _fit_parameter_models(
+    models: Mapping[int, RegressionRewardModel], data: PreferenceData, targets, fit_rng: np.random.Generator
+) -> None:
+    """Eq. 3.1–3.2: each option's GP regresses ``targets(items)`` of its items on their (s, omega)."""
+    for k, model in models.items():
+        items = data.option_items(k)
+        if items:
+            model.fit(np.hstack(data.contexts_and_motions(items)), targets(items), rng=fit_rng)
+
+
+class DualEstimation(PreferenceEstimation):
     """Outcome reward model over o plus one context-parameter GP per option (Algorithm 1, Eq. 3.1–3.6)."""
 
     def __init__(
@@ -97,12 +145,8 @@ class DualEstimation(RewardEstimation):
         return self.parameter_models[option].predict(np.hstack([S, W]))
 
     def _refit_others(self) -> None:
-        """Eq. 3.1–3.2: each option's GP regresses the outcome model's predicted means on its items' (s, omega)."""
-        for k, model in self.parameter_models.items():
-            items = self.data.option_items(k)
-            if not items:
-                continue
-            model.fit(np.hstack(self.data.contexts_and_motions(items)), self.outcome_reward(items), rng=self.fit_rng)
+        """Eq. 3.1–3.2 on the outcome model's predicted means."""
+        _fit_parameter_models(self.parameter_models, self.data, self.outcome_reward, self.fit_rng)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -111,7 +155,7 @@ class DualEstimation(RewardEstimation):
         }
 
 
-class JointPreferenceEstimation(RewardEstimation):
+class JointPreferenceEstimation(PreferenceEstimation):
     """The no-ORM baseline: one preference GP over z = (k, (s, omega) scaled), the option index in column 0.
 
     The (s, omega) columns are scaled once, at the first stored item, so that one kernel fits all options: the
@@ -163,6 +207,56 @@ class JointPreferenceEstimation(RewardEstimation):
         return centre, scale
 
 
+class TrueRewardEstimation(RewardEstimation):
+    """The reference strategy: the task's true reward of each rollout in place of the outcome model.
+
+    An item's stored feature is its rollout's true reward (1,) (filled by the learner for every valid rollout); the
+    policies are updated on these rewards and the per-option context-parameter GPs (Eq. 3.1–3.2) regress them on
+    (s, omega) for the upper-level policy. There is no preference model: nothing is asked (``asks_questions``).
+    """
+
+    asks_questions = False
+
+    def __init__(
+        self,
+        parameter_models: Mapping[int, RegressionRewardModel],
+        data: PreferenceData,
+        fit_rng: np.random.Generator,
+    ):
+        super().__init__(data, fit_rng)
+        self.parameter_models = dict(parameter_models)
+
+    def item_features(self, rollout: Rollout) -> np.ndarray:
+        if rollout.true_reward is None or not np.isfinite(rollout.true_reward):
+            raise InvalidData(
+                f"rollout {rollout.index} has no finite true reward; reward_source = 'true-reward' needs a task "
+                "whose true_reward is defined on every valid rollout"
+            )
+        return np.array([float(rollout.true_reward)])
+
+    def outcome_reward(self, items: Sequence[int]) -> np.ndarray:
+        return self.data.item_matrix()[list(items), 0]
+
+    def predict_reward(self, option, S, W):
+        return self.parameter_models[option].predict(np.hstack([S, W]))
+
+    def information_gain(self, a: int, b: int, criterion: str | None = None) -> float:
+        return 0.0  # the true reward is known: an answer would add nothing
+
+    def refit_preferences(self, optimize: bool) -> None:
+        """Nothing to refit: there are no preferences."""
+
+    def update_models(self) -> dict[str, Any]:
+        _fit_parameter_models(self.parameter_models, self.data, self.outcome_reward, self.fit_rng)
+        return {"pairs": 0, "items": len(self.data.items), "fit": {"reward_source": "true-reward"}}
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "outcome_model": None,
+            "parameter_models": {str(k): m.to_dict() for k, m in self.parameter_models.items()},
+        }
+
+
 def make_estimation(
     use_outcome_model: bool,
     make: Callable[..., Any],
@@ -171,10 +265,13 @@ def make_estimation(
     policies: Mapping[int, LowerPolicy],
     data: PreferenceData,
     fit_rng: np.random.Generator,
+    reward_source: str = "preferences",
 ) -> RewardEstimation:
     """The configured strategy. ``make(key, input_dim, **options)`` builds the reward model configured under ``key``
     (``outcome_model`` or ``parameter_model``) for inputs of ``input_dim`` columns."""
     ds, dw = task.context_dim, task.param_dim
+    if reward_source == "true-reward":
+        return TrueRewardEstimation({k: make("parameter_model", ds + dw) for k in options}, data, fit_rng)
     if use_outcome_model:
         outcome_model = make("outcome_model", task.outcome_dim)
         parameter_models = {k: make("parameter_model", ds + dw) for k in options}

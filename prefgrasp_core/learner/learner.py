@@ -85,7 +85,14 @@ class HierarchicalLearner:
         self.policies: dict[int, Any] = {}
         self.data = PreferenceData()
         self.estimation = make_estimation(
-            cfg.use_outcome_model, c.reward_model, self.task, self.options, self.policies, self.data, self.streams.fit
+            cfg.use_outcome_model,
+            c.reward_model,
+            self.task,
+            self.options,
+            self.policies,
+            self.data,
+            self.streams.fit,
+            reward_source=cfg.reward_source,
         )
         self.rollouts: list[Rollout] = []
         self.n_queries = 0  # questions asked (answered or skipped)
@@ -109,7 +116,14 @@ class HierarchicalLearner:
             log,
         )
         contexts = self.task.evaluation_contexts(cfg.evaluation.contexts, np.random.default_rng(cfg.evaluation.seed))
-        self.evaluator = Evaluator(self.task, self.planner, self.policies, contexts, self.streams.eval_seed)
+        self.evaluator = Evaluator(
+            self.task,
+            self.planner,
+            self.policies,
+            contexts,
+            self.streams.eval_seed,
+            per_context=self.task.global_contexts() is not None,
+        )
 
     def _checked_options(self) -> list[int]:
         options = list(self.cfg.options) if self.cfg.options is not None else list(range(self.task.n_options))
@@ -148,6 +162,11 @@ class HierarchicalLearner:
                     if omega is None:
                         omega = self.planner.feasible_omega(k, ctx, local, self.streams.plan)
                     self._do_rollout(ctx, local, k, omega, phase="init")
+        if self.cfg.init.type == "demonstrations":  # the rollouts just executed: nothing is simulated twice
+            self.task.check_demonstrations([r for r in self.rollouts if r.phase == "init"])
+        contexts = self.task.global_contexts()
+        if contexts is not None:  # a stream of its own: the learner's streams are not touched
+            self.planner.check_contexts(contexts, np.random.default_rng([self.streams.sim_seed, 2**32 - 1]))
         self._update_models()
         for k in self.options:
             self._update_policy(k)
@@ -254,6 +273,8 @@ class HierarchicalLearner:
         )
 
     def _maybe_query(self, new: int, rollout: Rollout) -> None:
+        if not self.estimation.asks_questions:
+            return
         earlier = list(range(new))
         partner = self.query_scheme.partner(new, earlier, self._query_view(), self.streams.plan) if earlier else None
         if partner is None:
@@ -330,7 +351,10 @@ class HierarchicalLearner:
         overall, recent = self._reward_model_concordance()
         res = dataclasses.replace(res, reward_model_concordance=overall, recent_reward_model_concordance=recent)
         self.evaluations.append(res)
-        self.log.append("evaluation", **vars(res))
+        fields = vars(res)
+        if res.per_context is None:  # tasks without a finite set of contexts log what they always did
+            fields = {k: v for k, v in fields.items() if k != "per_context"}
+        self.log.append("evaluation", **fields)
         return res
 
     def _reward_model_concordance(self) -> tuple[float | None, float | None]:

@@ -1,7 +1,9 @@
 """Choosing a rollout: the upper-level choice of (s*, k*) and a feasible omega from the lower-level policy.
 
 Thesis §3.2.1 (expected CGP-UCB over every option's candidates, Eq. 3.9–3.11, 3.17) and §3.3.2 (infeasible motion
-parameters are resampled; candidates for which an option's policy has no feasible motion are left out).
+parameters are resampled; candidates for which an option's policy has no feasible motion are left out). An option
+for which the candidate generator finds nothing at a context (:class:`~prefgrasp_core.errors.NoCandidates`) is left
+out there, logged once per (context, option) as a ``no_candidates`` event.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from collections.abc import Callable, Mapping, Sequence
 import numpy as np
 
 from ..config import ScheduleConfig
+from ..errors import NoCandidates
 from ..interfaces import CandidateGenerator, GlobalContext, LocalContext, LowerPolicy, UpperPolicy
 from ..runs.events import EventLog
 
@@ -48,13 +51,38 @@ class Planner:
         self.predict_reward = predict_reward
         self.counts = counts
         self.log = log
+        self._missing: set[tuple[str, int]] = set()  # (context key, option) already logged without candidates
 
     def choose(self, ctx: GlobalContext, rng: np.random.Generator, explore: bool) -> tuple[int, LocalContext]:
         """(option k*, local context s*) for ``ctx``: exploring (learning) or greedy (evaluation)."""
-        cands = {k: self.generator.generate(self.task, ctx, k, self.n_candidates, rng) for k in self.options}
+        cands = self.candidates(ctx, rng)
         cands = self.screen(ctx, cands, rng if explore else None)
         sel = self.upper.select(cands, self.predict_reward, self._sample_omegas, self.counts, rng, explore=explore)
         return sel.option, cands[sel.option][sel.candidate]
+
+    def candidates(self, ctx: GlobalContext, rng: np.random.Generator) -> dict[int, list[LocalContext]]:
+        """Every option's candidates at ``ctx``; options without any are left out (NoCandidates if all are)."""
+        cands: dict[int, list[LocalContext]] = {}
+        for k in self.options:
+            try:
+                cands[k] = self.generator.generate(self.task, ctx, k, self.n_candidates, rng)
+            except NoCandidates as exc:
+                if (ctx.key, k) not in self._missing:
+                    self._missing.add((ctx.key, k))
+                    self.log.append("no_candidates", context=ctx.key, option=k, reason=str(exc))
+        if not cands:
+            names = [self.task.option_names[k] for k in self.options]
+            raise NoCandidates(
+                f"no candidate for any option {names} at {ctx.key!r}: the candidate generator finds no grasp "
+                f"location on it; leave {ctx.key!r} out of the task's contexts (objects) or use another generator"
+            )
+        return cands
+
+    def check_contexts(self, contexts, rng: np.random.Generator) -> None:
+        """Before learning: every context has a candidate for some option (NoCandidates naming the first that has
+        none); options without candidates at a context are logged (``no_candidates``) and left out there."""
+        for ctx in contexts:
+            self.candidates(ctx, rng)
 
     def _sample_omegas(self, k: int, S: np.ndarray, m: int, rng) -> np.ndarray:
         return self.policies[k].sample(S, rng)

@@ -4,6 +4,9 @@ A *trial directory* holds one learner run::
 
     events.jsonl      append-only event log (rollouts, queries, answers, model and policy updates, evaluations)
     metrics.csv       one row per evaluation
+    metrics_per_context.csv  one row per evaluation and context key (tasks with a finite set of global contexts, e.g.
+                      the objects of a grasping task): rollouts, context, tests, success / correct-option rates,
+                      mean reward, regret
     summary.json      task, rollouts, queries, final and curve (see :func:`summary`)
     timing.json       wall-clock costs (kept out of summary.json so that summaries compare exactly)
     checkpoints/      rollout-NNNNNN.json + .npz: learner state (policies, models, data); never pickle
@@ -24,10 +27,21 @@ from typing import Any
 
 import numpy as np
 
+from ..evaluation import PER_CONTEXT_FIELDS
 from ..interfaces import EvaluationResult
 from .serialize import to_jsonable
 
-__all__ = ["write_json", "write_metrics", "summary", "write_checkpoint", "trial_dir", "METRIC_FIELDS"]
+__all__ = [
+    "write_json",
+    "write_metrics",
+    "summary",
+    "write_checkpoint",
+    "trial_dir",
+    "METRIC_FIELDS",
+    "PER_CONTEXT_FILE",
+]
+
+PER_CONTEXT_FILE = "metrics_per_context.csv"
 
 METRIC_FIELDS = (
     "rollouts",
@@ -50,20 +64,35 @@ def write_json(path: Path, data: Any) -> None:
     os.replace(tmp, path)
 
 
-def write_metrics(path: Path, evaluations: Sequence[EvaluationResult]) -> None:
+def _write_csv(path: Path, header: Sequence[str], rows) -> None:
     tmp = path.with_suffix(".csv.tmp")
     with tmp.open("w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(METRIC_FIELDS)
-        for e in evaluations:
-            w.writerow(["" if getattr(e, f) is None else getattr(e, f) for f in METRIC_FIELDS])
+        w.writerow(header)
+        for row in rows:
+            w.writerow(["" if v is None else v for v in row])
     os.replace(tmp, path)
+
+
+def write_metrics(path: Path, evaluations: Sequence[EvaluationResult]) -> None:
+    """``metrics.csv`` at ``path``; and, if the evaluations report per context key, ``metrics_per_context.csv``
+    beside it (long format: one row per evaluation and key)."""
+    _write_csv(path, METRIC_FIELDS, ([getattr(e, f) for f in METRIC_FIELDS] for e in evaluations))
+    if any(e.per_context is not None for e in evaluations):
+        rows = (
+            [e.rollouts, key, *(m[f] for f in PER_CONTEXT_FIELDS)]
+            for e in evaluations
+            for key, m in (e.per_context or {}).items()
+        )
+        _write_csv(path.with_name(PER_CONTEXT_FILE), ("rollouts", "context", *PER_CONTEXT_FIELDS), rows)
 
 
 def summary(task: str, evaluations: Sequence[EvaluationResult], rollouts: int, queries: int, extra=None) -> dict:
     """``{"task", "rollouts", "queries", "final": {...}, "curve": [...]}`` of one trial."""
     curve = [{f: getattr(e, f) for f in METRIC_FIELDS} for e in evaluations]
     final = {k: v for k, v in curve[-1].items() if k not in ("rollouts",)} if curve else {}
+    if evaluations and evaluations[-1].per_context is not None:
+        final["per_context"] = evaluations[-1].per_context
     out = {"task": task, "rollouts": rollouts, "queries": queries, "final": final, "curve": curve}
     if extra:
         out.update(extra)

@@ -9,7 +9,9 @@ best reward of option k is ``-c Delta^2 / (|a|^2 + c)``, so the option whose bas
 
 Switches for tests: ``infeasible_option`` makes one option's motions infeasible (all of them, or those with
 omega_0 <= ``feasible_above``); ``invalid_every``/``invalid_offset`` make the outcome of rollouts with
-``index % invalid_every == invalid_offset`` non-finite (an invalid rollout, as from a diverged simulation).
+``index % invalid_every == invalid_offset`` non-finite (an invalid rollout, as from a diverged simulation);
+``goals`` makes the global contexts a finite set of goals (presented at random, evaluated in turn, reported per goal)
+and ``without_candidates`` lists the (goal, option) pairs for which the task proposes no candidate.
 
 The module is also a plugin: ``isolated_registry([toy])``, ``prefgrasp_use_registry(toy)`` or
 ``run_experiment(config, plugins=[toy])`` register the task as ``toy``.
@@ -45,6 +47,10 @@ class ToyConfig(StrictModel):
         None, ge=1, description="rollouts with index % invalid_every == invalid_offset come back invalid"
     )
     invalid_offset: int = Field(0, ge=0)
+    goals: list[float] | None = Field(None, min_length=1, description="a finite set of goals instead of U(0, 1)")
+    without_candidates: list[tuple[float, int]] = Field(
+        default_factory=list, description="(goal, option) pairs without candidates (goals of `goals`)"
+    )
 
 
 class ToyTask(Task):
@@ -63,21 +69,38 @@ class ToyTask(Task):
         return GlobalContext(key=f"s={s:.6f}", features=np.array([s], dtype=float))
 
     def sample_global_context(self, rng):
+        goals = self.config.goals
+        if goals is not None:
+            return self._context(goals[int(rng.integers(len(goals)))])
         return self._context(float(rng.uniform(*CONTEXT_RANGE)))
 
+    def global_contexts(self):
+        return None if self.config.goals is None else [self._context(s) for s in self.config.goals]
+
     def evaluation_contexts(self, n, rng):
-        """n evenly spaced goals (cell midpoints of [0, 1]); ``rng`` is not used."""
+        """n evenly spaced goals (cell midpoints of [0, 1]), or ``goals`` in turn; ``rng`` is not used."""
+        goals = self.config.goals
+        if goals is not None:
+            return [self._context(goals[i % len(goals)]) for i in range(n)]
         lo, hi = CONTEXT_RANGE
         return [self._context(float(s)) for s in lo + (hi - lo) * (np.arange(n) + 0.5) / n]
 
+    def _has_candidates(self, s: float, option: int) -> bool:
+        return (s, option) not in {(float(g), int(k)) for g, k in self.config.without_candidates}
+
     def candidates(self, context, option, n, rng):
+        if not self._has_candidates(float(context.features[0]), option):
+            return []
         return [LocalContext(s=context.features.copy())]
 
     def initial_policy(self, option):
         return np.zeros(self.param_dim), np.eye(self.param_dim) * self.config.init_std**2
 
     def initial_contexts(self, option, n, rng, options: Sequence[int]):
-        """Goals over the whole range for every option."""
+        """Goals over the whole range for every option (of ``goals``: those with candidates for ``option``)."""
+        if self.config.goals is not None:
+            pool = [s for s in self.config.goals if self._has_candidates(s, option)]
+            return [self._context(pool[int(rng.integers(len(pool)))]) for _ in range(n)]
         return [self._context(float(s)) for s in rng.uniform(*CONTEXT_RANGE, size=n)]
 
     def demonstrations(self, option):

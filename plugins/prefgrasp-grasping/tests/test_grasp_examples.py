@@ -29,7 +29,9 @@ SHORTEN = [
 SETUP = {
     "grasp_known.toml": ((12, 36, 250, 3), "(thesis: 0.58)", "demonstrations"),
     "grasp_familiar.toml": ((12, 36, 500, 3), "(thesis: 0.53)", "demonstrations"),
+    "grasp_sloppy.toml": ((12, 36, 250, 3), "(thesis: 0.58)", "demonstrations"),
 }
+ASKS_NOTHING = {"true_reward"}  # learns from the true reward: no question
 
 
 SLOW_VARIANTS = {"icp"}  # cold ICP pools cost a minute or two even for a shortened run: the slow CI step runs them
@@ -48,9 +50,10 @@ def _smoke(name, tmp_path, registry, only):
     out = tmp_path / "run"
     agg = run_experiment(path, out=out, overrides=SHORTEN, workers=1, progress=False, variants=variants)
     assert list(agg) == variants and variants
-    for summary in agg.values():
+    for variant, summary in agg.items():
         curve = summary["curve"]
-        assert [row["rollouts"] for row in curve] == [0, 2, 4] and summary["queries"] > 0
+        assert [row["rollouts"] for row in curve] == [0, 2, 4]
+        assert (summary["queries"] > 0) == (variant not in ASKS_NOTHING)
         assert all(0.0 <= row["success_rate"] <= 1.0 and 0.0 <= row["correct_option_rate"] <= 1.0 for row in curve)
     table = (out / "figures" / "table.md").read_text()
     assert "success_rate @ 0" in table and all(v in table for v in variants)

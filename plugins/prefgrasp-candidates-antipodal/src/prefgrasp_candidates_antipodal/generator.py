@@ -33,8 +33,8 @@ Per call, for option k (grasp type) and the presented object (global context, fe
    d ~ 0.6: the scale of the grasping task's placeholder d (|w - w_0| / w_0 alone), so the same gamma of the upper
    policy (which subtracts gamma d from the UCB score; Eq. 3.17 with the sign the project uses) works for both.
 
-The n accepted pairs of lowest d are returned (ties: sampling order); fewer if fewer were accepted, InvalidData if
-none was. ``info`` of a candidate: ``sample`` (index of its p_1 among the call's draws), ``width`` (m),
+The n accepted pairs of lowest d are returned (ties: sampling order); fewer if fewer were accepted, NoCandidates if
+none was (the learner leaves the type out on that object). ``info`` of a candidate: ``sample`` (index of its p_1 among the call's draws), ``width`` (m),
 ``cone_angles_deg`` [thumb, index], ``friction`` (mu) and the four ``terms``.
 
 Deviation from Algorithm 2: no ICP and no contact database; s holds contact points (cloud samples, on the surface)
@@ -52,7 +52,7 @@ from pydantic import Field, field_validator, model_validator
 from scipy.spatial import cKDTree
 
 from prefgrasp_core.config import StrictModel
-from prefgrasp_core.errors import ConfigError, InvalidData
+from prefgrasp_core.errors import ConfigError, InvalidData, NoCandidates
 from prefgrasp_core.interfaces import CandidateGenerator, LocalContext
 
 from .geometry import cone_angles, hand_opening, opposite_points, opposition_angle, score_terms, thumb_first
@@ -279,7 +279,7 @@ class AntipodalCandidates(CandidateGenerator):
                 int((in_cone & ~fits).sum()),
                 int((in_cone & fits & ~above).sum()),
             )
-            raise InvalidData(
+            raise NoCandidates(
                 f"no antipodal thumb-index pair on {obj.name!r} for grasp type {gtype!r}: of {tries} sampled points "
                 f"{counts[0]} found no opposite surface, {counts[1]} were outside the friction cones (mu = {mu:g}), "
                 f"{counts[2]} had a width outside [{lo * 1000:.1f}, {hi * 1000:.1f}] mm and {counts[3]} came "

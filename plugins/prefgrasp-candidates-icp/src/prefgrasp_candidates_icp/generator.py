@@ -44,7 +44,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from prefgrasp_core.config import StrictModel
-from prefgrasp_core.errors import InvalidData
+from prefgrasp_core.errors import InvalidData, NoCandidates
 from prefgrasp_core.interfaces import CandidateGenerator
 from prefgrasp_scene import contact_db
 from prefgrasp_scene.contact_db import ContactDatabase
@@ -270,7 +270,7 @@ class ICPCandidates(CandidateGenerator):
         drawn = pool.draw(max(n, self.config.n_patches or n), rng)
         if not drawn:
             radius, _ = self._patch_geometry(lib)
-            raise InvalidData(
+            raise NoCandidates(
                 f"no partial cloud of {obj.name!r} was large enough to match (patch radius "
                 f"{radius:.3f} m, {len(pool)} patches tried): increase patch_radius or the cloud's "
                 "point density"

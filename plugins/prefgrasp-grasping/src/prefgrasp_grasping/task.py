@@ -84,6 +84,20 @@ class GraspingConfig(StrictModel):
         "names",
     )
     demo_seed: int = Field(0, description='seed of demo_objects = "random"')
+    demo_offset: dict[Literal["pinch", "power", "medium_wrap"], tuple[float, float, float]] = Field(
+        default_factory=dict,
+        description="m, per grasp type a fixed [dx, dy, dz] (world frame) added to its demonstrations' pre-grasp and "
+        "grasp positions (omega), not to their local contexts s: sloppy demonstrations that leave room to learn "
+        "(examples/grasp_sloppy.toml); at most 0.1 m per axis",
+    )
+
+    @field_validator("demo_offset")
+    @classmethod
+    def _small_offsets(cls, v):
+        for gtype, off in v.items():
+            if max(abs(x) for x in off) > 0.1:
+                raise ValueError(f"{gtype}: {list(off)} m; offsets are in metres, at most 0.1 per axis")
+        return v
 
     @field_validator("objects")
     @classmethod
@@ -126,6 +140,10 @@ class GraspingTask(Task):
     def sample_global_context(self, rng):
         return self.context_for(self.objects[int(rng.integers(len(self.objects)))])
 
+    def global_contexts(self):
+        """One per configured object: evaluations report success and correct type per object."""
+        return [self.context_for(o) for o in self.objects]
+
     def evaluation_contexts(self, n, rng):
         """Every configured object in turn (shuffled once by ``rng``), repeated to ``n`` contexts."""
         order = rng.permutation(len(self.objects))
@@ -159,7 +177,10 @@ class GraspingTask(Task):
                 planner = TopGrasp(depth=float(rng.uniform(lo, hi)), yaw=yaw)
             else:
                 planner = SideGrasp(height_frac=float(rng.uniform(lo, hi)), yaw=yaw)
-            _, s = planner.plan(placed, base)
+            try:
+                _, s = planner.plan(placed, base)
+            except InvalidData:  # no surface where this draw aims: fewer candidates (none: NoCandidates)
+                continue
             width = float(np.linalg.norm(s[0:3] - s[6:9]))
             err = abs(width - NOMINAL_APERTURE[gtype]) / NOMINAL_APERTURE[gtype]
             out.append(LocalContext(s=s, matching_error=err, info={"yaw": yaw}))
@@ -167,19 +188,27 @@ class GraspingTask(Task):
 
     # -- initialisation --------------------------------------------------------------------------------------------
     def demonstrations(self, option):
-        """12 hand-fixed grasps: six variants on each of the two demonstration objects of the type (§4.2.2)."""
+        """12 hand-fixed grasps: six variants on each of the two demonstration objects of the type (§4.2.2), their
+        pre-grasp and grasp positions shifted by the type's ``demo_offset`` (none by default)."""
         if option not in self._demos:
             gtype = GRASP_TYPES[option]
             demos = []
             for obj in self.demo_objects(gtype):
                 demos += [
-                    (self.context_for(obj), LocalContext(s=s, info={"demo": params}), omega)
-                    for params, omega, s in self._demo_plans(obj)
+                    (self.context_for(obj), LocalContext(s=s, info={"demo": params}), self._offset(gtype, omega))
+                    for params, omega, s in self._demo_plans(obj) or []
                 ]
             if len(demos) != 12:
                 raise InvalidData(f"grasp type {gtype!r} has {len(demos)} demonstrations instead of 12")
             self._demos[option] = demos
         return list(self._demos[option])
+
+    def _offset(self, gtype: str, omega: np.ndarray) -> np.ndarray:
+        """``omega`` with the type's ``demo_offset`` added to its pre-grasp and grasp positions (unchanged if none)."""
+        if gtype not in self.config.demo_offset:
+            return omega
+        off = np.asarray(self.config.demo_offset[gtype], float)
+        return np.concatenate([omega[0:3] + off, omega[3:6] + off, omega[6:]])
 
     def _demo_plans(self, obj: ObjectSpec) -> list[tuple[dict, np.ndarray, np.ndarray]] | None:
         """The type's six scripted variants on ``obj`` (params, omega, s), or None if a demonstrator could not show
@@ -224,6 +253,20 @@ class GraspingTask(Task):
                 f"demonstrations can be shown on; the configured ones are {[o.name for o in pool]}"
             )
         return picked
+
+    def check_demonstrations(self, rollouts):
+        """Refuses demonstrations of which none lifts a demonstration object (a type's policy would start from
+        failures only there), naming the objects and types."""
+        lifted: dict[tuple[str, str], list[bool]] = {}
+        for r in rollouts:
+            lifted.setdefault((r.context.key, GRASP_TYPES[r.option]), []).append(bool(r.success) and r.valid)
+        failed = [f"{obj!r} ({gtype}, 0 of {len(ok)})" for (obj, gtype), ok in lifted.items() if not any(ok)]
+        if failed:
+            raise InvalidData(
+                f"no demonstration lifts {', '.join(failed)}: its grasp type's policy would start from failures "
+                "only there. Make task.demo_offset smaller for that type or demonstrate on other objects "
+                "(task.demo_objects)"
+            )
 
     def initial_policy(self, option):
         """Mean and covariance of the type's demonstration omegas, plus a diagonal floor (std floors of the config)."""
