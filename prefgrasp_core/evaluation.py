@@ -129,7 +129,7 @@ def summarise(
         rollouts=rollouts,
         queries=queries,
         learning_queries=learning_queries,
-        mean_reward=m["mean_reward"],
+        mean_reward=float(m["mean_reward"]),  # type: ignore[arg-type]  # never None: NaN without finite rewards
         regret=m["regret"],
         correct_option_rate=m["correct_option_rate"],
         success_rate=m["success_rate"],

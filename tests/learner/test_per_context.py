@@ -86,7 +86,13 @@ def test_summarise_groups_by_key_in_first_seen_order():
     res = summarise(results, rollouts=5, queries=2, per_context=True)
     assert res.per_context == {
         "b": {"tests": 2, "success_rate": 0.5, "correct_option_rate": 1.0, "mean_reward": 2.0, "regret": 0.5},
-        "a": {"tests": 1, "success_rate": 0.0, "correct_option_rate": 0.0, "mean_reward": res.per_context["a"]["mean_reward"], "regret": None},
+        "a": {
+            "tests": 1,
+            "success_rate": 0.0,
+            "correct_option_rate": 0.0,
+            "mean_reward": res.per_context["a"]["mean_reward"],
+            "regret": None,
+        },
     }
     assert res.per_context["a"]["mean_reward"] != res.per_context["a"]["mean_reward"]  # NaN: no finite reward
     assert res.success_rate == pytest.approx(1 / 3) and res.mean_reward == 2.0

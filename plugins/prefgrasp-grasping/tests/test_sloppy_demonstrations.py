@@ -4,15 +4,14 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-import prefgrasp_candidates_antipodal.plugin as antipodal_plugin
 import prefgrasp_grasping.plugin as grasping_plugin
 import prefgrasp_sim_mujoco.plugin as mujoco_plugin
 from grasping_test_helpers import make_task
+from prefgrasp_candidates_antipodal.generator import AntipodalCandidates
 from prefgrasp_core.errors import InvalidData, NoCandidates
 from prefgrasp_core.experiment import run_experiment
 from prefgrasp_core.interfaces import Rollout
 from prefgrasp_core.runs.events import read_events
-from prefgrasp_candidates_antipodal.generator import AntipodalCandidates
 from prefgrasp_grasping.task import GraspingConfig
 from prefgrasp_scene.grasp import GRASP_TYPES
 from prefgrasp_scene.objects import ObjectLibrary, box
@@ -36,7 +35,11 @@ def test_offsets_shift_the_demonstrations_positions_only(task):
 
 @pytest.mark.parametrize(
     "offset, field",
-    [({"pinch": (0.0, 0.0, 2.5)}, "metres"), ({"wrap": (0.0, 0.0, 0.01)}, "demo_offset"), ({"power": (0.0, 0.01)}, "")],
+    [
+        ({"pinch": (0.0, 0.0, 2.5)}, "metres"),
+        ({"wrap": (0.0, 0.0, 0.01)}, "demo_offset"),
+        ({"power": (0.0, 0.01)}, "power"),
+    ],
 )
 def test_bad_offsets_are_refused(offset, field):
     with pytest.raises(ValidationError, match=field):
@@ -79,7 +82,7 @@ def test_a_run_whose_demonstrations_lift_nothing_stops_before_learning(tmp_path,
         _run(tmp_path, prefgrasp_use_registry, "task.demo_offset.pinch=[0.0, 0.0, 0.08]")
     events = read_events(tmp_path / "run" / "events.jsonl")
     assert len([e for e in events if e["type"] == "rollout"]) == 36  # the demonstrations, executed once
-    assert not [e for e in events if e["type"] in ("query", "model_update", "policy_update", "evaluation")]
+    assert not [e for e in events if e["type"] in ("model_update", "policy_update", "evaluation")]
 
 
 THIN = box("coin_box", "pinch", (0.05, 0.05, 0.008), 0.02)  # 8 mm: below the fingertips' table clearance

@@ -34,8 +34,9 @@ Per call, for option k (grasp type) and the presented object (global context, fe
    policy (which subtracts gamma d from the UCB score; Eq. 3.17 with the sign the project uses) works for both.
 
 The n accepted pairs of lowest d are returned (ties: sampling order); fewer if fewer were accepted, NoCandidates if
-none was (the learner leaves the type out on that object). ``info`` of a candidate: ``sample`` (index of its p_1 among the call's draws), ``width`` (m),
-``cone_angles_deg`` [thumb, index], ``friction`` (mu) and the four ``terms``.
+none was (the learner then leaves the type out on that object). ``info`` of a candidate: ``sample`` (index of its
+p_1 among the call's draws), ``width`` (m), ``cone_angles_deg`` [thumb, index], ``friction`` (mu) and the four
+``terms``.
 
 Deviation from Algorithm 2: no ICP and no contact database; s holds contact points (cloud samples, on the surface)
 and their normals instead of the centres of grasp parts.
