@@ -135,6 +135,9 @@ def default_model(**settings) -> GPPreference:
         "n_restarts": config.n_restarts,
         "standardize_x": True,
         "hyperprior": None,
+        "likelihood": config.likelihood,
+        "tie_band": config.tie_band,
+        "fit_tie_band": config.fit_tie_band,
     }
     return GPPreference(**{**base, **settings})
 

@@ -22,6 +22,15 @@ of that. :func:`bald_information_gain` gives the bounded alternative (Houlsby et
 the mutual information between the answer and the latent utility difference under the
 Gaussian predictive, always in ``[0, ln 2]``.
 
+Likelihoods and "equal" answers
+-------------------------------
+Both criteria use the model's likelihood (:mod:`prefgrasp_core.gp.likelihoods`). With a tie band (the
+outcome model's data hold "equal" answers) a question has three outcomes, first, second and equal, and
+both criteria sum over all three: Eq. 3.7 adds ``p(a = b | D) KL(q_{a = b} || q)`` (a third Laplace
+solve, the tie appended as a tie row), and the mutual information is taken over the three-valued
+answer, at most ``ln 3`` nats (``log2 3 ~ 1.58`` bits): an answer that may be "equal" tells more than a
+forced choice. Without ties, and for the logit, the answer is two-valued as above.
+
 KL in M-space
 -------------
 With ``q0 = N(f0, S0)``, ``q1 = N(f1, S1)``, ``S_i = (K^-1 + L_i^T L_i)^-1``,
@@ -50,8 +59,9 @@ from scipy.special import log_ndtr
 from prefgrasp_core.errors import ConfigError, InvalidData, InvalidPreference
 from prefgrasp_core.gp.laplace import laplace_add_pairs, laplace_posterior, laplace_predictive
 from prefgrasp_core.gp.laplace_state import LaplaceState
+from prefgrasp_core.gp.likelihoods import PROBIT, Likelihood, _entropy
 from prefgrasp_core.gp.probit import pair_cross_gram, predictive_preference
-from prefgrasp_core.validation import as_pairs
+from prefgrasp_core.validation import as_pairs, as_ties
 
 __all__ = [
     "InfoGain",
@@ -70,15 +80,19 @@ class InfoGain:
     """Expected information gain of a query (Eq. 3.7), in nats.
 
     Attributes:
-        value: ``p_first * kl_first + (1 - p_first) * kl_second``.
+        value: ``p_first * kl_first + (1 - p_first) * kl_second`` (plus ``p_tie * kl_tie`` with a tie band,
+            where ``p_first + p_second + p_tie = 1``).
         p_first: predictive probability ``p(a > b | D)`` (Eq. 3.6) of the candidate's first item winning.
         kl_first: ``KL(q_{a > b} || q)``. kl_second: ``KL(q_{b > a} || q)``.
+        p_tie, kl_tie: the "equal" answer's probability and ``KL(q_{a = b} || q)`` (0 without a tie band).
     """
 
     value: float
     p_first: float
     kl_first: float
     kl_second: float
+    p_tie: float = 0.0
+    kl_tie: float = 0.0
 
 
 def laplace_kl(K: np.ndarray, after: LaplaceState, before: LaplaceState) -> float:
@@ -101,7 +115,7 @@ def laplace_kl(K: np.ndarray, after: LaplaceState, before: LaplaceState) -> floa
         total += float(Ld @ Ld) - before.logdet_B
     if m1:
         total += after.logdet_B
-    if m1 and m1 >= m0 and np.array_equal(after.pairs[:m0], before.pairs):
+    if m1 and m1 >= m0 and np.array_equal(after.pairs[:m0], before.pairs) and _same_kinds(after, before):
         total += _nested_trace(after, before)
         return max(0.5 * total, 0.0)
     if m1:
@@ -116,6 +130,13 @@ def laplace_kl(K: np.ndarray, after: LaplaceState, before: LaplaceState) -> floa
             V = scipy.linalg.solve_triangular(after.chol_B, cross, lower=True, check_finite=False)
             total -= float(np.sum(V * V))
     return max(0.5 * total, 0.0)
+
+
+def _same_kinds(after: LaplaceState, before: LaplaceState) -> bool:
+    """Whether ``before``'s rows are the same kinds (strict or tie) as the first rows of ``after``."""
+    if before.tie is None:
+        return after.tie is None or not np.any(after.tie[: before.n_pairs])
+    return after.tie is not None and np.array_equal(after.tie[: before.n_pairs], before.tie)
 
 
 def _nested_trace(after: LaplaceState, before: LaplaceState) -> float:
@@ -167,8 +188,10 @@ def expected_information_gain(
     state: LaplaceState | None = None,
     tol: float = 1e-8,
     max_iter: int = 100,
+    ties: Any = None,
+    likelihood: Likelihood | None = None,
 ) -> InfoGain:
-    """Eq. 3.7 for the query ``candidate = (a, b)`` given preferences ``pairs`` (m, 2).
+    """Eq. 3.7 for the query ``candidate = (a, b)`` given preferences ``pairs`` (m, 2) (and ``ties``).
 
     Args:
         K: prior covariance (n, n) of the latent rewards at all outcomes (including ``a``, ``b``).
@@ -177,10 +200,13 @@ def expected_information_gain(
         candidate: point indices ``(a, b)`` of the query.
         state: Laplace solution for ``(K, pairs, noise)`` if already known (it is reused, not checked
             beyond its shape); otherwise it is computed.
-        tol, max_iter: Newton settings for the two "after" posteriors. Each starts from
+        tol, max_iter: Newton settings for the "after" posteriors. Each starts from
             ``state``'s MAP with ``state``'s factor of ``B`` extended by the new row
             (:func:`~prefgrasp_core.gp.laplace.laplace_add_pairs`), so a decision costs about
             one ``O(m^3 / 3)`` factorisation and one triangular inversion per answer.
+        ties, likelihood: "equal" answers (t, 2) and the likelihood
+            (:func:`~prefgrasp_core.gp.laplace.laplace_posterior`) when ``state`` is not given; a ``state``
+            brings its own. With a tie band the answer "equal" is a third outcome (module docs).
 
     Returns:
         :class:`InfoGain` in nats.
@@ -190,29 +216,47 @@ def expected_information_gain(
         raise InvalidData(f"K must be square (n, n), got shape {K.shape}.")
     n = K.shape[0]
     pairs = as_pairs(pairs, n)
+    n_ties = as_ties(ties, n).shape[0]
     a, b = _check_candidate(candidate, n)
     if state is None:
-        state = laplace_posterior(K, pairs, noise, tol=tol, max_iter=max_iter)
-    elif state.n_points != n or state.n_pairs != pairs.shape[0]:
+        state = laplace_posterior(K, pairs, noise, tol=tol, max_iter=max_iter, ties=ties, likelihood=likelihood)
+    elif state.n_points != n or state.n_pairs != pairs.shape[0] + n_ties:
         raise InvalidData(
-            f"state is for {state.n_points} points and {state.n_pairs} pairs, but K and pairs "
-            f"describe {n} points and {pairs.shape[0]} pairs."
+            f"state is for {state.n_points} points and {state.n_pairs} comparisons, but K, pairs and ties "
+            f"describe {n} points and {pairs.shape[0] + n_ties} comparisons."
         )
     idx = np.array([a, b])
     mean2, cov2 = laplace_predictive(state, K[:, idx], K[np.ix_(idx, idx)], full_cov=True)
-    p_first = float(predictive_preference(mean2[0] - mean2[1], cov2[0, 0] + cov2[1, 1] - 2.0 * cov2[0, 1], state.noise))
+    var_diff = cov2[0, 0] + cov2[1, 1] - 2.0 * cov2[0, 1]
+    if state.likelihood.plain:
+        p_first = float(predictive_preference(mean2[0] - mean2[1], var_diff, state.noise))
+        probs = [p_first, 1.0 - p_first]
+    else:
+        probs = [float(p) for p in state.likelihood.predictive(mean2[0] - mean2[1], var_diff, state.noise)[0]]
 
     kls = []
     for new in ([a, b], [b, a]):
         # Newton from the current MAP; B's factor is extended by the new row, not recomputed
         after = laplace_add_pairs(K, state, np.array([new], dtype=np.int64), tol=tol, max_iter=max_iter)
         kls.append(laplace_kl(K, after, state))
-    value = p_first * kls[0] + (1.0 - p_first) * kls[1]
-    return InfoGain(value=float(value), p_first=p_first, kl_first=kls[0], kl_second=kls[1])
+    if state.likelihood.tie_band is None:
+        value = probs[0] * kls[0] + probs[1] * kls[1]
+        return InfoGain(value=float(value), p_first=probs[0], kl_first=kls[0], kl_second=kls[1])
+    tie_after = laplace_add_pairs(K, state, [], tol=tol, max_iter=max_iter, new_ties=np.array([[a, b]]))
+    kl_tie = laplace_kl(K, tie_after, state)
+    value = probs[0] * kls[0] + probs[1] * kls[1] + probs[2] * kl_tie
+    return InfoGain(
+        value=float(value), p_first=probs[0], kl_first=kls[0], kl_second=kls[1], p_tie=probs[2], kl_tie=kl_tie
+    )
 
 
-def bald_information_gain(mean2: Any, cov2: Any, noise: float) -> float:
+def bald_information_gain(mean2: Any, cov2: Any, noise: float, likelihood: Likelihood | None = None) -> float:
     r"""Mutual information (nats) between the answer to ``a > b`` and the latent utilities.
+
+    For the default probit (``likelihood`` None or the plain probit) the closed form below; for any other
+    likelihood (logit, or a tie band with its three answers) ``I = H[p(answer | D)] - E_Delta H[p(answer |
+    Delta)]`` with the predictive answer probabilities of :meth:`Likelihood.predictive` and the expectation
+    by quadrature (:meth:`Likelihood.expected_entropy`), clipped to ``[0, ln(number of answers)]``.
 
     With ``Delta = f_a - f_b ~ N(mu, v)`` (from the joint predictive ``mean2`` (2,), ``cov2`` (2, 2))
     and ``p(a > b | Delta) = Phi(Delta / s)``, ``s = sqrt(2) sigma_n``,
@@ -235,6 +279,11 @@ def bald_information_gain(mean2: Any, cov2: Any, noise: float) -> float:
         raise ConfigError(f"noise must be finite and positive, got {noise}.")
     mu = mean2[0] - mean2[1]
     v = max(cov2[0, 0] + cov2[1, 1] - 2.0 * cov2[0, 1], 0.0)
+    likelihood = PROBIT if likelihood is None else likelihood
+    if not likelihood.plain:
+        entropy_pred = float(_entropy(likelihood.predictive(mu, v, noise))[0])
+        expected = float(likelihood.expected_entropy(mu, v, noise)[0])
+        return float(min(max(entropy_pred - expected, 0.0), math.log(likelihood.n_outcomes)))
     s2 = 2.0 * noise * noise
     x = mu / math.sqrt(s2 + v)
     log_p, log_q = float(log_ndtr(x)), float(log_ndtr(-x))

@@ -23,7 +23,7 @@ import numpy as np
 
 from prefgrasp_core.errors import InvalidData, InvalidPreference
 
-__all__ = ["as_matrix", "as_pairs"]
+__all__ = ["as_matrix", "as_pairs", "as_ties"]
 
 
 def as_matrix(X: Any, name: str, dim: int | None = None, min_rows: int = 0) -> np.ndarray:
@@ -61,29 +61,42 @@ def as_pairs(pairs: Any, n: int) -> np.ndarray:
         InvalidPreference: not an integer array of shape (m, 2), an index outside ``[0, n)``, or a row
             comparing an item with itself (the message names the offending row).
     """
-    arr = np.asarray(pairs)
+    return _index_rows(pairs, n, "pairs", "[winner, loser]", "drop self-comparisons (and ties) before fitting.")
+
+
+def as_ties(ties: Any, n: int) -> np.ndarray:
+    """Validate "equal" answers and return them as an int64 array (t, 2) of ``[i, j]`` rows into ``n`` items.
+
+    ``None`` or empty gives shape (0, 2). Raises InvalidPreference like :func:`as_pairs`, naming ``ties``.
+    """
+    if ties is None:
+        return np.zeros((0, 2), dtype=np.int64)
+    return _index_rows(ties, n, "ties", "[i, j]", "an item is always equal to itself: drop such rows.")
+
+
+def _index_rows(rows: Any, n: int, name: str, layout: str, self_hint: str) -> np.ndarray:
+    arr = np.asarray(rows)
     if arr.size == 0:
         return np.zeros((0, 2), dtype=np.int64)
     if arr.ndim != 2 or arr.shape[1] != 2:
-        raise InvalidPreference(f"pairs must have shape (m, 2) with rows [winner, loser], got shape {arr.shape}.")
+        raise InvalidPreference(f"{name} must have shape (m, 2) with rows {layout}, got shape {arr.shape}.")
     if arr.dtype == bool or not np.issubdtype(arr.dtype, np.integer):
         raise InvalidPreference(
-            f"pairs must hold integer item indices, got dtype {arr.dtype}; pass integers, e.g. "
-            "np.asarray(pairs, dtype=np.int64), after checking that the values are whole numbers."
+            f"{name} must hold integer item indices, got dtype {arr.dtype}; pass integers, e.g. "
+            f"np.asarray({name}, dtype=np.int64), after checking that the values are whole numbers."
         )
     arr = arr.astype(np.int64)
     bad = np.flatnonzero((arr < 0).any(axis=1) | (arr >= n).any(axis=1))
     if bad.size:
         k = int(bad[0])
         raise InvalidPreference(
-            f"pairs row {k} = {arr[k].tolist()} refers to an item outside [0, {n}); "
+            f"{name} row {k} = {arr[k].tolist()} refers to an item outside [0, {n}); "
             f"{bad.size} row(s) are out of range. Indices must address rows of the item matrix."
         )
     same = np.flatnonzero(arr[:, 0] == arr[:, 1])
     if same.size:
         k = int(same[0])
         raise InvalidPreference(
-            f"pairs row {k} = {arr[k].tolist()} compares item {arr[k, 0]} with itself; "
-            "drop self-comparisons (and ties) before fitting."
+            f"{name} row {k} = {arr[k].tolist()} compares item {arr[k, 0]} with itself; {self_hint}"
         )
     return arr

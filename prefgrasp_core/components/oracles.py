@@ -3,8 +3,10 @@
 u > v iff R(u) + eps_u > R(v) + eps_v, eps ~ N(0, noise^2). The noise of query ``q`` is drawn from its own stream
 ``SeedSequence([seed, q])``, so an answer depends only on the run's seed and the query's number, never on how many
 answers came before: a resumed run that takes earlier answers from its event log asks the same later questions and
-gets the same answers as an uninterrupted run. A synthetic oracle never answers "equal" or "skip" (ties of the noisy
-utilities have probability zero).
+gets the same answers as an uninterrupted run. With ``tie_band`` > 0 the oracle answers "equal" when the noisy
+utilities differ by less than the band, ``|(R1 + eps1) - (R2 + eps2)| < tie_band`` (the ordinal-probit tie model of
+the outcome model with ``delta = tie_band``); with the default 0 it never answers "equal". It never skips. The band
+draws nothing, so the per-query noise streams are the same with or without it.
 """
 
 from __future__ import annotations
@@ -20,6 +22,11 @@ __all__ = ["SyntheticOracleConfig", "SyntheticOracle"]
 
 class SyntheticOracleConfig(StrictModel):
     noise: float = Field(1.0, ge=0, description="std of the Gaussian noise on each side of a comparison")
+    tie_band: float = Field(
+        0.0,
+        ge=0,
+        description="answer 'equal' when the noisy rewards differ by less than this (reward units); 0: never",
+    )
 
 
 class SyntheticOracle(PreferenceOracle):
@@ -38,4 +45,6 @@ class SyntheticOracle(PreferenceOracle):
         eps = self.noise_for(query.id)
         r1 = self.task.true_reward(query.first) + eps[0]
         r2 = self.task.true_reward(query.second) + eps[1]
+        if abs(r1 - r2) < self.config.tie_band:
+            return "equal"
         return "first" if r1 > r2 else "second"

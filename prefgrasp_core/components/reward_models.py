@@ -10,14 +10,16 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
-from pydantic import Field, PositiveFloat
+from pydantic import Field, PositiveFloat, model_validator
 
 from ..active import bald_information_gain, expected_information_gain
 from ..config import ComponentOf, ComponentSpec, StrictModel, component_field
 from ..gp.kernels import Kernel, OptionKernel
+from ..gp.likelihoods import Likelihood
 from ..gp.preference import GPPreference, laplace_posterior
 from ..gp.regression import GPRegression
 from ..interfaces import PreferenceRewardModel, RegressionRewardModel, as_pairs
+from ..validation import as_ties
 
 if TYPE_CHECKING:
     from ..gp.laplace_state import LaplaceState
@@ -40,6 +42,32 @@ class GPPreferenceConfig(StrictModel):
         "standardised outcomes): the fit maximises evidence + log prior (MAP-II); None: the "
         "thesis's plain evidence (Eq. 2.12c)",
     )
+    likelihood: Literal["probit", "logit"] = Field(
+        "probit",
+        description="likelihood of a preference: 'probit' (Thurstone, Eq. 2.7) or 'logit' (Bradley-Terry, "
+        "sigmoid(d / s) with s = (sqrt(pi)/2) noise: the probit's slope at d = 0, heavier tails)",
+    )
+    ties: Literal["drop", "model"] = Field(
+        "model",
+        description="'equal' answers: 'model' makes them data (ordinal probit with a tie band, used once the data "
+        "hold a tie; needs likelihood = 'probit'); 'drop' records them and leaves them out of the model",
+    )
+    tie_band: float = Field(
+        0.5,
+        gt=0,
+        description="half-width delta of the tie band in latent units (those of noise): an answer is 'equal' when "
+        "the noisy utility difference lies within +-delta; the start of the search with fit_tie_band",
+    )
+    fit_tie_band: bool = Field(False, description="fit log tie_band with the kernel hyperparameters (evidence)")
+
+    @model_validator(mode="after")
+    def _check_ties(self):
+        if self.ties == "model" and self.likelihood != "probit":
+            raise ValueError(
+                "ties: the tie band is an ordinal probit; with likelihood = 'logit' set ties = 'drop' "
+                "(or keep likelihood = 'probit' to model 'equal' answers)"
+            )
+        return self
 
 
 class GPRegressionConfig(StrictModel):
@@ -70,11 +98,20 @@ class GPPreferenceModel(PreferenceRewardModel):
             hyperprior=None
             if self.config.lengthscale_prior is None
             else {"lengthscale": tuple(self.config.lengthscale_prior)},
+            likelihood=self.config.likelihood,
+            tie_band=self.config.tie_band,
+            fit_tie_band=self.config.fit_tie_band,
         )
         self._X = np.zeros((0, input_dim))
         self._pairs = np.zeros((0, 2), dtype=np.int64)
-        # (X, pairs, K, state) of the last information-gain call: a query scheme asks many
-        self._before: tuple[np.ndarray, np.ndarray, np.ndarray, LaplaceState | None] | None = None
+        self._ties = np.zeros((0, 2), dtype=np.int64)
+        # (X, pairs, ties, K, state) of the last information-gain call: a query scheme asks many
+        self._before: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, LaplaceState | None] | None = None
+
+    @property
+    def uses_ties(self) -> bool:
+        """``ties = "model"``: "equal" answers are data (:mod:`prefgrasp_core.gp.likelihoods`)."""
+        return self.config.ties == "model"
 
     def _kernel(self) -> Kernel:
         if not self.option_dim:
@@ -88,6 +125,9 @@ class GPPreferenceModel(PreferenceRewardModel):
         return self._X.shape[0]
 
     def _fit(self, X: np.ndarray, pairs: np.ndarray, rng, optimize: bool) -> None:
+        self._fit_with_ties(X, pairs, np.zeros((0, 2), dtype=np.int64), rng, optimize)
+
+    def _fit_with_ties(self, X: np.ndarray, pairs: np.ndarray, ties: np.ndarray, rng, optimize: bool) -> None:
         f_init = None
         if self.n_train and X.shape[0] >= self.n_train and np.array_equal(X[: self.n_train], self._X):
             old = self.model.latent_
@@ -96,9 +136,17 @@ class GPPreferenceModel(PreferenceRewardModel):
                 f_init = np.concatenate([old, new_mean])
             else:
                 f_init = old
-        self.model.fit(X, pairs, rng=rng, f_init=f_init, optimize=optimize and pairs.shape[0] > 0)
-        self._X, self._pairs = X.copy(), pairs.copy()
+        compared = pairs.shape[0] + ties.shape[0] > 0
+        self.model.fit(X, pairs, rng=rng, f_init=f_init, optimize=optimize and compared, ties=ties)
+        self._X, self._pairs, self._ties = X.copy(), pairs.copy(), ties.copy()
         self._before = None
+
+    def _likelihood(self, ties: np.ndarray) -> Likelihood:
+        """The likelihood for data with ``ties``: the fitted one's band (or the configured band) when there are ties."""
+        if ties.shape[0] == 0:
+            return Likelihood(self.config.likelihood)
+        band = self.model.tie_band_ if self.model.tie_band_ is not None else self.config.tie_band
+        return Likelihood(self.config.likelihood, band)
 
     def _kernel_now(self) -> Kernel:
         kernel = self.model.kernel_ if self.model.kernel_ is not None else self.model.kernel
@@ -118,10 +166,15 @@ class GPPreferenceModel(PreferenceRewardModel):
     def prob_prefer(self, Xa, Xb) -> np.ndarray:
         return self.model.prob_prefer(np.asarray(Xa, float), np.asarray(Xb, float))
 
-    def information_gain(self, X, pairs, candidate, criterion=None) -> float:
-        """Expected information gain (nats) of ``candidate`` with hyperparameters fixed (Eq. 3.7, or BALD)."""
+    def information_gain(self, X, pairs, candidate, criterion=None, ties=None) -> float:
+        """Expected information gain (nats) of ``candidate`` with hyperparameters fixed (Eq. 3.7, or BALD).
+
+        With ``ties`` modelled (``ties = "model"`` and at least one tie) the answer has three outcomes, first,
+        second and equal, and both criteria take all three into account (:mod:`prefgrasp_core.active`)."""
         X = np.asarray(X, dtype=float)
         pairs = as_pairs(pairs, X.shape[0])
+        ties = as_ties(ties if self.uses_ties else None, X.shape[0])
+        likelihood = self._likelihood(ties)
         if (criterion or self.config.criterion) == "bald":
             a, b = candidate
             Z = X[[a, b]]
@@ -129,20 +182,29 @@ class GPPreferenceModel(PreferenceRewardModel):
                 mean, cov = np.zeros(2), self._gram(Z)
             else:
                 mean, cov = self.model.predict(Z, full_cov=True)
-            return float(bald_information_gain(mean, cov, self.model.noise_))
+            return float(bald_information_gain(mean, cov, self.model.noise_, likelihood))
         cached = self._before
-        if cached is not None and np.array_equal(cached[0], X) and np.array_equal(cached[1], pairs):
-            K, state = cached[2], cached[3]
+        if (
+            cached is not None
+            and np.array_equal(cached[0], X)
+            and np.array_equal(cached[1], pairs)
+            and np.array_equal(cached[2], ties)
+        ):
+            K, state = cached[3], cached[4]
         else:
             K = self._gram(X)
             state = None
             n = self.n_train
-            if n and X.shape[0] >= n and np.array_equal(X[:n], self._X) and np.array_equal(pairs, self._pairs):
+            same_data = np.array_equal(pairs, self._pairs) and np.array_equal(ties, self._ties)
+            if n and X.shape[0] >= n and np.array_equal(X[:n], self._X) and same_data:
                 # the fitted MAP extended to new, not yet compared points (their a = K^-1 f is exactly 0)
                 a0 = np.concatenate([self.model.state_.a, np.zeros(X.shape[0] - n)])
-                state = laplace_posterior(K, pairs, self.model.noise_, a_init=a0)
-            self._before = (X.copy(), pairs.copy(), K, state)
-        return float(expected_information_gain(K, pairs, self.model.noise_, tuple(candidate), state=state).value)
+                state = laplace_posterior(K, pairs, self.model.noise_, a_init=a0, ties=ties, likelihood=likelihood)
+            self._before = (X.copy(), pairs.copy(), ties.copy(), K, state)
+        gain = expected_information_gain(
+            K, pairs, self.model.noise_, tuple(candidate), state=state, ties=ties, likelihood=likelihood
+        )
+        return float(gain.value)
 
     @property
     def fit_info(self) -> dict[str, Any]:

@@ -19,7 +19,19 @@ last term is the implicit part ``g_f^T d f_MAP / d theta_j`` with
           \qquad q = A^T ((h z - r) / s),
 
 ``q`` being ``d grad log p(D|f) / d log sigma_n`` at fixed ``f``. Both are checked against
-central finite differences of ``log Z`` in the tests.
+central finite differences of ``log Z`` in the tests. The formulas hold for any likelihood of
+``z = d / s`` with ``s`` proportional to ``sigma_n`` (probit, logit; :mod:`prefgrasp_core.gp.likelihoods`).
+
+With a tie band ``b = delta / s`` the likelihood also depends on ``psi = log delta``. In general, for a
+likelihood parameter ``psi`` at fixed ``f`` with per-row derivatives ``l_psi``, ``g_psi`` (of the
+gradient ``r / s``) and ``w_psi`` (of the weights), ``d log Z / d psi = sum l_psi - 1/2 sum_k
+(A Sigma A^T)_kk w_psi,k + g_f^T Sigma A^T g_psi``; with ``d b / d psi = b``:
+
+.. math:: \frac{\partial \log Z}{\partial \log \delta}
+          = b \sum_k l_{b,k} - \tfrac{b}{2} \sum_k e_k h_{b,k} / h_k + g_f^T \Sigma A^T (b\, r_b / s),
+
+and, since ``b`` scales as ``1 / sigma_n`` like ``z``, the ``log sigma_n`` derivative above loses
+exactly this term.
 
 The gradient contracts the kernel derivatives with a single weight matrix
 ``G = (a/2 + v) a^T - R/2`` (:func:`_gradient_weights`); the built-in kernels compute
@@ -30,7 +42,6 @@ once per evaluation.
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -40,6 +51,7 @@ from prefgrasp_core.gp.hyperprior import hyperprior_log_density
 from prefgrasp_core.gp.kernels import Kernel
 from prefgrasp_core.gp.laplace import _newton, _start
 from prefgrasp_core.gp.laplace_state import LaplaceState, _prior_state
+from prefgrasp_core.gp.likelihoods import Likelihood
 from prefgrasp_core.gp.probit import _incidence, _scatter, pair_cross_gram
 
 if TYPE_CHECKING:
@@ -48,8 +60,9 @@ if TYPE_CHECKING:
 __all__ = ["laplace_evidence_gradient"]
 
 
-def _gradient_weights(K: np.ndarray, state: LaplaceState, noise_gradient: bool, At=None):
-    """``G`` (n, n) with ``d log Z / d theta_p = sum_ik dK_p[i, k] G[i, k]``, and the noise derivative.
+def _gradient_weights(K: np.ndarray, state: LaplaceState, noise_gradient: bool, At=None, band_gradient=False):
+    """``G`` (n, n) with ``d log Z / d theta_p = sum_ik dK_p[i, k] G[i, k]``, the noise derivative
+    (or None) and the ``log delta`` derivative (or None; ``band_gradient`` needs a tie band).
 
     ``G = (a/2 + v) a^T - R/2`` collects the three terms of the module docstring's formula;
     ``R = A^T Q A`` with ``Q = diag(sqrt w) B^-1 diag(sqrt w)`` is formed once from the
@@ -57,7 +70,7 @@ def _gradient_weights(K: np.ndarray, state: LaplaceState, noise_gradient: bool, 
     """
     n, m = state.n_points, state.n_pairs
     pairs, sw, a = state.pairs, state.sqrt_w, state.a
-    s = math.sqrt(2.0) * state.noise
+    s = state.likelihood.scale(state.noise)
     Binv = state.B_inverse()
     e = np.clip(1.0 - np.diag(Binv), 0.0, 1.0)  # w_k (A Sigma A^T)_kk
     dh_over_h = np.divide(state.dh, state.h, out=np.zeros(m), where=state.h > 1e-300)
@@ -70,14 +83,26 @@ def _gradient_weights(K: np.ndarray, state: LaplaceState, noise_gradient: bool, 
     v = g_f - R @ (K @ g_f)
     G = np.multiply.outer(0.5 * a + v, a)
     G -= 0.5 * R
+    band_part = None
+    if state.likelihood.tie_band is not None and (band_gradient or noise_gradient):
+        rl = state.row_likelihood()
+        b = rl.b
+        l_b, r_b, h_b = rl.band_terms(state.z)
+        e_over_h = np.divide(e, state.h, out=np.zeros(m), where=state.h > 1e-300)
+        qb = _scatter(b * r_b / s, pairs, n)
+        Kqb = K @ qb
+        band_part = float(b * np.sum(l_b) - 0.5 * b * np.sum(e_over_h * h_b) + g_f @ (Kqb - K @ (R @ Kqb)))
     if not noise_gradient:
-        return G, None
+        return G, None, band_part
     z, r, h = state.z, state.r, state.h
     explicit = -np.sum(r * z) + 0.5 * np.sum(e * (z * dh_over_h + 2.0))
     q = _scatter((h * z - r) / s, pairs, n)
     Kq = K @ q
     sigma_q = Kq - K @ (R @ Kq)
-    return G, float(explicit + g_f @ sigma_q)
+    noise_part = float(explicit + g_f @ sigma_q)
+    if band_part is not None:
+        noise_part -= band_part  # b scales as 1 / sigma_n like z: its share of the noise derivative
+    return G, noise_part, band_part if band_gradient else None
 
 
 def laplace_evidence_gradient(
@@ -100,7 +125,7 @@ def laplace_evidence_gradient(
     P = dK.shape[2]
     if state.n_pairs == 0:
         return np.zeros(P + (1 if noise_gradient else 0))
-    G, noise_part = _gradient_weights(K, state, noise_gradient)
+    G, noise_part, _ = _gradient_weights(K, state, noise_gradient)
     grad = np.tensordot(G, dK, axes=([0, 1], [0, 1]))
     return grad if noise_part is None else np.append(grad, noise_part)
 
@@ -117,9 +142,22 @@ class _Evidence:
     (:func:`_gradient_weights`, ``Kernel._gradient_dot``) instead of building ``dK`` (n, n, P).
     """
 
-    def __init__(self, model: GPPreference, kernel: Kernel, Z: np.ndarray, pairs: np.ndarray, f_init, a_init=None):
+    def __init__(
+        self,
+        model: GPPreference,
+        kernel: Kernel,
+        Z: np.ndarray,
+        pairs: np.ndarray,
+        f_init,
+        a_init=None,
+        tie: np.ndarray | None = None,
+        banded: bool = False,
+    ):
+        """``pairs`` (m, 2) are the rows, ``tie`` (m,) marks the tie rows (None: all strict); ``banded``: the
+        model's likelihood has a tie band (its data hold ties, even where this subset of rows has none)."""
         self.model, self.kernel, self.Z, self.pairs, self.f_init = model, kernel, Z, pairs, f_init
         self.a_init = a_init
+        self.tie, self.banded = tie, banded
         # (x, state, K, -log Z, -gradient) of the latest successful evaluation
         self.last: tuple[np.ndarray, LaplaceState, np.ndarray, float, np.ndarray] | None = None
         self._At = None  # A^T, built on first use
@@ -129,10 +167,10 @@ class _Evidence:
     def evaluate(self, x: np.ndarray, eval_gradient: bool):
         """``(log Z, gradient or None, state, K, kernel)`` at ``x``."""
         model, pairs = self.model, self.pairs
-        theta, noise = model._split(x, self.kernel)
+        theta, noise, band = model._split(x, self.kernel, self.banded)
         k = self.kernel.clone_with_theta(theta)
         K, _ = model._gram(k, self.Z, False)
-        s = math.sqrt(2.0) * noise
+        rl = Likelihood(model.likelihood, band).bind(self.tie, noise)
         C = pair_cross_gram(K, pairs, pairs)
         f_only = False
         if self.last is not None:
@@ -144,11 +182,11 @@ class _Evidence:
         elif self.f_init is not None:
             f, a, S, f_only = self.f_init, None, None, True
         else:
-            f, a, S = _start(K, pairs, s)
+            f, a, S = _start(K, pairs, rl)
         if pairs.shape[0]:
-            state = _newton(K, C, pairs, noise, f, a, S, model.newton_tol, model.max_newton_iter, f_only=f_only)
+            state = _newton(K, C, pairs, rl, f, a, S, model.newton_tol, model.max_newton_iter, f_only=f_only)
         else:
-            state = _prior_state(K.shape[0], noise)
+            state = _prior_state(K.shape[0], noise, rl.likelihood)
         self.n_newton += state.n_iter
         if not eval_gradient:
             return state.log_evidence, None, state, K, k
@@ -156,10 +194,13 @@ class _Evidence:
             return state.log_evidence, np.zeros(np.size(x)), state, K, k
         if self._At is None:
             self._At = _incidence(pairs, K.shape[0]).T.tocsr()
-        G, noise_part = _gradient_weights(K, state, model.fit_noise, self._At)
+        fit_band = self.banded and model.fit_tie_band
+        G, noise_part, band_part = _gradient_weights(K, state, model.fit_noise, self._At, fit_band)
         grad = k._gradient_dot(self.Z, G)  # sum_ik dK_p[i, k] G[i, k] without the (n, n, P) tensor
         if noise_part is not None:
             grad = np.append(grad, noise_part)
+        if band_part is not None:
+            grad = np.append(grad, band_part)
         return state.log_evidence, grad, state, K, k
 
     def __call__(self, x: np.ndarray):

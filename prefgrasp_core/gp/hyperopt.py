@@ -28,20 +28,21 @@ __all__ = ["optimise_hyperparameters"]
 _SUBSET_PAIRS = 128  # smallest pair subset of the coarse-to-fine hyperparameter search
 
 
-def _subset_levels(pairs: np.ndarray, n: int) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Nested pair subsets for the coarse-to-fine search: ``[(pairs_l, points_l)]``, level 0
+def _subset_levels(pairs: np.ndarray, n: int, tie: np.ndarray | None = None) -> list:
+    """Nested pair subsets for the coarse-to-fine search: ``[(pairs_l, points_l, tie_l)]``, level 0
     being all pairs on all ``n`` points; each further level holds an evenly spread quarter (at
     least ``_SUBSET_PAIRS``) of the previous level's pairs, until at most ``2 * _SUBSET_PAIRS``
     remain. ``points_l`` are the sorted indices of the points level ``l`` compares, and
-    ``pairs_l`` index into them."""
-    levels = [(pairs, np.arange(n))]
+    ``pairs_l`` index into them; ``tie_l`` is the tie mask of its rows (None: all strict)."""
+    levels = [(pairs, np.arange(n), tie)]
     current = pairs  # in the original point indices
     while current.shape[0] > 2 * _SUBSET_PAIRS:
         size = max(current.shape[0] // 4, _SUBSET_PAIRS)
         rows = np.unique(np.linspace(0, current.shape[0] - 1, size).round().astype(np.int64))
         current = current[rows]
+        tie = None if tie is None else tie[rows]
         points = np.unique(current.ravel())
-        levels.append((np.searchsorted(points, current), points))
+        levels.append((np.searchsorted(points, current), points, tie))
     return levels
 
 
@@ -49,14 +50,14 @@ class _LevelObjectives:
     """Creates the evidence objective of each subset level and remembers them, so that evaluations
     are counted once the search is over."""
 
-    def __init__(self, model: GPPreference, kernel: Kernel, Z: np.ndarray, levels) -> None:
-        self.model, self.kernel, self.Z, self.levels = model, kernel, Z, levels
+    def __init__(self, model: GPPreference, kernel: Kernel, Z: np.ndarray, levels, banded: bool = False) -> None:
+        self.model, self.kernel, self.Z, self.levels, self.banded = model, kernel, Z, levels, banded
         self.created: list[tuple[int, _Evidence]] = []
 
     def at(self, level: int, f_warm=None, a_warm=None) -> _Evidence:
-        level_pairs, points = self.levels[level]
+        level_pairs, points, tie = self.levels[level]
         Z = self.Z if level == 0 else self.Z[points]
-        objective = _Evidence(self.model, self.kernel, Z, level_pairs, f_warm, a_warm)
+        objective = _Evidence(self.model, self.kernel, Z, level_pairs, f_warm, a_warm, tie, self.banded)
         self.created.append((level, objective))
         return objective
 
@@ -69,9 +70,12 @@ class _LevelObjectives:
                 info["n_evals_subset"] += objective.n_evals
 
 
-def optimise_hyperparameters(model: GPPreference, kernel, Z, pairs, x0, bounds, rng, f_init, info, refit):
+def optimise_hyperparameters(
+    model: GPPreference, kernel, Z, pairs, x0, bounds, rng, f_init, info, refit, tie=None, banded=False
+):
     """Maximise the evidence from each start; returns the best ``x`` and, when available, the
-    ``(state, K)`` already computed there.
+    ``(state, K)`` already computed there. ``pairs`` are the rows, ``tie`` their tie mask (None: all
+    strict), ``banded`` whether the likelihood carries a tie band (:class:`~prefgrasp_core.gp.evidence._Evidence`).
 
     Up to ``2 * _SUBSET_PAIRS`` preferences: the bounded quasi-Newton search
     (:func:`_minimise`) on ``-log Z`` from every start. Beyond, coarse to fine, because each
@@ -83,8 +87,8 @@ def optimise_hyperparameters(model: GPPreference, kernel, Z, pairs, x0, bounds, 
     """
     starts = _optimiser_starts(model.n_restarts, rng, x0, bounds)
     info["n_starts"] = len(starts)
-    levels = _subset_levels(pairs, Z.shape[0])
-    objectives = _LevelObjectives(model, kernel, Z, levels)
+    levels = _subset_levels(pairs, Z.shape[0], tie)
+    objectives = _LevelObjectives(model, kernel, Z, levels, banded)
     if len(levels) == 1:
         results = []  # (result, objective on all pairs)
         for start in starts:

@@ -30,22 +30,20 @@ state extends its factor by a block instead of refactorising (:func:`laplace_add
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 import scipy.linalg
-from scipy.special import log_ndtr
 
 from prefgrasp_core.errors import ConfigError, InvalidData, ModelFittingError
 from prefgrasp_core.gp.laplace_state import LaplaceState, _prior_state
+from prefgrasp_core.gp.likelihoods import PROBIT, Likelihood, RowLikelihood
 from prefgrasp_core.gp.linalg import check_finite_1d, cholesky_jitter
-from prefgrasp_core.gp.probit import _diff, _probit_terms, _scatter, pair_cross_gram
-from prefgrasp_core.validation import as_pairs
+from prefgrasp_core.gp.probit import _diff, _scatter, pair_cross_gram
+from prefgrasp_core.validation import as_pairs, as_ties
 
 __all__ = ["check_pairs", "laplace_add_pairs", "laplace_posterior", "laplace_predictive"]
 
-_LOG_2 = math.log(2.0)
 _ARMIJO = 1e-4
 _MAX_HALVINGS = 40
 _FLOOR = 1e-8  # relative decrement below which stagnation is attributed to rounding
@@ -74,8 +72,8 @@ def _check_noise(noise: Any) -> float:
     return noise
 
 
-def _objective(f: np.ndarray, a: np.ndarray, pairs: np.ndarray, s: float) -> float:
-    return float(-np.sum(log_ndtr(_diff(f, pairs) / s)) + 0.5 * a @ f)
+def _objective(f: np.ndarray, a: np.ndarray, pairs: np.ndarray, rl: RowLikelihood) -> float:
+    return float(-np.sum(rl.log_lik(_diff(f, pairs) / rl.s)) + 0.5 * a @ f)
 
 
 def _cholesky_B(C: np.ndarray, sw: np.ndarray) -> np.ndarray:
@@ -115,13 +113,14 @@ def _extend_cholesky(L11: np.ndarray, B12: np.ndarray, B22: np.ndarray) -> np.nd
     return out
 
 
-def _factorise(K, C, pairs, s, f, chol=None):
+def _factorise(K, C, pairs, rl, f, chol=None):
     """Likelihood terms, the Cholesky factor of ``B`` at ``f`` (``chol`` if given) and the Newton
     target ``(a', f')``."""
     n = f.shape[0]
+    s = rl.s
     Af = _diff(f, pairs)
     z = Af / s
-    log_cdf, r, h, dh = _probit_terms(z)
+    log_cdf, r, h, dh = rl.terms(z)
     w = h / (s * s)
     sw = np.sqrt(w)
     Lb = _cholesky_B(C, sw) if chol is None else chol
@@ -143,13 +142,19 @@ def laplace_posterior(
     tol: float = 1e-8,
     max_iter: int = 100,
     a_init: Any = None,
+    ties: Any = None,
+    likelihood: Likelihood | None = None,
 ) -> LaplaceState:
     """Newton's method for the MAP latent values and the Laplace approximation (Eq. 2.9, 2.10).
 
     Args:
         K: prior covariance (n, n) at the compared points (not inverted; may be singular).
-        pairs: preferences (m, 2) ``[winner, loser]``; ``m == 0`` returns the prior.
+        pairs: preferences (m, 2) ``[winner, loser]``; ``m == 0`` (and no ties) returns the prior.
         noise: ``sigma_n`` (> 0) of Eq. 2.7.
+        ties: "equal" answers (t, 2) ``[i, j]``; they need a ``likelihood`` with a tie band. The state's
+            rows are ``pairs`` followed by ``ties`` (``state.tie`` marks them).
+        likelihood: per-comparison likelihood (:mod:`prefgrasp_core.gp.likelihoods`); default the
+            two-outcome probit of Eq. 2.7.
         f_init: warm start (n,) for ``f``. Since ``a = K^-1 f_init`` is not available, one full
             Newton step is taken from it (the Newton target needs only ``f``); if that is worse
             than the cold start ``f = 0`` (``S = m log 2``) the cold start is used.
@@ -170,34 +175,52 @@ def laplace_posterior(
     """
     K = _check_kernel_matrix(K)
     n = K.shape[0]
-    pairs = as_pairs(pairs, n)
-    noise = _check_noise(noise)
+    pairs, rl = comparison_rows(pairs, ties, n, _check_noise(noise), likelihood)
     if pairs.shape[0] == 0:
-        return _prior_state(n, noise)
+        return _prior_state(n, rl.noise, rl.likelihood)
     if a_init is not None:
         a_init = check_finite_1d(a_init, "a_init", n)
     elif f_init is not None:
         f_init = check_finite_1d(f_init, "f_init", n)
     C = pair_cross_gram(K, pairs, pairs)
     if a_init is None and f_init is not None:
-        return _newton(K, C, pairs, noise, f_init, None, None, tol, max_iter, f_only=True)
-    f, a, S = _start(K, pairs, math.sqrt(2.0) * noise, a_init)
-    return _newton(K, C, pairs, noise, f, a, S, tol, max_iter)
+        return _newton(K, C, pairs, rl, f_init, None, None, tol, max_iter, f_only=True)
+    f, a, S = _start(K, pairs, rl, a_init)
+    return _newton(K, C, pairs, rl, f, a, S, tol, max_iter)
 
 
-def _start(K, pairs, s, a_init=None):
+def comparison_rows(
+    pairs: Any, ties: Any, n: int, noise: float, likelihood: Likelihood | None = None
+) -> tuple[np.ndarray, RowLikelihood]:
+    """The rows ``[pairs; ties]`` (m + t, 2) of one problem and the likelihood bound to them.
+
+    Raises:
+        InvalidPreference: bad ``pairs`` or ``ties`` (:func:`~prefgrasp_core.validation.as_pairs`).
+        ConfigError: ties given to a likelihood without a tie band.
+    """
+    likelihood = PROBIT if likelihood is None else likelihood
+    pairs = as_pairs(pairs, n)
+    ties = as_ties(ties, n)
+    if ties.shape[0] == 0:
+        return pairs, likelihood.bind(None, noise)
+    tie = np.concatenate([np.zeros(pairs.shape[0], dtype=bool), np.ones(ties.shape[0], dtype=bool)])
+    return np.vstack([pairs, ties]), likelihood.bind(tie, noise)
+
+
+def _start(K, pairs, rl, a_init=None):
     """Newton's start ``(f, a, S)``: ``f = K a_init`` if that beats the cold start ``f = 0``
-    (``S = m log 2``), else the cold start."""
+    (``S = m log 2`` for the two-outcome likelihoods), else the cold start."""
     n = K.shape[0]
+    cold = rl.cold_objective(pairs.shape[0])
     if a_init is not None:
         f0 = K @ a_init
-        S0 = _objective(f0, a_init, pairs, s)
-        if S0 < pairs.shape[0] * _LOG_2:
+        S0 = _objective(f0, a_init, pairs, rl)
+        if S0 < cold:
             return f0, a_init, S0
-    return np.zeros(n), np.zeros(n), pairs.shape[0] * _LOG_2
+    return np.zeros(n), np.zeros(n), cold
 
 
-def _newton(K, C, pairs, noise, f, a, S, tol, max_iter, first_chol=None, f_only=False):
+def _newton(K, C, pairs, rl, f, a, S, tol, max_iter, first_chol=None, f_only=False):
     """Damped Newton iterations from ``(f, a)`` with ``S = S(f)``.
 
     ``first_chol`` is the factor of ``B`` at the start if the caller already has it. With
@@ -209,16 +232,15 @@ def _newton(K, C, pairs, noise, f, a, S, tol, max_iter, first_chol=None, f_only=
     they reach confirms convergence (and is the one the state needs anyway), so a solve typically
     costs two factorisations.
     """
-    s = math.sqrt(2.0) * noise
     n_steps, n_factor, converged, dec2_prev = 0, 0, False, np.inf
     chol = first_chol
     if f_only:
-        factors, a_new, f_new = _factorise(K, C, pairs, s, f, chol)
+        factors, a_new, f_new = _factorise(K, C, pairs, rl, f, chol)
         n_factor += chol is None
         chol = None
-        f, a, S, n_steps = _warm_start_step(K, pairs, s, factors, a_new, f_new, tol, max_iter)
+        f, a, S, n_steps = _warm_start_step(K, pairs, rl, factors, a_new, f_new, tol, max_iter)
     while True:
-        factors, a_new, f_new = _factorise(K, C, pairs, s, f, chol)
+        factors, a_new, f_new = _factorise(K, C, pairs, rl, f, chol)
         n_factor += chol is None
         chol = None
         df, da, dec2 = _newton_decrement(f, a, f_new, a_new, factors[6], pairs)
@@ -228,7 +250,7 @@ def _newton(K, C, pairs, noise, f, a, S, tol, max_iter, first_chol=None, f_only=
             break
         if n_steps >= max_iter:
             break
-        t, S_t = _newton_line_search(f, a, S, df, da, dec2, pairs, s)
+        t, S_t = _newton_line_search(f, a, S, df, da, dec2, pairs, rl)
         if t is None:
             # no further decrease representable in floating point: we are at the optimum up
             # to rounding if the decrement is tiny, otherwise report non-convergence
@@ -238,21 +260,22 @@ def _newton(K, C, pairs, noise, f, a, S, tol, max_iter, first_chol=None, f_only=
         n_steps += 1
         dec2_prev = dec2
         if t == 1.0 and dec2 <= _CHORD_START * scale and n_steps < max_iter:
-            f, a, S, n_chord = _chord_steps(K, pairs, s, f, a, S, factors, tol, max_iter - n_steps)
+            f, a, S, n_chord = _chord_steps(K, pairs, rl, f, a, S, factors, tol, max_iter - n_steps)
             n_steps += n_chord
             if n_chord:
                 dec2_prev = np.inf  # the next decrement is not a Newton step's successor
-    return _solved_state(C, pairs, noise, s, f, a, factors, dec2, n_steps, converged, n_factor)
+    return _solved_state(C, pairs, rl, f, a, factors, dec2, n_steps, converged, n_factor)
 
 
-def _warm_start_step(K, pairs, s, factors, a_new, f_new, tol, max_iter):
+def _warm_start_step(K, pairs, rl, factors, a_new, f_new, tol, max_iter):
     """The undamped Newton step from a warm start ``f`` (``a``, ``S`` unknown) and chord steps after it,
     or the cold start ``f = 0`` if the step does not beat it. Returns ``(f, a, S, steps taken)``."""
-    S_new = _objective(f_new, a_new, pairs, s) if np.all(np.isfinite(f_new)) else np.inf
-    if S_new < pairs.shape[0] * _LOG_2:
+    S_new = _objective(f_new, a_new, pairs, rl) if np.all(np.isfinite(f_new)) else np.inf
+    cold = rl.cold_objective(pairs.shape[0])
+    if S_new < cold:
         # the Hessian at the warm start is close to the one here: finish with chord steps
-        return _chord_steps(K, pairs, s, f_new, a_new, S_new, factors, tol, max_iter)
-    return np.zeros_like(f_new), np.zeros_like(f_new), pairs.shape[0] * _LOG_2, 0
+        return _chord_steps(K, pairs, rl, f_new, a_new, S_new, factors, tol, max_iter)
+    return np.zeros_like(f_new), np.zeros_like(f_new), cold, 0
 
 
 def _newton_decrement(f, a, f_new, a_new, sw, pairs):
@@ -276,26 +299,27 @@ def _newton_converged(dec2: float, dec2_prev: float, scale: float, tol: float) -
     return dec2 <= _FLOOR * scale and dec2 > 0.25 * dec2_prev
 
 
-def _newton_line_search(f, a, S, df, da, dec2, pairs, s):
+def _newton_line_search(f, a, S, df, da, dec2, pairs, rl):
     """Step halving along ``(df, da)`` until Armijo holds: ``(t, S(f + t df))``, or ``(None, None)``."""
+    s = rl.s
     Af, Adf = _diff(f, pairs), _diff(df, pairs)
     af, cross, dd = a @ f, a @ df + da @ f, da @ df
     t = 1.0
     for _ in range(_MAX_HALVINGS):
-        S_t = float(-np.sum(log_ndtr((Af + t * Adf) / s)) + 0.5 * (af + t * cross + t * t * dd))
+        S_t = float(-np.sum(rl.log_lik((Af + t * Adf) / s)) + 0.5 * (af + t * cross + t * t * dd))
         if S_t <= S - _ARMIJO * t * dec2:
             return t, S_t
         t *= 0.5
     return None, None
 
 
-def _solved_state(C, pairs, noise, s, f, a, factors, dec2, n_steps, converged, n_factor) -> LaplaceState:
+def _solved_state(C, pairs, rl, f, a, factors, dec2, n_steps, converged, n_factor) -> LaplaceState:
     z, log_cdf, r, h, dh, w, sw, Lb = factors
     return LaplaceState(
         f=f,
         a=a,
         pairs=pairs,
-        noise=noise,
+        noise=rl.noise,
         z=z,
         log_cdf=log_cdf,
         r=r,
@@ -306,15 +330,17 @@ def _solved_state(C, pairs, noise, s, f, a, factors, dec2, n_steps, converged, n
         gram=C,
         chol_B=Lb,
         logdet_B=float(2.0 * np.sum(np.log(np.diag(Lb)))),
-        objective=_objective(f, a, pairs, s),
+        objective=_objective(f, a, pairs, rl),
         decrement=dec2,
         n_iter=n_steps,
         converged=converged,
         n_factor=n_factor,
+        tie=rl.tie,
+        likelihood=rl.likelihood,
     )
 
 
-def _chord_steps(K, pairs, s, f, a, S, factors, tol, max_steps):
+def _chord_steps(K, pairs, rl, f, a, S, factors, tol, max_steps):
     """Newton steps with the Hessian ``K^-1 + Gamma_0`` of an earlier point (its ``B`` factor in
     ``factors``): ``da = -(u - L0^T B0^-1 L0 K u)``, ``df = K da`` for the gradient
     ``u = a - A^T r / s`` of ``S`` at ``f``. ``O(n^2 + m^2)`` each instead of ``O(m^3)``; they
@@ -323,11 +349,12 @@ def _chord_steps(K, pairs, s, f, a, S, factors, tol, max_steps):
     ``S`` or to shrink the decrement by ``_CHORD_RATE``. Returns ``(f, a, S, steps taken)``.
     """
     n = f.shape[0]
+    s = rl.s
     sw, Lb = factors[6], factors[7]
     dec_prev, steps = np.inf, 0
     while steps < min(max_steps, _MAX_CHORD):
         Af = _diff(f, pairs)
-        r = _probit_terms(Af / s)[1]
+        r = rl.terms(Af / s)[1]
         u = a - _scatter(r / s, pairs, n)
         t, info = scipy.linalg.lapack.dpotrs(Lb, sw * _diff(K @ u, pairs), lower=1)
         if info != 0:
@@ -337,7 +364,7 @@ def _chord_steps(K, pairs, s, f, a, S, factors, tol, max_steps):
         dec = -float(u @ df)
         if not np.isfinite(dec) or dec <= tol * tol * (1.0 + abs(S)) or dec > _CHORD_RATE * dec_prev:
             break
-        S_new = _objective(f + df, a + da, pairs, s)
+        S_new = _objective(f + df, a + da, pairs, rl)
         if not S_new <= S:
             break
         f, a, S, dec_prev = f + df, a + da, S_new, dec
@@ -346,9 +373,10 @@ def _chord_steps(K, pairs, s, f, a, S, factors, tol, max_steps):
 
 
 def laplace_add_pairs(
-    K: Any, state: LaplaceState, new_pairs: Any, tol: float = 1e-8, max_iter: int = 100
+    K: Any, state: LaplaceState, new_pairs: Any, tol: float = 1e-8, max_iter: int = 100, new_ties: Any = None
 ) -> LaplaceState:
-    """The Laplace posterior after appending ``new_pairs`` (k, 2) to ``state.pairs``, same ``K`` and noise.
+    """The Laplace posterior after appending ``new_pairs`` (k, 2) (then ``new_ties``) to ``state.pairs``, same
+    ``K``, noise and likelihood.
 
     Equal to ``laplace_posterior(K, vstack([state.pairs, new_pairs]), state.noise, a_init=state.a)``
     but cheaper: Newton starts at ``state``'s MAP, where the weights of the old pairs are
@@ -361,32 +389,34 @@ def laplace_add_pairs(
         K: the prior covariance (n, n) ``state`` was computed with (not checked beyond its shape).
         state: a Laplace solution for ``K``; new_pairs: preferences to append (k, 2).
         tol, max_iter: Newton settings (:func:`laplace_posterior`).
+        new_ties: "equal" answers to append after ``new_pairs`` (needs ``state.likelihood`` with a band).
     """
     K = np.asarray(K, dtype=float)
     n = state.n_points
     if K.shape != (n, n):
         raise InvalidData(f"K has shape {K.shape} but the state is for {n} points.")
-    new_pairs = as_pairs(new_pairs, n)
+    new_pairs, new_rl = comparison_rows(new_pairs, new_ties, n, state.noise, state.likelihood)
     k = new_pairs.shape[0]
     if k == 0:
         return state
     m0 = state.n_pairs
+    rl = state.row_likelihood().extend(m0, new_rl._tie_rows(k))
     pairs = np.vstack([state.pairs, new_pairs])
     C = np.empty((m0 + k, m0 + k))
     C[:m0, :m0] = state.gram
     C_new = pair_cross_gram(K, new_pairs, pairs)  # (k, m0 + k)
     C[m0:, :] = C_new
     C[:m0, m0:] = C_new[:, :m0].T
-    s = math.sqrt(2.0) * state.noise
+    s = rl.s
     f, a = state.f, state.a
     z_new = _diff(f, new_pairs) / s
-    _, _, h_new, _ = _probit_terms(z_new)
+    log_new, _, h_new, _ = new_rl.terms(z_new)
     sw_new = np.sqrt(h_new) / s
     B12 = state.sqrt_w[:, None] * C[:m0, m0:] * sw_new[None, :]
     B22 = sw_new[:, None] * C[m0:, m0:] * sw_new[None, :] + np.eye(k)
     chol = _extend_cholesky(state.chol_B, B12, B22)
-    S = state.objective - float(np.sum(log_ndtr(z_new)))
-    return _newton(K, C, pairs, state.noise, f, a, S, tol, max_iter, first_chol=chol)
+    S = state.objective - float(np.sum(log_new))
+    return _newton(K, C, pairs, rl, f, a, S, tol, max_iter, first_chol=chol)
 
 
 def laplace_predictive(

@@ -20,6 +20,7 @@ import numpy as np
 import scipy.linalg
 
 from prefgrasp_core.errors import ModelFittingError
+from prefgrasp_core.gp.likelihoods import PROBIT, Likelihood, RowLikelihood
 from prefgrasp_core.gp.probit import _diff
 
 __all__ = ["LaplaceState"]
@@ -31,15 +32,19 @@ class LaplaceState:
 
     Attributes:
         f: MAP latent values (n,). a: ``K^-1 f`` (n,), with ``f = K a``.
-        pairs: preferences (m, 2). noise: ``sigma_n``.
-        z, log_cdf, r, h, dh: likelihood terms per preference at ``f`` (m,) (:mod:`prefgrasp_core.gp.probit`).
-        w: Hessian weights ``h / (2 sigma_n^2)`` (m,); sqrt_w: their square roots.
+        pairs: comparisons (m, 2): preferences ``[winner, loser]``, then ties ``[i, j]`` (marked by ``tie``).
+        noise: ``sigma_n``.
+        z, log_cdf, r, h, dh: likelihood terms per comparison at ``f`` (m,): ``z = A f / s``, ``log p``, its
+            derivatives in ``z`` (:mod:`prefgrasp_core.gp.likelihoods`; ``log_cdf`` is ``log Phi(z)`` for the probit).
+        w: Hessian weights ``h / s^2`` (m,) (``s = sqrt(2) sigma_n`` for the probit); sqrt_w: their square roots.
         gram: ``A K A^T`` (m, m). chol_B: lower Cholesky factor of ``B = I + L K L^T`` (m, m),
             zero above the diagonal, stored in Fortran order (LAPACK solves use it without a copy).
         logdet_B: ``log|B| = log|I + K Gamma|``. objective: ``S(f)``.
         decrement: last Newton decrement ``lambda^2``. n_iter: accepted Newton (and chord) steps.
         converged: whether the decrement criterion was met.
         n_factor: Cholesky factorisations of ``B`` computed (the cost driver, ``O(m^3)`` each).
+        tie: (m,) bool mask of the tie rows, or None when every row is a strict preference.
+        likelihood: the per-comparison likelihood (default the probit of Eq. 2.7).
     """
 
     f: np.ndarray
@@ -61,6 +66,16 @@ class LaplaceState:
     n_iter: int
     converged: bool
     n_factor: int = 0
+    tie: np.ndarray | None = None
+    likelihood: Likelihood = PROBIT
+
+    def row_likelihood(self) -> RowLikelihood:
+        """The likelihood bound to this state's rows and noise."""
+        return self.likelihood.bind(self.tie, self.noise)
+
+    @property
+    def n_ties(self) -> int:
+        return 0 if self.tie is None else int(np.count_nonzero(self.tie))
 
     @property
     def n_points(self) -> int:
@@ -99,7 +114,7 @@ class LaplaceState:
         return K - V.T @ V
 
 
-def _prior_state(n: int, noise: float) -> LaplaceState:
+def _prior_state(n: int, noise: float, likelihood: Likelihood = PROBIT) -> LaplaceState:
     e = np.zeros(0)
     return LaplaceState(
         f=np.zeros(n),
@@ -120,4 +135,5 @@ def _prior_state(n: int, noise: float) -> LaplaceState:
         decrement=0.0,
         n_iter=0,
         converged=True,
+        likelihood=likelihood,
     )

@@ -25,8 +25,16 @@ default (``fit_noise=False``, ``noise=1.0``, the synthetic oracle's noise; see
 ``prefgrasp_core.components.reward_models.GPPreferenceConfig``) and learns the kernel hyperparameters
 only; ``fit_noise=True`` adds ``log sigma_n`` as the last entry of the optimised vector.
 
-Ties and skipped comparisons are not the model's business: the learner drops them before
-calling :meth:`GPPreference.fit`. Repeated and contradicting pairs are allowed.
+Likelihoods and ties
+--------------------
+``likelihood`` is ``"probit"`` (Eq. 2.7) or ``"logit"`` (Bradley-Terry, scaled to the probit's slope at
+zero); :mod:`prefgrasp_core.gp.likelihoods`. "Equal" answers are passed to :meth:`GPPreference.fit` as
+``ties`` (t, 2): with at least one tie the likelihood becomes the ordinal probit with band ``tie_band``
+(``delta``, latent units): a tie ``Phi((delta - d)/s) - Phi((-delta - d)/s)``, a strict preference
+``Phi((d - delta)/s)``; ``fit_tie_band`` adds ``log delta`` as the last entry of the optimised vector.
+Without ties the model is the two-outcome likelihood exactly (the band's maximum-likelihood value is 0
+when no answer was "equal"). Skipped comparisons are the caller's business; repeated and contradicting
+pairs are allowed.
 """
 
 from __future__ import annotations
@@ -43,14 +51,16 @@ from prefgrasp_core.gp.kernels import Kernel, kernel_from_spec
 from prefgrasp_core.gp.laplace import (
     _check_noise,
     check_pairs,
+    comparison_rows,
     laplace_add_pairs,
     laplace_posterior,
     laplace_predictive,
 )
 from prefgrasp_core.gp.laplace_state import LaplaceState
+from prefgrasp_core.gp.likelihoods import LIKELIHOODS, Likelihood
 from prefgrasp_core.gp.linalg import Standardizer, check_finite_1d, check_finite_2d
 from prefgrasp_core.gp.probit import pair_cross_gram, predictive_preference
-from prefgrasp_core.validation import as_pairs
+from prefgrasp_core.validation import as_pairs, as_ties
 
 __all__ = [
     "GPPreference",
@@ -71,9 +81,10 @@ class GPPreference:
     """GP preference model over outcomes (§3.1.2), Laplace approximation, evidence-fitted kernel.
 
     Settings are keyword-only. Those the outcome-model config owns (``kernel``, ``noise``, ``fit_noise``,
-    ``n_restarts``, ``hyperprior``, and ``standardize_x``, which the component derives) have no default
-    here: their defaults live once, in ``components.reward_models.GPPreferenceConfig``. The numerical
-    settings no config exposes keep their defaults here.
+    ``n_restarts``, ``hyperprior``, ``likelihood``, ``tie_band``, ``fit_tie_band``, and ``standardize_x``,
+    which the component derives) have no default here: their defaults live once, in
+    ``components.reward_models.GPPreferenceConfig``. The numerical settings no config exposes keep their
+    defaults here.
 
     Args:
         kernel: a :class:`~prefgrasp_core.gp.kernels.Kernel` (its theta is the optimiser's start);
@@ -97,6 +108,9 @@ class GPPreference:
             maximises ``log Z + log p(theta)`` (MAP-II; an extension, the thesis maximises Eq.
             2.12c alone); ``fit_info_["log_evidence"]`` still reports ``log Z``. A prior applies to
             every hyperparameter whose name contains the key (:func:`hyperprior_log_density`).
+        likelihood: ``"probit"`` or ``"logit"`` (module docs).
+        tie_band: ``delta`` > 0 of the ordinal probit (latent units), used when ``fit`` is given ties.
+        fit_tie_band: also optimise ``log delta`` (within ``tie_band_bounds``, natural units) when there are ties.
     """
 
     def __init__(
@@ -108,7 +122,11 @@ class GPPreference:
         n_restarts: int,
         standardize_x: bool,
         hyperprior: dict | None,
+        likelihood: str,
+        tie_band: float,
+        fit_tie_band: bool,
         noise_bounds: tuple[float, float] = (1e-2, 1e1),
+        tie_band_bounds: tuple[float, float] = (1e-2, 1e1),
         optimize: bool = True,
         newton_tol: float = 1e-8,
         max_newton_iter: int = 100,
@@ -130,10 +148,21 @@ class GPPreference:
         self.optimize = bool(optimize)
         self._set_newton_settings(newton_tol, max_newton_iter, jitter)
         self.hyperprior = _check_hyperprior(hyperprior)
+        if likelihood not in LIKELIHOODS:
+            raise ConfigError(f"likelihood must be one of {LIKELIHOODS}, got {likelihood!r}.")
+        self.likelihood = likelihood
+        self.tie_band = float(Likelihood("probit", tie_band).tie_band or 0.0)  # refuses delta <= 0, NaN
+        self.fit_tie_band = bool(fit_tie_band)
+        lo, hi = (float(b) for b in tie_band_bounds)
+        if not (0.0 < lo <= hi and np.isfinite(hi)):
+            raise ConfigError(f"tie_band_bounds must be finite, positive and ordered, got {tie_band_bounds}.")
+        self.tie_band_bounds = (lo, hi)
         self.kernel_: Kernel | None = None
         self.noise_: float = self.noise
+        self.tie_band_: float | None = None  # the band of the last fit; None when it had no ties
         self.X_train_: np.ndarray | None = None
         self.pairs_: np.ndarray | None = None
+        self.ties_: np.ndarray | None = None
         self.fit_info_: dict = {}
         self._scaler: Standardizer | None = None
         self._Z: np.ndarray | None = None
@@ -186,21 +215,31 @@ class GPPreference:
         K[np.diag_indices_from(K)] += self.jitter
         return K, dK
 
-    def _split(self, x: np.ndarray, kernel: Kernel) -> tuple[np.ndarray, float]:
+    def _split(self, x: np.ndarray, kernel: Kernel, banded: bool = False) -> tuple[np.ndarray, float, float | None]:
+        """``(kernel theta, sigma_n, delta or None)`` from the optimiser vector ``x``; ``banded``: the data hold
+        ties, so the likelihood has a band (fitted as the last entry of ``x`` with ``fit_tie_band``)."""
         P = kernel.n_params
-        expected = P + (1 if self.fit_noise else 0)
+        fit_band = banded and self.fit_tie_band
+        expected = P + (1 if self.fit_noise else 0) + (1 if fit_band else 0)
         x = np.asarray(x, dtype=float).ravel()
         if x.shape != (expected,):
             raise InvalidData(
                 f"theta must have {expected} entries (kernel theta"
-                f"{' + log noise' if self.fit_noise else ''}), got {x.shape[0]}."
+                f"{' + log noise' if self.fit_noise else ''}{' + log tie band' if fit_band else ''}), got {x.shape[0]}."
             )
         noise = float(np.exp(x[P])) if self.fit_noise else self.noise
-        return x[:P], noise
+        band = None
+        if fit_band:
+            band = float(np.exp(x[-1]))
+        elif banded:
+            band = self.tie_band
+        return x[:P], noise, band
 
-    def _evidence(self, kernel, Z, pairs, x, f_warm, eval_gradient):
-        """``(log Z, gradient or None, state, K)`` at the optimiser vector ``x``."""
-        logz, grad, state, K, _ = _Evidence(self, kernel, Z, pairs, f_warm).evaluate(x, eval_gradient)
+    def _evidence(self, kernel, Z, pairs, x, f_warm, eval_gradient, tie=None):
+        """``(log Z, gradient or None, state, K)`` at the optimiser vector ``x`` (``tie``: the rows' tie mask)."""
+        banded = tie is not None and bool(np.any(tie))
+        objective = _Evidence(self, kernel, Z, pairs, f_warm, tie=tie, banded=banded)
+        logz, grad, state, K, _ = objective.evaluate(x, eval_gradient)
         return logz, grad, state, K
 
     # ---- fitting -------------------------------------------------------------------------
@@ -211,13 +250,16 @@ class GPPreference:
         rng: np.random.Generator | None = None,
         f_init: Any = None,
         optimize: bool | None = None,
+        ties: Any = None,
     ) -> GPPreference:
         """Fit the latent posterior and (if ``optimize``) the hyperparameters by evidence maximisation.
 
         Args:
             X: outcome points (n, d), finite, n >= 1.
-            pairs: preferences (m, 2) of integer ``[winner, loser]`` row indices into ``X``; m = 0 gives
-                the prior and skips hyperparameter optimisation.
+            pairs: preferences (m, 2) of integer ``[winner, loser]`` row indices into ``X``; m = 0 (and no
+                ties) gives the prior and skips hyperparameter optimisation.
+            ties: "equal" answers (t, 2) ``[i, j]`` into ``X``; t > 0 switches to the ordinal probit with the
+                tie band (module docs; refused with ``likelihood = "logit"``).
             rng: generator for the ``n_restarts`` random optimiser starts (skipped without it).
             f_init: warm start (n,) for the MAP latent values (e.g. the previous fit's ``latent_``
                 extended by predictions for new points).
@@ -240,59 +282,90 @@ class GPPreference:
             InvalidData / InvalidPreference: bad inputs. ConfigError: restarts without ``rng``.
             ModelFittingError: every evaluation of the evidence failed.
         """
-        X, pairs, f_init = self._check_fit_inputs(X, pairs, rng, f_init)
+        X, pairs, ties, f_init = self._check_fit_inputs(X, pairs, rng, f_init, ties)
+        banded = ties.shape[0] > 0
+        rows, rl = comparison_rows(
+            pairs, ties, X.shape[0], self.noise, self._likelihood(self.tie_band if banded else None)
+        )
         scaler = Standardizer().fit(X) if self.standardize_x else None
         Z = scaler.transform(X) if scaler is not None else X
-        kernel, x0, bounds, refit = self._optimiser_start(X.shape[1])
+        kernel, x0, bounds, refit = self._optimiser_start(X.shape[1], banded)
         info = {"n_newton": 0, "n_evals": 0, "n_evals_subset": 0, "n_starts": 0, "optimizer_message": "not optimised"}
         x_best, solved = x0, None
         optimize = self.optimize if optimize is None else bool(optimize)
-        if optimize and pairs.shape[0] > 0 and x0.size > 0:
-            x_best, solved = optimise_hyperparameters(self, kernel, Z, pairs, x0, bounds, rng, f_init, info, refit)
+        if optimize and rows.shape[0] > 0 and x0.size > 0:
+            x_best, solved = optimise_hyperparameters(
+                self, kernel, Z, rows, x0, bounds, rng, f_init, info, refit, rl.tie, banded
+            )
 
-        theta, noise = self._split(x_best, kernel)
+        theta, noise, band = self._split(x_best, kernel, banded)
         kernel.theta = theta
-        state, K = solved if solved is not None else self._solve_posterior(kernel, Z, pairs, noise, f_init, info)
-        self.kernel_, self.noise_ = kernel, noise
-        self.X_train_, self.pairs_ = X, pairs
+        if solved is None:
+            solved = self._solve_posterior(kernel, Z, pairs, ties, noise, band, f_init, info)
+        state, K = solved
+        self.kernel_, self.noise_, self.tie_band_ = kernel, noise, band
+        self.X_train_, self.pairs_, self.ties_ = X, pairs, ties
         self._scaler, self._Z, self._K, self._state = scaler, Z, K, state
-        self.fit_info_ = _fit_summary(state, x_best, noise, info)
+        self.fit_info_ = _fit_summary(state, x_best, noise, info, band)
         return self
 
-    def _solve_posterior(self, kernel, Z, pairs, noise, f_init, info) -> tuple[LaplaceState, np.ndarray]:
+    def _likelihood(self, band: float | None) -> Likelihood:
+        return Likelihood(self.likelihood, band)
+
+    def _solve_posterior(self, kernel, Z, pairs, ties, noise, band, f_init, info) -> tuple[LaplaceState, np.ndarray]:
         """The Laplace solution and ``K`` at the chosen hyperparameters (when the search has not left them)."""
         K, _ = self._gram(kernel, Z, False)
-        state = laplace_posterior(K, pairs, noise, f_init=f_init, tol=self.newton_tol, max_iter=self.max_newton_iter)
+        state = laplace_posterior(
+            K,
+            pairs,
+            noise,
+            f_init=f_init,
+            tol=self.newton_tol,
+            max_iter=self.max_newton_iter,
+            ties=ties,
+            likelihood=self._likelihood(band),
+        )
         info["n_newton"] += state.n_iter
         return state, K
 
-    def _check_fit_inputs(self, X: Any, pairs: Any, rng: Any, f_init: Any):
+    def _check_fit_inputs(self, X: Any, pairs: Any, rng: Any, f_init: Any, ties: Any = None):
         X = check_finite_2d(X, "X")
         n = X.shape[0]
         pairs = as_pairs(pairs, n)
+        ties = as_ties(ties, n)
+        if ties.shape[0] and self.likelihood != "probit":
+            raise ConfigError(
+                f"likelihood {self.likelihood!r} has no tie outcome: fit it without ties (ties = 'drop'), "
+                "or use likelihood = 'probit', whose ordinal tie band models them."
+            )
         if f_init is not None:
             f_init = check_finite_1d(f_init, "f_init", n)
         if rng is not None and not isinstance(rng, np.random.Generator):
             raise ConfigError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}.")
-        return X, pairs, f_init
+        return X, pairs, ties, f_init
 
-    def _optimiser_start(self, d: int):
+    def _optimiser_start(self, d: int, banded: bool = False):
         """A copy of the current kernel (the previous fit's for the same input dimension ``d``, else the
         constructor's), the start ``x0`` of the optimiser's vector, its bounds (P, 2), and whether this
-        is a refit."""
+        is a refit. ``banded``: append ``log delta`` when it is fitted."""
         refit = self.kernel_ is not None and self._Z is not None and self._Z.shape[1] == d
         if refit:
             assert self.kernel_ is not None
             kernel, noise0 = self.kernel_, self.noise_  # current hyperparameters
+            band0 = self.tie_band_ if self.tie_band_ is not None else self.tie_band
         else:
             kernel = self.kernel if self.kernel is not None else kernel_from_spec("se", d)
-            noise0 = self.noise
+            noise0, band0 = self.noise, self.tie_band
         kernel = kernel.clone_with_theta(kernel.theta)
         x0 = kernel.theta
         bounds = np.asarray(kernel.bounds, dtype=float).reshape(-1, 2)
         if self.fit_noise:
             lo, hi = np.log(self.noise_bounds)
             x0 = np.append(x0, np.clip(np.log(noise0), lo, hi))
+            bounds = np.vstack([bounds, [lo, hi]])
+        if banded and self.fit_tie_band:
+            lo, hi = np.log(self.tie_band_bounds)
+            x0 = np.append(x0, np.clip(np.log(band0), lo, hi))
             bounds = np.vstack([bounds, [lo, hi]])
         return kernel, x0, bounds, refit
 
@@ -328,7 +401,8 @@ class GPPreference:
         return laplace_predictive(state, kappa, K_test, full_cov)
 
     def prob_prefer(self, Xa: Any, Xb: Any, chunk: int = 512) -> np.ndarray:
-        """``p(Xa[i] > Xb[i] | D)`` (q,) from the joint predictive of each pair (Eq. 3.6)."""
+        """``p(Xa[i] > Xb[i] | D)`` (q,) from the joint predictive of each pair (Eq. 3.6): with a tie band the
+        probability of a strict "first" answer (``p(first) + p(second) + p(equal) = 1``)."""
         state, kernel, Z = self._fitted()
         Za, Zb = self._transform(Xa, "Xa"), self._transform(Xb, "Xb")
         if Za.shape[0] != Zb.shape[0]:
@@ -343,22 +417,27 @@ class GPPreference:
             if state.n_pairs:
                 Va, Vb = state.project(ka), state.project(kb)
                 var_diff = var_diff - np.sum((Va - Vb) ** 2, axis=0)
-            out[sl] = predictive_preference(mu_a - mu_b, var_diff, self.noise_)
+            if state.likelihood.plain:
+                out[sl] = predictive_preference(mu_a - mu_b, var_diff, self.noise_)
+            else:
+                out[sl] = state.likelihood.predictive(mu_a - mu_b, var_diff, self.noise_)[:, 0]
         return out
 
     def log_evidence(self, theta: Any = None, eval_gradient: bool = False):
         """Laplace log evidence (Eq. 2.12c) of the training data at ``theta``.
 
-        ``theta`` = kernel theta (log space), plus ``log sigma_n`` as last entry if ``fit_noise``;
-        ``None`` means the fitted values. Returns ``log Z`` or ``(log Z, gradient)``.
-        The fitted model is not modified.
+        ``theta`` = kernel theta (log space), plus ``log sigma_n`` if ``fit_noise``, plus ``log delta`` last
+        if the fit had ties and ``fit_tie_band``; ``None`` means the fitted values. Returns ``log Z`` or
+        ``(log Z, gradient)``. The fitted model is not modified.
         """
         state, kernel, Z = self._fitted()
         if theta is None:
             theta = kernel.theta
             if self.fit_noise:
                 theta = np.append(theta, np.log(self.noise_))
-        logz, grad, _, _ = self._evidence(kernel, Z, self.pairs_, theta, state.f, eval_gradient)
+            if self.tie_band_ is not None and self.fit_tie_band:
+                theta = np.append(theta, np.log(self.tie_band_))
+        logz, grad, _, _ = self._evidence(kernel, Z, state.pairs, theta, state.f, eval_gradient, state.tie)
         return (logz, grad) if eval_gradient else logz
 
     # ---- serialisation -------------------------------------------------------------------
@@ -374,6 +453,10 @@ class GPPreference:
             "max_newton_iter": self.max_newton_iter,
             "jitter": self.jitter,
             "hyperprior": None if self.hyperprior is None else {k: list(v) for k, v in self.hyperprior.items()},
+            "likelihood": self.likelihood,
+            "tie_band": self.tie_band,
+            "fit_tie_band": self.fit_tie_band,
+            "tie_band_bounds": list(self.tie_band_bounds),
         }
 
     def to_dict(self) -> dict:
@@ -391,6 +474,8 @@ class GPPreference:
                 "noise": self.noise_,
                 "X": self.X_train_.tolist(),
                 "pairs": self.pairs_.tolist(),
+                "ties": [] if self.ties_ is None else self.ties_.tolist(),
+                "tie_band": self.tie_band_,
                 "a": self._state.a.tolist(),
                 "scaler": None if self._scaler is None else self._scaler.to_dict(),
                 "fit_info": self.fit_info_,
@@ -415,11 +500,17 @@ class GPPreference:
             max_newton_iter=p["max_newton_iter"],
             jitter=p["jitter"],
             hyperprior=p.get("hyperprior"),
+            likelihood=p.get("likelihood", "probit"),  # checkpoints written before these settings existed
+            tie_band=p.get("tie_band", 0.5),
+            fit_tie_band=p.get("fit_tie_band", False),
+            tie_band_bounds=tuple(p.get("tie_band_bounds", (1e-2, 1e1))),
         )
         fitted = d.get("fitted")
         if fitted:
             X = check_finite_2d(fitted["X"], "X")
             pairs = as_pairs(np.asarray(fitted["pairs"], dtype=np.int64).reshape(-1, 2), X.shape[0])
+            ties = as_ties(np.asarray(fitted.get("ties", []), dtype=np.int64).reshape(-1, 2), X.shape[0])
+            band = fitted.get("tie_band") if ties.shape[0] else None
             kernel = Kernel.from_dict(fitted["kernel"])
             scaler = None if fitted.get("scaler") is None else Standardizer.from_dict(fitted["scaler"])
             Z = scaler.transform(X) if scaler is not None else X
@@ -432,15 +523,18 @@ class GPPreference:
                 tol=model.newton_tol,
                 max_iter=model.max_newton_iter,
                 a_init=np.asarray(fitted["a"], dtype=float),
+                ties=ties,
+                likelihood=model._likelihood(None if band is None else float(band)),
             )
-            model.kernel_, model.noise_ = kernel, noise
-            model.X_train_, model.pairs_ = X, pairs
+            model.kernel_, model.noise_, model.tie_band_ = kernel, noise, None if band is None else float(band)
+            model.X_train_, model.pairs_, model.ties_ = X, pairs, ties
             model._scaler, model._Z, model._K, model._state = scaler, Z, K, state
             model.fit_info_ = dict(fitted.get("fit_info") or {})
         return model
 
 
-def _fit_summary(state: LaplaceState, x_best: np.ndarray, noise: float, info: dict) -> dict:
+def _fit_summary(state: LaplaceState, x_best: np.ndarray, noise: float, info: dict, band: float | None) -> dict:
+    band_info = {} if band is None else {"tie_band": float(band), "n_ties": state.n_ties}
     return {
         "log_evidence": float(state.log_evidence),
         "theta": [float(t) for t in x_best],
@@ -451,4 +545,5 @@ def _fit_summary(state: LaplaceState, x_best: np.ndarray, noise: float, info: di
         "n_starts": int(info["n_starts"]),
         "converged": bool(state.converged),
         "optimizer_message": str(info["optimizer_message"]),
+        **band_info,
     }

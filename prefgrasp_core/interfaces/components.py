@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any, TypeVar
 import numpy as np
 
 from ..errors import InvalidData, InvalidPreference
-from ..validation import as_matrix, as_pairs  # re-exported: one rule for items and pairs
+from ..validation import as_matrix, as_pairs, as_ties  # re-exported: one rule for items and pairs
 from .types import ANSWERS, Answer, GlobalContext, LocalContext, Query, Rollout
 
 if TYPE_CHECKING:
@@ -83,17 +83,44 @@ _Preference = TypeVar("_Preference", bound="PreferenceRewardModel")
 
 
 class PreferenceRewardModel(RewardModel):
-    """Learns a latent reward from pairwise preferences (thesis Eq. 2.7–2.12, 3.3–3.6)."""
+    """Learns a latent reward from pairwise preferences (thesis Eq. 2.7–2.12, 3.3–3.6).
+
+    "Equal" answers are data for a model whose :attr:`uses_ties` is true: :meth:`fit` passes them to
+    ``_fit_with_ties(X, pairs, ties, rng, optimize)`` and :meth:`information_gain` receives them. Other models
+    get none (``_fit(X, pairs, rng, optimize)``): ties are dropped.
+    """
+
+    @property
+    def uses_ties(self) -> bool:
+        """Whether "equal" answers are data for this model (default: no, they are dropped)."""
+        return False
 
     def fit(
-        self: _Preference, X: Any, pairs: Any, rng: np.random.Generator | None = None, optimize: bool = True
+        self: _Preference,
+        X: Any,
+        pairs: Any,
+        rng: np.random.Generator | None = None,
+        optimize: bool = True,
+        ties: Any = None,
     ) -> _Preference:
+        """Fit to preferences ``pairs`` (m, 2) ``[winner, loser]`` and, if :attr:`uses_ties`, ``ties`` (t, 2)."""
         X = as_matrix(X, "X", self.input_dim, min_rows=1)
-        self._fit(X, as_pairs(pairs, X.shape[0]), rng, optimize)
+        pairs = as_pairs(pairs, X.shape[0])
+        ties = as_ties(ties, X.shape[0])
+        if self.uses_ties:
+            self._fit_with_ties(X, pairs, ties, rng, optimize)
+        else:
+            self._fit(X, pairs, rng, optimize)
         return self
 
     @abstractmethod
     def _fit(self, X: np.ndarray, pairs: np.ndarray, rng: np.random.Generator | None, optimize: bool) -> None: ...
+
+    def _fit_with_ties(
+        self, X: np.ndarray, pairs: np.ndarray, ties: np.ndarray, rng: np.random.Generator | None, optimize: bool
+    ) -> None:
+        """Fit to preferences and ties (t, 2); a model whose :attr:`uses_ties` is true implements it."""
+        raise NotImplementedError(f"{type(self).__name__} says it uses ties but does not implement _fit_with_ties")
 
     @abstractmethod
     def prob_prefer(self, Xa: np.ndarray, Xb: np.ndarray) -> np.ndarray:
@@ -101,13 +128,19 @@ class PreferenceRewardModel(RewardModel):
 
     @abstractmethod
     def information_gain(
-        self, X: np.ndarray, pairs: np.ndarray, candidate: tuple[int, int], criterion: str | None = None
+        self,
+        X: np.ndarray,
+        pairs: np.ndarray,
+        candidate: tuple[int, int],
+        criterion: str | None = None,
+        ties: np.ndarray | None = None,
     ) -> float:
         """Expected information gain (nats) of asking ``candidate`` given data (X, pairs) (Eq. 3.7 or variant).
 
         ``criterion``: ``"laplace-kl"`` (Eq. 3.7: the expected KL between the Laplace posteriors after and before the
-        answer) or ``"bald"`` (the mutual information between the answer and the latent rewards, at most ln 2);
-        None: the model's configured one."""
+        answer) or ``"bald"`` (the mutual information between the answer and the latent rewards, at most ln 2, or
+        ln 3 when "equal" is a modelled answer); None: the model's configured one. ``ties``: the "equal" answers,
+        given to a model that :attr:`uses_ties`."""
 
     @property
     def fit_info(self) -> dict[str, Any]:

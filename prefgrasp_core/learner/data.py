@@ -33,7 +33,7 @@ class Item:
 @dataclass
 class PreferenceData:
     """Items in the order they were stored; ``pairs`` are [winner, loser] item indices, ``ties`` answered 'equal'
-    (recorded, left out of the model: the probit likelihood has no tie outcome)."""
+    (always recorded; data for the preference model when it models them, ``outcome_model.ties = "model"``)."""
 
     items: list[Item] = field(default_factory=list)
     pairs: list[tuple[int, int]] = field(default_factory=list)
@@ -48,6 +48,7 @@ class PreferenceData:
         return np.asarray(self.pairs, dtype=np.int64).reshape(-1, 2)
 
     def tie_array(self) -> np.ndarray:
+        """(t, 2) int64 item indices of the pairs answered 'equal'."""
         return np.asarray(self.ties, dtype=np.int64).reshape(-1, 2)
 
     def option_items(self, option: int) -> list[int]:

@@ -46,25 +46,39 @@ class RewardEstimation(ABC):
         X = self.data.item_matrix()[items]
         return self.preference_model.predict(X)[0]
 
+    @property
+    def models_ties(self) -> bool:
+        """Whether "equal" answers are data for the preference model (its ``uses_ties``; else they are dropped)."""
+        return self.preference_model.uses_ties
+
+    def _ties(self) -> dict[str, np.ndarray]:
+        """The ``ties=`` keyword for the preference model: the stored ties if it models them, else nothing."""
+        return {"ties": self.data.tie_array()} if self.models_ties else {}
+
     def information_gain(self, a: int, b: int, criterion: str | None = None) -> float:
         """Expected information gain (nats) of asking whether item a is better than item b (Eq. 3.7; ``criterion``:
         see :meth:`PreferenceRewardModel.information_gain`)."""
         return self.preference_model.information_gain(
-            self.data.item_matrix(), self.data.pair_array(), (a, b), criterion=criterion
+            self.data.item_matrix(), self.data.pair_array(), (a, b), criterion=criterion, **self._ties()
         )
 
     def refit_preferences(self, optimize: bool) -> None:
-        """Refit the preference model to all items and pairs (hyperparameters too if ``optimize``)."""
+        """Refit the preference model to all items, pairs and (if it models them) ties; hyperparameters too if
+        ``optimize``."""
         if not self.data.items:
             return
-        self.preference_model.fit(self.data.item_matrix(), self.data.pair_array(), rng=self.fit_rng, optimize=optimize)
+        self.preference_model.fit(
+            self.data.item_matrix(), self.data.pair_array(), rng=self.fit_rng, optimize=optimize, **self._ties()
+        )
 
     def update_models(self) -> dict[str, Any]:
         """Refit every reward model with its hyperparameters; returns the ``model_update`` event's payload."""
         self.refit_preferences(optimize=True)
         self._refit_others()
+        ties = {"ties": len(self.data.ties)} if self.data.ties else {}  # no key when there are none
         return {
             "pairs": len(self.data.pairs),
+            **ties,
             "items": len(self.data.items),
             "fit": plain_info(self.preference_model.fit_info),
         }

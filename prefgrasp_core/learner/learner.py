@@ -300,6 +300,8 @@ class HierarchicalLearner:
         self.answered[phase] += 1
         if answer == "equal":
             self.data.ties.append((new, partner))
+            if self.estimation.models_ties:  # outcome_model.ties = "model": an "equal" is data
+                self.estimation.refit_preferences(optimize=False)
             return
         self.data.pairs.append((new, partner) if answer == "first" else (partner, new))
         self.estimation.refit_preferences(optimize=False)

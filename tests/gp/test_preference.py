@@ -41,6 +41,9 @@ def _gp(**settings) -> GPPreference:
         n_restarts=config.n_restarts,
         standardize_x=True,
         hyperprior=None,
+        likelihood=config.likelihood,
+        tie_band=config.tie_band,
+        fit_tie_band=config.fit_tie_band,
     )
     return GPPreference(**{**base, **settings})
 
@@ -465,7 +468,8 @@ def test_subset_levels_are_nested_and_shrink():
     assert sizes[0] == pairs.shape[0] and sizes[-1] <= 2 * hyperopt._SUBSET_PAIRS
     assert all(b <= max(a // 4 + 1, hyperopt._SUBSET_PAIRS) and b < a for a, b in zip(sizes, sizes[1:]))
     global_rows = {tuple(r) for r in pairs.tolist()}
-    for level_pairs, points in levels[1:]:
+    for level_pairs, points, tie in levels[1:]:
+        assert tie is None  # no ties given
         assert np.all(np.diff(points) > 0)
         assert {tuple(r) for r in points[level_pairs].tolist()} <= global_rows
     assert len(_subset_levels(pairs[: 2 * hyperopt._SUBSET_PAIRS], 900)) == 1
@@ -578,7 +582,19 @@ def test_settings_are_keyword_only_and_required():
         GPPreference(None, noise=1.0, fit_noise=False, n_restarts=0, standardize_x=True, hyperprior=None)
     with pytest.raises(TypeError):
         GPPreference(kernel=None)  # the outcome-model config passes noise, fit_noise, n_restarts, ...
-    model = GPPreference(kernel=None, noise=0.5, fit_noise=False, n_restarts=0, standardize_x=False, hyperprior=None)
+    with pytest.raises(TypeError):  # the likelihood settings too
+        GPPreference(kernel=None, noise=0.5, fit_noise=False, n_restarts=0, standardize_x=False, hyperprior=None)
+    model = GPPreference(
+        kernel=None,
+        noise=0.5,
+        fit_noise=False,
+        n_restarts=0,
+        standardize_x=False,
+        hyperprior=None,
+        likelihood="probit",
+        tie_band=0.5,
+        fit_tie_band=False,
+    )
     assert (model.noise, model.n_restarts, model.standardize_x) == (0.5, 0, False)
 
 
