@@ -1,11 +1,12 @@
-"""Screenshot of the web oracle for the README (``docs/webui.png``).
+"""Screenshot of the web oracle for the README (``docs/webui.png``; with ``--k 3`` a best-of-3 question,
+``docs/webui_best_of_3.png``).
 
 A short ball-throwing run with ``oracle = {type = "web"}`` is answered by a scripted person through the HTTP API
 (the throw that lands closer for less energy wins); after ``--at`` questions the page is opened in headless Chromium
 and photographed once both animations have ended. Needs Debian's ``chromium`` and ``chromium-driver`` and
 ``pip install selenium``; nothing is downloaded.
 
-    python examples/webui_screenshot.py [--out docs/webui.png] [--at 30]
+    python examples/webui_screenshot.py [--out docs/webui.png] [--at 30] [--k 3]
 """
 
 from __future__ import annotations
@@ -32,10 +33,10 @@ CONFIG = {
 }
 
 
-def prefer(question: dict) -> str:
-    """The scripted person: Eq. 4.5 without noise, read off the drawn frames."""
+def prefer(question: dict):
+    """The scripted person: Eq. 4.5 without noise, read off the drawn frames; the answer is the best side's role."""
     cost = [s["frames"]["distance"] + s["frames"]["speed"] ** 2 / 16 for s in question["sides"]]
-    return question["sides"][0 if cost[0] <= cost[1] else 1]["role"]
+    return question["sides"][min(range(len(cost)), key=cost.__getitem__)]["role"]
 
 
 def use_plugins_from_checkout() -> None:
@@ -53,9 +54,14 @@ def use_plugins_from_checkout() -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent / "docs" / "webui.png")
+    parser.add_argument("--out", type=Path, default=None, help="default: docs/webui.png, or webui_best_of_K.png")
     parser.add_argument("--at", type=int, default=30, help="photograph question number AT")
+    parser.add_argument("--k", type=int, default=2, help="rollouts per question (k > 2: best-of-k questions)")
     args = parser.parse_args()
+    docs = Path(__file__).resolve().parent.parent / "docs"
+    if args.out is None:
+        args.out = docs / ("webui.png" if args.k == 2 else f"webui_best_of_{args.k}.png")
+    config = dict(CONFIG, query={"type": "best-of-k", "k": args.k}) if args.k != 2 else CONFIG
 
     from prefgrasp_core.experiment import run_experiment
     from prefgrasp_webui.browser import chromium_driver
@@ -68,7 +74,7 @@ def main() -> None:
 
         def run():
             try:
-                run_experiment(CONFIG, out=run_dir, progress=False)
+                run_experiment(config, out=run_dir, progress=False)
             except BaseException as exc:  # reported below
                 errors.append(exc)
 

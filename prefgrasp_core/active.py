@@ -45,7 +45,7 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg
-from scipy.special import log_ndtr
+from scipy.special import log_ndtr, ndtr
 
 from prefgrasp_core.errors import ConfigError, InvalidData, InvalidPreference
 from prefgrasp_core.gp.laplace import laplace_add_pairs, laplace_posterior, laplace_predictive
@@ -58,6 +58,7 @@ __all__ = [
     "expected_information_gain",
     "laplace_kl",
     "bald_information_gain",
+    "expected_utility_of_best",
     "ask",
 ]
 
@@ -222,14 +223,7 @@ def bald_information_gain(mean2: Any, cov2: Any, noise: float) -> float:
     exp(-mu^2 / (2 (v + C^2)))`` (Houlsby's bits formula with ``C = sqrt(pi ln 2 / 2) sqrt(2)
     sigma_n`` for our likelihood scale, times ln 2 for nats). Clipped to ``[0, ln 2]``.
     """
-    mean2 = np.asarray(mean2, dtype=float).ravel()
-    cov2 = np.asarray(cov2, dtype=float)
-    if mean2.shape != (2,) or cov2.shape != (2, 2):
-        raise InvalidData(
-            f"bald_information_gain needs mean (2,) and covariance (2, 2), got {mean2.shape} and {cov2.shape}."
-        )
-    if not (np.all(np.isfinite(mean2)) and np.all(np.isfinite(cov2))):
-        raise InvalidData("bald_information_gain got NaN/inf in the predictive mean or covariance.")
+    mean2, cov2 = _pair_predictive(mean2, cov2, "bald_information_gain")
     noise = float(noise)
     if not (np.isfinite(noise) and noise > 0.0):
         raise ConfigError(f"noise must be finite and positive, got {noise}.")
@@ -242,6 +236,34 @@ def bald_information_gain(mean2: Any, cov2: Any, noise: float) -> float:
     c2 = 0.5 * math.pi * _LN2 * s2
     expected_entropy = _LN2 * math.sqrt(c2 / (v + c2)) * math.exp(-mu * mu / (2.0 * (v + c2)))
     return float(min(max(entropy - expected_entropy, 0.0), _LN2))
+
+
+def _pair_predictive(mean2: Any, cov2: Any, name: str) -> tuple[np.ndarray, np.ndarray]:
+    mean2 = np.asarray(mean2, dtype=float).ravel()
+    cov2 = np.asarray(cov2, dtype=float)
+    if mean2.shape != (2,) or cov2.shape != (2, 2):
+        raise InvalidData(f"{name} needs mean (2,) and covariance (2, 2), got {mean2.shape} and {cov2.shape}.")
+    if not (np.all(np.isfinite(mean2)) and np.all(np.isfinite(cov2))):
+        raise InvalidData(f"{name} got NaN/inf in the predictive mean or covariance.")
+    return mean2, cov2
+
+
+def expected_utility_of_best(mean2: Any, cov2: Any) -> float:
+    r"""EUBO of the pair (a, b): ``E[max(f_a, f_b)]`` under the joint predictive ``mean2`` (2,), ``cov2`` (2, 2).
+
+    Lin et al. (2022), "Preference exploration for efficient Bayesian optimisation with multiple outcomes", with the
+    noiseless maximum. With ``Delta = f_a - f_b ~ N(mu, v)``,
+    ``E max(f_a, f_b) = mu_b + E[max(Delta, 0)] = mu_b + mu Phi(mu / sqrt v) + sqrt(v) phi(mu / sqrt v)``;
+    ``max(mu_a, mu_b)`` when v = 0. Large for a pair that is good (high mean) or whose order is uncertain.
+    """
+    mean2, cov2 = _pair_predictive(mean2, cov2, "expected_utility_of_best")
+    mu = float(mean2[0] - mean2[1])
+    v = max(float(cov2[0, 0] + cov2[1, 1] - 2.0 * cov2[0, 1]), 0.0)
+    if v <= 1e-300:
+        return float(max(mean2[0], mean2[1]))
+    s = math.sqrt(v)
+    z = mu / s
+    return float(mean2[1] + mu * float(ndtr(z)) + s * math.exp(-0.5 * z * z) / math.sqrt(2.0 * math.pi))
 
 
 def ask(info: InfoGain, threshold: float) -> bool:

@@ -90,6 +90,24 @@ def prefgrasp_register_query_schemes(register):
         config=f"{C}.queries:MostInformativeConfig",
         summary="compare with the stored outcome of largest expected information gain",
     )
+    register(
+        "bald-pair",
+        f"{C}.queries:BaldPairScheme",
+        config=f"{C}.queries:PairSearchConfig",
+        summary="ask about the pair of recent outcomes of largest mutual information (BALD)",
+    )
+    register(
+        "eubo-pair",
+        f"{C}.queries:EuboPairScheme",
+        config=f"{C}.queries:PairSearchConfig",
+        summary="ask about the pair of recent outcomes of largest expected utility of the better one (EUBO)",
+    )
+    register(
+        "best-of-k",
+        f"{C}.queries:BestOfKScheme",
+        config=f"{C}.queries:BestOfKConfig",
+        summary="show the newest and k - 1 informative stored outcomes; the person picks the best",
+    )
 
 
 @hookimpl

@@ -28,7 +28,7 @@ def test_passing_component(prefgrasp_use_registry, capsys):
     assert main(["check", "query_schemes:best"]) == 0
     out = capsys.readouterr().out
     assert "query_schemes:best" in out and "passed   test_partner_is_a_candidate" in out
-    assert "3 passed" in out
+    assert "4 passed" in out
 
 
 def test_failing_component_prints_the_failure_and_exits_non_zero(prefgrasp_use_registry, capsys):
@@ -37,7 +37,7 @@ def test_failing_component_prints_the_failure_and_exits_non_zero(prefgrasp_use_r
     out = capsys.readouterr().out
     assert "failed   test_partner_is_a_candidate" in out and "passed   test_no_candidates" in out
     assert "assert p in (0, 1, 2, 3, 4)" in out  # the failing line of the check
-    assert "1 passed, 2 failed" in out
+    assert "1 passed, 3 failed" in out  # the question check fails with the partner
 
 
 def test_unknown_name_lists_installed_components(prefgrasp_use_registry, capsys):

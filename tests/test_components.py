@@ -5,7 +5,14 @@ import pytest
 
 from prefgrasp_core.components.lower import CREPSConfig, CREPSPolicy
 from prefgrasp_core.components.oracles import SyntheticOracle, SyntheticOracleConfig
-from prefgrasp_core.components.queries import BestScheme, ConsecutiveScheme, MostInformativeScheme
+from prefgrasp_core.components.queries import (
+    BaldPairScheme,
+    BestOfKScheme,
+    BestScheme,
+    ConsecutiveScheme,
+    EuboPairScheme,
+    MostInformativeScheme,
+)
 from prefgrasp_core.components.reward_models import (
     GPPreferenceConfig,
     GPPreferenceModel,
@@ -55,7 +62,10 @@ class TestGPUCB(UpperPolicyChecks):
         return GPUCB(GPUCBConfig(samples=3))
 
 
-@pytest.mark.parametrize("scheme", [ConsecutiveScheme, BestScheme, MostInformativeScheme])
+@pytest.mark.parametrize(
+    "scheme",
+    [ConsecutiveScheme, BestScheme, MostInformativeScheme, BaldPairScheme, EuboPairScheme, BestOfKScheme],
+)
 def test_query_schemes_conform(scheme):
     class T(QuerySchemeChecks):
         def make_scheme(self):
@@ -65,6 +75,7 @@ def test_query_schemes_conform(scheme):
     t.test_partner_is_a_candidate()
     t.test_partner_is_one_of_fewer_candidates()
     t.test_no_candidates()
+    t.test_question_is_k_distinct_items()
 
 
 def test_scheme_choices():

@@ -5,6 +5,9 @@ u > v iff R(u) + eps_u > R(v) + eps_v, eps ~ N(0, noise^2). The noise of query `
 answers came before: a resumed run that takes earlier answers from its event log asks the same later questions and
 gets the same answers as an uninterrupted run. A synthetic oracle never answers "equal" or "skip" (ties of the noisy
 utilities have probability zero).
+
+A best-of-k question (k > 2 items) is answered with the index of the largest noisy utility R(item_i) + eps_i, one
+draw per item from the same per-query stream (for k = 2 the two draws of a pairwise question).
 """
 
 from __future__ import annotations
@@ -30,12 +33,16 @@ class SyntheticOracle(PreferenceOracle):
         self.config = config or SyntheticOracleConfig()
         self.seed = int(seed)
 
-    def noise_for(self, query_id: int) -> np.ndarray:
+    def noise_for(self, query_id: int, k: int = 2) -> np.ndarray:
+        """The noise (k,) of question ``query_id``, one draw per item."""
         rng = np.random.default_rng(np.random.SeedSequence([self.seed, int(query_id)]))
-        return self.config.noise * rng.standard_normal(2)
+        return self.config.noise * rng.standard_normal(k)
 
     def _ask(self, query: Query):
-        eps = self.noise_for(query.id)
-        r1 = self.task.true_reward(query.first) + eps[0]
-        r2 = self.task.true_reward(query.second) + eps[1]
-        return "first" if r1 > r2 else "second"
+        eps = self.noise_for(query.id, query.k)
+        if query.k == 2:
+            r1 = self.task.true_reward(query.first) + eps[0]
+            r2 = self.task.true_reward(query.second) + eps[1]
+            return "first" if r1 > r2 else "second"
+        noisy = [self.task.true_reward(item) + eps[i] for i, item in enumerate(query.items)]
+        return int(np.argmax(noisy))

@@ -118,17 +118,25 @@ class GPPreferenceModel(PreferenceRewardModel):
     def prob_prefer(self, Xa, Xb) -> np.ndarray:
         return self.model.prob_prefer(np.asarray(Xa, float), np.asarray(Xb, float))
 
+    def predict_joint(self, X) -> tuple[np.ndarray, np.ndarray]:
+        """Joint Laplace predictive (Eq. 3.4, 3.5 with the full covariance) at rows of X (q, d); the GP prior
+        (zero mean, K + jitter) before the first fit."""
+        X = np.asarray(X, dtype=float)
+        if self.n_train == 0:
+            return np.zeros(X.shape[0]), self._gram(X)
+        return self.model.predict(X, full_cov=True)
+
+    @property
+    def answer_noise(self) -> float:
+        return float(self.model.noise_)
+
     def information_gain(self, X, pairs, candidate, criterion=None) -> float:
         """Expected information gain (nats) of ``candidate`` with hyperparameters fixed (Eq. 3.7, or BALD)."""
         X = np.asarray(X, dtype=float)
         pairs = as_pairs(pairs, X.shape[0])
         if (criterion or self.config.criterion) == "bald":
             a, b = candidate
-            Z = X[[a, b]]
-            if self.n_train == 0:
-                mean, cov = np.zeros(2), self._gram(Z)
-            else:
-                mean, cov = self.model.predict(Z, full_cov=True)
+            mean, cov = self.predict_joint(X[[a, b]])
             return float(bald_information_gain(mean, cov, self.model.noise_))
         cached = self._before
         if cached is not None and np.array_equal(cached[0], X) and np.array_equal(cached[1], pairs):

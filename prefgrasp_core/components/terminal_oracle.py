@@ -4,7 +4,9 @@ The question is printed as text, the two rollouts side by side (option, context,
 answers it: ``1`` (or ←) the left rollout — ``Query.first`` — is better, ``2`` (or →) the right one — ``Query.second``
 — is better, ``e`` equal, ``s`` skip, ``r`` prints the question again. While a question is open the terminal is in
 cbreak mode: keys arrive without Enter and are not echoed, and keys typed before the question was shown are discarded
-(they cannot be an answer to it). Ctrl-C stops the run; ``prefgrasp resume RUN_DIR`` asks the unanswered question
+(they cannot be an answer to it). A best-of-k question (k > 2 rollouts, ``Query.items``) shows the k rollouts as
+columns and is answered with ``1`` .. ``k`` (that rollout is the best), ``e`` (all equally good) or ``s``. Ctrl-C
+stops the run; ``prefgrasp resume RUN_DIR`` asks the unanswered question
 again.
 
 The oracle never guesses: when stdin is not an interactive terminal (a pipe, a batch job, CI) it raises
@@ -19,7 +21,7 @@ import os
 import sys
 from collections.abc import Callable
 from contextlib import contextmanager
-from typing import TextIO
+from typing import Any, TextIO
 
 import numpy as np
 from pydantic import Field
@@ -28,13 +30,30 @@ from ..config import StrictModel
 from ..errors import PrefGraspError
 from ..interfaces import PreferenceOracle, Query, Rollout
 
-__all__ = ["TerminalOracleConfig", "TerminalOracle", "KEYS", "format_question", "split_keys"]
+__all__ = ["TerminalOracleConfig", "TerminalOracle", "KEYS", "keys_for", "format_question", "split_keys"]
 
-#: key -> answer; "r" (show again) is handled by the oracle itself.
+#: key -> answer of a pairwise question; "r" (show again) is handled by the oracle itself.
 KEYS = {"1": "first", "2": "second", "e": "equal", "s": "skip"}
 _ARROWS = {"\x1b[D": "1", "\x1bOD": "1", "\x1b[C": "2", "\x1bOC": "2"}
 _END_OF_INPUT = {"", "\x04"}  # EOF, Ctrl-D (cbreak mode delivers it as a character)
 _PROMPT = "Which is better?  1/← = left   2/→ = right   e = equal   s = skip   r = show again"
+MAX_K = 9  # one key per rollout
+
+
+def keys_for(k: int) -> dict[str, Any]:
+    """key -> answer for a question of ``k`` rollouts: :data:`KEYS` for k = 2, else ``"1"`` .. ``"k"`` -> the index
+    0 .. k-1 of the best rollout, ``e`` equal, ``s`` skip."""
+    if k == 2:
+        return dict(KEYS)
+    if not 2 < k <= MAX_K:
+        raise PrefGraspError(f"the terminal oracle shows 2 .. {MAX_K} rollouts per question, got {k}")
+    return {**{str(i + 1): i for i in range(k)}, "e": "equal", "s": "skip"}
+
+
+def _prompt(k: int) -> str:
+    if k == 2:
+        return _PROMPT
+    return f"Which is best?  1 … {k} = that rollout   e = all equally good   s = skip   r = show again"
 
 
 class TerminalOracleConfig(StrictModel):
@@ -51,35 +70,35 @@ def _vector(v: np.ndarray, precision: int) -> str:
 
 
 def format_question(query: Query, task, precision: int = 3, width: int = 26) -> str:
-    """The question as a text table: one row per property, the left (first) and right (second) rollout as columns."""
+    """The question as a text table: one row per property, one column per rollout of ``query.items`` (for a pairwise
+    question the left (first) and right (second) rollout)."""
     names = tuple(getattr(task, "option_names", ()) or ())
     outcome_names = tuple(getattr(task, "outcome_names", ()) or ())
+    items = query.items
 
     def option(r: Rollout) -> str:
         return f"{names[r.option]} ({r.option})" if r.option < len(names) else str(r.option)
 
+    heads = ("[1] LEFT", "[2] RIGHT") if query.k == 2 else tuple(f"[{i + 1}]" for i in range(query.k))
     rows = [
-        ("", "[1] LEFT", "[2] RIGHT"),
-        ("rollout", str(query.first.index), str(query.second.index)),
-        ("option", option(query.first), option(query.second)),
-        ("context", query.first.context.key, query.second.context.key),
+        ("", *heads),
+        ("rollout", *(str(r.index) for r in items)),
+        ("option", *(option(r) for r in items)),
+        ("context", *(r.context.key for r in items)),
     ]
-    if any(not np.array_equal(r.local.s, r.context.features) for r in (query.first, query.second)):
-        rows.append(
-            ("local context", _vector(query.first.local.s, precision), _vector(query.second.local.s, precision))
-        )
-    for j in range(max(query.first.outcome.size, query.second.outcome.size)):
+    if any(not np.array_equal(r.local.s, r.context.features) for r in items):
+        rows.append(("local context", *(_vector(r.local.s, precision) for r in items)))
+    for j in range(max(r.outcome.size for r in items)):
         label = outcome_names[j] if j < len(outcome_names) else f"outcome[{j}]"
-        rows.append(
-            (label, _fmt(float(query.first.outcome[j]), precision), _fmt(float(query.second.outcome[j]), precision))
-        )
+        rows.append((label, *(_fmt(float(r.outcome[j]), precision) if j < r.outcome.size else "" for r in items)))
     label_w = max(len(r[0]) for r in rows) + 2
     col_w = max(width, max(len(c) for r in rows for c in r[1:]) + 2)
-    rule = "─" * (label_w + 2 * col_w)
+    rule = "─" * (label_w + query.k * col_w)
     title = f"Question {query.id}"
     if query.info_gain is not None:
         title += f"  (expected information gain {query.info_gain:.3g} nats)"
-    lines = [rule, title] + [r[0].ljust(label_w) + r[1].ljust(col_w) + r[2] for r in rows] + [rule, _PROMPT]
+    body = [r[0].ljust(label_w) + "".join(c.ljust(col_w) for c in r[1:-1]) + r[-1] for r in rows]
+    lines = [rule, title] + body + [rule, _prompt(query.k)]
     return "\n".join(lines) + "\n"
 
 
@@ -141,6 +160,7 @@ class TerminalOracle(PreferenceOracle):
             return self._dialogue(query)
 
     def _dialogue(self, query: Query):
+        keys = keys_for(query.k)
         self._pending.clear()
         # the leading newline keeps the question off the line of a progress bar
         bell = "\a" if self.config.bell else ""
@@ -152,14 +172,15 @@ class TerminalOracle(PreferenceOracle):
                     f"the terminal closed while question {query.id} was open; it is logged without an answer and "
                     "`prefgrasp resume RUN_DIR` asks it again"
                 )
-            if key in KEYS:
+            if key in keys:
                 self._pending.clear()  # keys typed after the answer belong to no question yet
-                self._write(f"→ {KEYS[key]}\n")
-                return KEYS[key]
+                answer = keys[key]
+                self._write(f"→ {answer if isinstance(answer, str) else f'{answer + 1} is best'}\n")
+                return answer
             if key == "r":
                 self._write(format_question(query, self.task, self.config.precision))
             elif key.strip():
-                self._write(f"unknown key {key!r}. {_PROMPT}\n")
+                self._write(f"unknown key {key!r}. {_prompt(query.k)}\n")
 
     def _next_key(self) -> str:
         if not self._pending:

@@ -16,7 +16,18 @@ from .components import (
 )
 from .executor import Executor
 from .task import Simulator, Task, Trajectory
-from .types import ANSWERS, Answer, EvaluationResult, GlobalContext, LocalContext, Query, Rollout, finite_vector
+from .types import (
+    ANSWERS,
+    Answer,
+    EvaluationResult,
+    GlobalContext,
+    LocalContext,
+    Query,
+    Rollout,
+    checked_answer,
+    finite_vector,
+    winner_index,
+)
 
 __all__ = [
     "ANSWERS",
@@ -42,5 +53,7 @@ __all__ = [
     "UpperPolicy",
     "as_matrix",
     "as_pairs",
+    "checked_answer",
     "finite_vector",
+    "winner_index",
 ]

@@ -12,9 +12,9 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
-from ..errors import InvalidData, InvalidPreference
+from ..errors import ConfigError, InvalidData
 from ..validation import as_matrix, as_pairs  # re-exported: one rule for items and pairs
-from .types import ANSWERS, Answer, GlobalContext, LocalContext, Query, Rollout
+from .types import Answer, GlobalContext, LocalContext, Query, Rollout, checked_answer
 
 if TYPE_CHECKING:
     from .task import Task
@@ -108,6 +108,21 @@ class PreferenceRewardModel(RewardModel):
         ``criterion``: ``"laplace-kl"`` (Eq. 3.7: the expected KL between the Laplace posteriors after and before the
         answer) or ``"bald"`` (the mutual information between the answer and the latent rewards, at most ln 2);
         None: the model's configured one."""
+
+    def predict_joint(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Joint predictive of the latent rewards at rows of X (q, d): mean (q,) and covariance (q, q).
+
+        Optional: the query schemes that score pairs of stored items (``bald-pair``, ``eubo-pair``) need it; the
+        default refuses with :class:`~prefgrasp_core.errors.ConfigError`."""
+        raise ConfigError(
+            f"reward model {type(self).__name__} gives no joint predictive (predict_joint); choose a query scheme "
+            "that does not need one, e.g. most-informative"
+        )
+
+    @property
+    def answer_noise(self) -> float | None:
+        """sigma_n of the answer likelihood (Eq. 2.7), or None if the model has none (default)."""
+        return None
 
     @property
     def fit_info(self) -> dict[str, Any]:
@@ -226,10 +241,11 @@ class PreferenceOracle(ABC):
     durable_answers: bool = True
 
     def ask(self, query: Query) -> Answer:
-        answer = self._ask(query)
-        if answer not in ANSWERS:
-            raise InvalidPreference(f"oracle {type(self).__name__} answered {answer!r}; valid answers: {ANSWERS}")
-        return answer
+        """The answer to ``query``: for a pairwise question (``query.k == 2``) one of ``first``, ``second``,
+        ``equal``, ``skip``; for a best-of-k question (k > 2) the index 0 .. k-1 of the best of ``query.items``,
+        ``equal`` or ``skip`` (:func:`~prefgrasp_core.interfaces.checked_answer`; anything else is
+        :class:`~prefgrasp_core.errors.InvalidPreference`)."""
+        return checked_answer(self._ask(query), query.k, f"oracle {type(self).__name__}")
 
     @abstractmethod
     def _ask(self, query: Query) -> Answer: ...
@@ -246,11 +262,17 @@ class QueryView:
     ``item_options`` (n,): the option of every stored item (item i is ``item_options[i]``'s rollout).
     ``outcome_reward(items)``: predicted mean reward (len(items),) of the given item indices.
     ``information_gain(a, b)``: expected information gain (nats) of asking whether item a is better than item b.
+    ``predictive(items)``: the preference model's joint predictive of the items' latent rewards, mean (q,) and
+    covariance (q, q) (None where the learner's model gives none).
+    ``answer_noise``: sigma_n of the answer likelihood p(a > b | f) = Phi((f_a - f_b) / (sqrt(2) sigma_n))
+    (Eq. 2.7; None where the model has none).
     """
 
     item_options: tuple[int, ...]
     outcome_reward: Callable[[Sequence[int]], np.ndarray]
     information_gain: Callable[[int, int], float]
+    predictive: Callable[[Sequence[int]], tuple[np.ndarray, np.ndarray]] | None = None
+    answer_noise: float | None = None
 
     @property
     def n_items(self) -> int:
@@ -258,7 +280,11 @@ class QueryView:
 
 
 class QueryScheme(ABC):
-    """Chooses the stored rollout that the newest rollout is compared with (thesis: the previous one)."""
+    """Chooses what the person is asked about the newest rollout (thesis: compare it with the previous one).
+
+    A scheme implements :meth:`partner` (the stored item the newest one is compared with); a scheme that asks about
+    other items, or about more than two, also overrides :meth:`question`, which the learner calls.
+    """
 
     @abstractmethod
     def partner(self, new: int, candidates: Sequence[int], view: QueryView, rng: np.random.Generator) -> int | None:
@@ -267,3 +293,15 @@ class QueryScheme(ABC):
         ``view`` (:class:`QueryView`) gives the stored items' options, their predicted rewards and the information
         gain of a comparison; ``rng`` is the learner's planning stream (draw from it only if the scheme is random).
         """
+
+    def question(
+        self, new: int, candidates: Sequence[int], view: QueryView, rng: np.random.Generator
+    ) -> tuple[int, ...] | None:
+        """The items to show, k >= 2 distinct indices among ``candidates`` and ``new``; None asks nothing.
+
+        k = 2 is a pairwise question (``items[0]`` is ``Query.first``); k > 2 asks which of the k is best. The gate
+        (Eq. 3.7) compares the information of the comparisons of ``items[0]`` with each other item with lambda.
+        Default: ``(new, partner(...))``.
+        """
+        p = self.partner(new, candidates, view, rng)
+        return None if p is None else (new, p)

@@ -6,12 +6,13 @@ Arrays are float64 numpy arrays; shapes are given per field. Everything here can
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 
-from ..errors import InvalidData
+from ..errors import InvalidData, InvalidPreference
 
 __all__ = [
     "GlobalContext",
@@ -20,13 +21,17 @@ __all__ = [
     "Query",
     "Answer",
     "ANSWERS",
+    "checked_answer",
+    "winner_index",
     "Phase",
     "EvaluationResult",
     "finite_vector",
 ]
 
-ANSWERS = ("first", "second", "equal", "skip")
-Answer = Literal["first", "second", "equal", "skip"]
+ANSWERS = ("first", "second", "equal", "skip")  # the answers to a pairwise question (k = 2)
+#: a pairwise question is answered with a word; a best-of-k question (k > 2) with the index (0 .. k-1) of the best
+#: item in ``Query.items``, or "equal" / "skip"
+Answer = Literal["first", "second", "equal", "skip"] | int
 Phase = Literal["init", "learn", "eval"]  # of a rollout: initial, learning, or evaluation
 
 
@@ -97,12 +102,73 @@ class Rollout:
 
 @dataclass(frozen=True)
 class Query:
-    """A preference question: is rollout ``first`` better than rollout ``second``?"""
+    """A preference question about k >= 2 rollouts ``items``: which is best?
+
+    ``first`` and ``second`` are ``items[0]`` and ``items[1]``; a pairwise question (k = 2, the thesis's) is "is
+    ``first`` better than ``second``?" and ``items`` may be left out. ``info_gain`` is the value the query gate
+    compared with its threshold (None when every question is asked).
+    """
 
     id: int
     first: Rollout
     second: Rollout
     info_gain: float | None = None
+    items: tuple[Rollout, ...] = ()
+
+    def __post_init__(self) -> None:
+        if not self.items:
+            object.__setattr__(self, "items", (self.first, self.second))
+            return
+        items = tuple(self.items)
+        if len(items) < 2:
+            raise InvalidPreference(f"query {self.id}: a question needs at least 2 items, got {len(items)}")
+        if items[0] is not self.first or items[1] is not self.second:
+            raise InvalidPreference(f"query {self.id}: items[0] and items[1] must be first and second")
+        object.__setattr__(self, "items", items)
+
+    @classmethod
+    def of(cls, id: int, items: Sequence[Rollout], info_gain: float | None = None) -> Query:
+        """The question about ``items`` (k >= 2 rollouts, shown in this order)."""
+        items = tuple(items)
+        if len(items) < 2:
+            raise InvalidPreference(f"query {id}: a question needs at least 2 items (k >= 2), got {len(items)}")
+        return cls(id=id, first=items[0], second=items[1], info_gain=info_gain, items=items)
+
+    @property
+    def k(self) -> int:
+        """The number of rollouts shown."""
+        return len(self.items)
+
+
+def checked_answer(answer: Any, k: int, source: str) -> Answer:
+    """``answer`` if it is a valid answer to a question of ``k`` items, else :class:`InvalidPreference`.
+
+    k = 2: one of :data:`ANSWERS`. k > 2: the index 0 .. k-1 of the best item (a numpy integer becomes an int),
+    ``"equal"`` (all equally good) or ``"skip"``; ``"first"`` / ``"second"`` are refused there, so that an oracle
+    that only knows pairwise questions cannot silently answer one of k > 2 items. ``source`` names who answered.
+    """
+    if k == 2:
+        if isinstance(answer, str) and answer in ANSWERS:
+            return answer  # type: ignore[return-value]  # narrowed by the membership test
+        raise InvalidPreference(f"{source} answered {answer!r}; valid answers to a pairwise question: {ANSWERS}")
+    if isinstance(answer, str) and answer in ("equal", "skip"):
+        return answer  # type: ignore[return-value]
+    if isinstance(answer, (int, np.integer)) and not isinstance(answer, (bool, np.bool_)) and 0 <= answer < k:
+        return int(answer)
+    raise InvalidPreference(
+        f"{source} answered {answer!r}; a question of {k} items is answered with the index of the best item "
+        f"(0 .. {k - 1}), 'equal' or 'skip'"
+    )
+
+
+def winner_index(answer: Answer) -> int | None:
+    """The index in ``Query.items`` of the item an answer prefers (``first`` = 0, ``second`` = 1), None for
+    ``equal`` and ``skip``."""
+    if answer == "first":
+        return 0
+    if answer == "second":
+        return 1
+    return answer if isinstance(answer, int) else None
 
 
 @dataclass(frozen=True)

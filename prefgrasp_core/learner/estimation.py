@@ -46,6 +46,11 @@ class RewardEstimation(ABC):
         X = self.data.item_matrix()[items]
         return self.preference_model.predict(X)[0]
 
+    def predictive(self, items: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+        """Joint predictive of stored items' latent rewards: mean (q,) and covariance (q, q) (see
+        :meth:`PreferenceRewardModel.predict_joint`)."""
+        return self.preference_model.predict_joint(self.data.item_matrix()[list(items)])
+
     def information_gain(self, a: int, b: int, criterion: str | None = None) -> float:
         """Expected information gain (nats) of asking whether item a is better than item b (Eq. 3.7; ``criterion``:
         see :meth:`PreferenceRewardModel.information_gain`)."""

@@ -24,10 +24,10 @@ import numpy as np
 from ..config import ExperimentConfig
 from ..errors import InvalidData, ModelFittingError
 from ..evaluation import Evaluator
-from ..interfaces import EvaluationResult, GlobalContext, LocalContext, Query, QueryView, Rollout
+from ..interfaces import EvaluationResult, GlobalContext, LocalContext, Query, QueryView, Rollout, winner_index
 from ..interfaces.types import Phase
 from ..runs.events import EventLog
-from ..runs.replay import logged_answer, logged_rollout
+from ..runs.replay import check_logged_query, logged_answer, logged_rollout
 from ..runs.serialize import plain_info
 from .data import Item, PreferenceData
 from .estimation import make_estimation
@@ -250,58 +250,94 @@ class HierarchicalLearner:
             item_options=tuple(it.option for it in self.data.items),
             outcome_reward=self.estimation.outcome_reward,
             information_gain=self.estimation.information_gain,
+            predictive=self.estimation.predictive,
+            answer_noise=self.estimation.preference_model.answer_noise,
         )
 
     def _maybe_query(self, new: int, rollout: Rollout) -> None:
         earlier = list(range(new))
-        partner = self.query_scheme.partner(new, earlier, self._query_view(), self.streams.plan) if earlier else None
-        if partner is None:
+        question = self.query_scheme.question(new, earlier, self._query_view(), self.streams.plan) if earlier else None
+        if question is None:
             return
+        items = self._checked_question(question, new)
         gain = None
         always = self.cfg.active.criterion == "always" or (
             rollout.phase == "init" and self.cfg.active.during_init == "always"
         )
         if not always:
-            gain = self._gate_information(new, partner)
+            gain = self._gate_information(items)
             if not gain > self.cfg.active.threshold:
-                self.log.append("no_query", item=new, partner=partner, info_gain=gain)
+                more: dict[str, Any] = {"items": list(items)} if len(items) > 2 else {}
+                self.log.append("no_query", item=items[0], partner=items[1], info_gain=gain, **more)
                 return
-        answer = self._ask(new, partner, gain, rollout)
-        self._record_answer(new, partner, answer, rollout.phase)
+        answer = self._ask(items, gain, rollout)
+        self._record_answer(items, answer, rollout.phase)
 
-    def _gate_information(self, new: int, partner: int) -> float:
+    def _checked_question(self, question, new: int) -> tuple[int, ...]:
+        """The scheme's items as ints: k >= 2 distinct stored items (indices 0 .. new)."""
+        try:
+            items = tuple(int(i) for i in question)
+        except (TypeError, ValueError) as exc:
+            raise InvalidData(f"query scheme {type(self.query_scheme).__name__} returned {question!r}") from exc
+        if len(items) < 2 or len(set(items)) != len(items) or not all(0 <= i <= new for i in items):
+            raise InvalidData(
+                f"query scheme {type(self.query_scheme).__name__} returned {question!r}: a question needs k >= 2 "
+                f"distinct stored items (indices 0 .. {new})"
+            )
+        return items
+
+    def _gate_information(self, items: tuple[int, ...]) -> float:
         """What the gate compares with lambda (Eq. 3.7), in the criterion's units: nats for ``laplace-kl`` and
-        ``bald``, bits for ``mutual-information`` (the BALD mutual information / ln 2, at most 1 per question)."""
+        ``bald``, bits for ``mutual-information`` (the BALD mutual information / ln 2, at most 1 per comparison).
+
+        A question of k > 2 items counts the comparisons of ``items[0]`` (the newest, for ``best-of-k``) with each
+        other item: the sum of their k - 1 pairwise values (at most k - 1 bits), so that lambda keeps its meaning of
+        information per comparison and a question asked to gain several comparisons is worth their sum."""
+        total = self._pair_information(items[0], items[1])
+        for other in items[2:]:
+            total += self._pair_information(items[0], other)
+        return total
+
+    def _pair_information(self, a: int, b: int) -> float:
         criterion = self.cfg.active.criterion
         if criterion == "mutual-information":
-            return self.estimation.information_gain(new, partner, criterion="bald") / math.log(2)
-        return self.estimation.information_gain(new, partner, criterion=criterion)
+            return self.estimation.information_gain(a, b, criterion="bald") / math.log(2)
+        return self.estimation.information_gain(a, b, criterion=criterion)
 
-    def _ask(self, new: int, partner: int, gain: float | None, rollout: Rollout) -> str:
-        """Ask the oracle (or take the logged answer) whether item ``new`` is better than ``partner``."""
+    def _ask(self, items: tuple[int, ...], gain: float | None, rollout: Rollout):
+        """Ask the oracle (or take the logged answer) which of ``items`` is best (k = 2: is ``items[0]`` better
+        than ``items[1]``?)."""
         qid = self.n_queries
-        first = self.rollouts[self.data.items[new].rollout]
-        second = self.rollouts[self.data.items[partner].rollout]
+        shown = [self.rollouts[self.data.items[i].rollout] for i in items]
         durable = getattr(self.oracle, "durable_answers", True)
-        self.log.append("query", query=qid, first=first.index, second=second.index, info_gain=gain, sync=durable)
+        more: dict[str, Any] = {"items": [r.index for r in shown]} if len(shown) > 2 else {}
+        event = self.log.append(
+            "query", query=qid, first=shown[0].index, second=shown[1].index, info_gain=gain, **more, sync=durable
+        )
+        check_logged_query(event, [r.index for r in shown])
         t0 = time.perf_counter()
-        answer = logged_answer(self.log, qid)
+        answer = logged_answer(self.log, qid, len(shown))
         if answer is None:
-            answer = self.oracle.ask(Query(id=qid, first=first, second=second, info_gain=gain))
+            answer = self.oracle.ask(Query.of(qid, shown, info_gain=gain))
         rollout.info["query_wait_s"] = time.perf_counter() - t0
         self.log.append("answer", query=qid, answer=answer, sync=durable)
         self.n_queries += 1
         return answer
 
-    def _record_answer(self, new: int, partner: int, answer: str, phase: str) -> None:
+    def _record_answer(self, items: tuple[int, ...], answer, phase: str) -> None:
+        """A best answer becomes the k - 1 pairs best > each other item; "equal" the k - 1 ties of ``items[0]``
+        with the others (recorded, not modelled); a skip nothing."""
         if answer == "skip":
             self.n_skipped += 1
             return
         self.answered[phase] += 1
         if answer == "equal":
-            self.data.ties.append((new, partner))
+            self.data.ties.extend((items[0], other) for other in items[1:])
             return
-        self.data.pairs.append((new, partner) if answer == "first" else (partner, new))
+        winner = winner_index(answer)
+        assert winner is not None  # the oracle's and the log's answers are checked for k
+        best = items[winner]
+        self.data.pairs.extend((best, other) for other in items if other != best)
         self.estimation.refit_preferences(optimize=False)
 
     # ----------------------------------------------------------------------------------------------- updates --

@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import RunDirectoryError
-from ..interfaces import Answer, GlobalContext, LocalContext, Rollout
+from ..errors import InvalidPreference, RunDirectoryError
+from ..interfaces import Answer, GlobalContext, LocalContext, Rollout, checked_answer
 from ..interfaces.types import Phase
 from .events import EventLog
 from .serialize import from_json_floats
 
-__all__ = ["logged_rollout", "logged_answer"]
+__all__ = ["logged_rollout", "logged_answer", "check_logged_query"]
 
 
 def logged_rollout(
@@ -47,7 +47,26 @@ def logged_rollout(
     )
 
 
-def logged_answer(log: EventLog, query: int) -> Answer | None:
-    """The logged answer to query ``query``, or None if it was not answered before."""
+def logged_answer(log: EventLog, query: int, k: int = 2) -> Answer | None:
+    """The logged answer to query ``query`` about ``k`` items, or None if it was not answered before.
+
+    An answer that is no valid answer to a question of ``k`` items (the run is resumed with another query scheme or
+    ``k``) raises :class:`~prefgrasp_core.errors.RunDirectoryError`."""
     ev = log.answers.get(query)
-    return None if ev is None else ev["answer"]
+    if ev is None:
+        return None
+    try:
+        return checked_answer(ev["answer"], k, f"query {query} in the event log")
+    except InvalidPreference as exc:
+        raise RunDirectoryError(f"{exc}; the run cannot be resumed with this config (query scheme changed?)") from exc
+
+
+def check_logged_query(event: dict, rollouts: list[int]) -> None:
+    """A ``query`` event (as logged, or as replayed from the log) must show the rollouts the run asks about now,
+    in the same order; else :class:`~prefgrasp_core.errors.RunDirectoryError`."""
+    logged = event.get("items") or [event.get("first"), event.get("second")]
+    if [int(i) for i in logged] != list(rollouts):
+        raise RunDirectoryError(
+            f"query {event.get('query')} in the event log shows rollouts {list(logged)} but the resumed run asks "
+            f"about {list(rollouts)}; the run cannot be resumed with this code, config or seed"
+        )

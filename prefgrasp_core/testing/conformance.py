@@ -278,10 +278,12 @@ class UpperPolicyChecks(ConformanceBase):
 
 
 class QuerySchemeChecks(ConformanceBase):
-    """Needs ``make_scheme()``; the partner must be one of the candidates (or None).
+    """Needs ``make_scheme()``; the partner must be one of the candidates (or None), a question k >= 2 distinct items
+    among the candidates and the new one (or None).
 
     ``make_view(n)`` gives the :class:`~prefgrasp_core.interfaces.QueryView` the scheme is called with: ``n`` items
-    alternating between options 0 and 1, predicted reward = the item's index, information gain = |a - b|.
+    alternating between options 0 and 1, predicted reward = the item's index, information gain = |a - b|, joint
+    predictive: mean = the items' indices, covariance = identity; answer noise 1.
     """
 
     def make_scheme(self):
@@ -295,6 +297,8 @@ class QuerySchemeChecks(ConformanceBase):
             item_options=tuple(i % 2 for i in range(n)),
             outcome_reward=lambda items: np.asarray(items, float),
             information_gain=lambda a, b: float(abs(a - b)),
+            predictive=lambda items: (np.asarray(items, float), np.eye(len(items))),
+            answer_noise=1.0,
         )
 
     def test_partner_is_a_candidate(self):
@@ -310,6 +314,12 @@ class QuerySchemeChecks(ConformanceBase):
 
     def test_no_candidates(self):
         assert self.make_scheme().partner(0, [], self.make_view(1), np.random.default_rng(0)) is None
+
+    def test_question_is_k_distinct_items(self):
+        scheme = self.make_scheme()
+        for candidates in ([0, 1, 2, 3, 4], [1, 3]):
+            q = scheme.question(5, candidates, self.make_view(6), np.random.default_rng(0))
+            assert q is None or (len(q) >= 2 and len(set(q)) == len(q) and set(q) <= {5, *candidates})
 
 
 class CandidateGeneratorChecks(ConformanceBase):

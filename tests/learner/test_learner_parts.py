@@ -7,7 +7,7 @@ from prefgrasp_core.config import parse_config, resolve_components
 from prefgrasp_core.errors import InvalidData
 from prefgrasp_core.interfaces import GlobalContext, QueryScheme, QueryView
 from prefgrasp_core.learner import DualEstimation, HierarchicalLearner, JointPreferenceEstimation
-from prefgrasp_core.runs.events import EventLog
+from prefgrasp_core.runs.events import EventLog, read_events
 from prefgrasp_core.testing import TaskChecks, isolated_registry, toy
 
 
@@ -96,3 +96,73 @@ def test_query_schemes_see_a_read_only_view(tmp_path, short):
 def test_unknown_options_are_refused(tmp_path, short):
     with pytest.raises(InvalidData, match="do not exist"):
         _learner(tmp_path, dict(short, options=[0, 2]))
+
+
+BEST_OF_3 = {"type": "best-of-k", "k": 3, "pool": 10}
+
+
+def test_a_best_of_3_answer_is_k_minus_1_pairs(tmp_path, short):
+    learner = _learner(tmp_path, dict(short, query=BEST_OF_3, rollouts=6))
+    learner.initialise()
+    for _ in range(6):
+        learner.step()
+    learner.log.close()
+    events = read_events(tmp_path / "events.jsonl")
+    item_of = {it.rollout: i for i, it in enumerate(learner.data.items)}
+    answers = {e["query"]: e["answer"] for e in events if e["type"] == "answer"}
+    expected, sizes = [], []
+    for e in (e for e in events if e["type"] == "query"):
+        shown = e.get("items", [e["first"], e["second"]])
+        assert shown[:2] == [e["first"], e["second"]]
+        sizes.append(len(shown))
+        items = [item_of[r] for r in shown]
+        answer = answers[e["query"]]
+        best = items[{"first": 0, "second": 1}.get(answer, answer)]
+        expected += [(best, other) for other in items if other != best]
+    assert sizes[0] == 2 and set(sizes[1:]) == {3}  # the second item has one stored item to be compared with
+    assert any(isinstance(a, int) and a == 2 for a in answers.values())  # the third rollout won at least once
+    assert learner.data.pairs == expected and len(expected) == 1 + 2 * (len(sizes) - 1)
+
+
+def test_the_gate_of_k_items_sums_the_comparisons_of_the_first(tmp_path, short):
+    learner = _learner(tmp_path, dict(short, active={"criterion": "laplace-kl", "threshold": 0.1}))
+    learner.estimation.information_gain = lambda a, b, criterion=None: 10.0 * a + b
+    assert learner._gate_information((5, 1)) == 51.0
+    assert learner._gate_information((5, 1, 4)) == 51.0 + 54.0
+    learner.cfg.active.criterion = "mutual-information"
+    assert learner._gate_information((5, 1, 4)) == pytest.approx((51.0 + 54.0) / np.log(2))
+
+
+@pytest.mark.parametrize("question", [(3,), (3, 3), (3, 7), (3, -1), "ab"])
+def test_a_scheme_asking_a_bad_question_is_refused(tmp_path, short, question):
+    learner = _learner(tmp_path, short)
+
+    class Bad(QueryScheme):
+        def partner(self, new, candidates, view, rng):
+            return None
+
+        def question(self, new, candidates, view, rng):
+            return question
+
+    learner.query_scheme = Bad()
+    with pytest.raises(InvalidData, match="returned"):
+        learner.initialise()
+
+
+def test_the_view_gives_the_joint_predictive(tmp_path, short):
+    learner = _learner(tmp_path, short)
+    seen = []
+
+    class Recording(QueryScheme):
+        def partner(self, new, candidates, view, rng):
+            seen.append((new, view))
+            return candidates[-1]
+
+    learner.query_scheme = Recording()
+    learner.initialise()
+    new, view = seen[-1]
+    mean, cov = view.predictive([0, 3, new])
+    m, v = learner.estimation.preference_model.predict(learner.data.item_matrix()[[0, 3, new]])
+    np.testing.assert_allclose(mean, m, rtol=1e-10)
+    np.testing.assert_allclose(np.diag(cov), v, rtol=1e-8)
+    assert cov.shape == (3, 3) and np.allclose(cov, cov.T) and view.answer_noise > 0

@@ -39,6 +39,49 @@ def test_seed_reproduces_and_resume_after_kill_matches(tmp_path, short, run, res
     assert json.loads((tmp_path / "again" / "summary.json").read_text()) == a
 
 
+@pytest.mark.parametrize(
+    "query",
+    [
+        {"type": "best-of-k", "k": 3, "pool": 10},
+        {"type": "bald-pair", "pool": 8},
+    ],
+)
+def test_a_run_with_new_questions_resumes_identically(tmp_path, short, run, resume, query):
+    cfg = dict(short, query=query, active={"criterion": "mutual-information", "threshold": 0.05})
+    full = tmp_path / "full"
+    run(cfg, full)
+    events = read_events(full / "events.jsonl")
+    if query["type"] == "best-of-k":
+        assert any(len(e.get("items", [])) == 3 for e in events if e["type"] == "query")
+        assert any(isinstance(e["answer"], int) for e in events if e["type"] == "answer")
+    killed = tmp_path / "killed"
+    _kill_mid_run(full, killed)
+    resume(killed)
+    assert json.loads((killed / "summary.json").read_text()) == json.loads((full / "summary.json").read_text())
+
+    def questions(path):
+        return [
+            (e["type"], e.get("query"), e.get("items"), e.get("first"), e.get("second"), e.get("answer"))
+            for e in read_events(path)
+            if e["type"] in ("query", "answer", "no_query")
+        ]
+
+    assert questions(killed / "events.jsonl") == questions(full / "events.jsonl")
+    assert _event_keys(killed / "events.jsonl") == _event_keys(full / "events.jsonl")
+
+
+def test_resume_with_another_k_is_refused(tmp_path, short, run, resume):
+    full = tmp_path / "full"
+    run(dict(short, query={"type": "best-of-k", "k": 3}), full)
+    killed = tmp_path / "killed"
+    _kill_mid_run(full, killed)
+    config = (killed / "config.toml").read_text()
+    assert "k = 3" in config
+    (killed / "config.toml").write_text(config.replace("k = 3", "k = 4"))
+    with pytest.raises(RunDirectoryError, match="cannot be resumed"):
+        resume(killed)
+
+
 def test_resume_with_another_seed_is_refused(tmp_path, short, run, resume):
     full = tmp_path / "full"
     run(short, full)

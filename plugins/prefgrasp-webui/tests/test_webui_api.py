@@ -288,3 +288,61 @@ def test_progress_counts_initial_and_learning_phase_questions_apart(tmp_path):
     snap = RunProgress(tmp_path).snapshot(open_question=True)
     assert (snap["init_questions"], snap["learning_questions"], snap["questions"]) == (1, 2, 3)
     assert RunProgress(tmp_path).snapshot()["learning_questions"] == 1
+
+
+def make_best_of_3(task, qid):
+    items = [make_rollout(task, 10 * qid + i, i % 2, 3.0 + 2 * i, qid + i) for i in range(3)]
+    return Query.of(qid, items, info_gain=0.3)
+
+
+def open_best_of_3(oracle, task, qid):
+    asker = Asker(oracle, make_best_of_3(task, qid))
+    while oracle.url is None or oracle.board.current()[0] != "question" or oracle.board.current()[1]["id"] != qid:
+        assert asker.thread.is_alive(), asker.error
+        oracle.board.current(after=None, wait_s=0.05)
+    return asker, WebOracleClient(oracle.url)
+
+
+def test_a_best_of_3_question_has_three_sides_and_takes_an_index(oracle, task):
+    asker, client = open_best_of_3(oracle, task, 0)
+    q = client.question()[1]["question"]
+    assert q["k"] == 3 and [s["role"] for s in q["sides"]] == [0, 1, 2]
+    assert [s["rollout"] for s in q["sides"]] == [0, 1, 2] and all(s["frames"]["ball"] for s in q["sides"])
+    assert "best of 3" in q["question"]
+    for bad in (3, -1, "first", "second", True, 1.5):
+        status, data = client.answer(0, bad)
+        assert status == 400, bad
+        assert "best" in data["error"] or "index" in data["error"]
+    assert asker.thread.is_alive() and oracle.board.current()[0] == "question"  # nothing was recorded
+    assert client.answer(0, 2)[1]["status"] == "recorded"
+    assert asker.result() == 2
+    assert client.answer(0, 2)[1]["status"] == "already answered"
+    asker1, _ = open_best_of_3(oracle, task, 1)
+    assert client.answer(1, "equal")[0] == 200 and asker1.result() == "equal"
+    asker2, _ = open_question(oracle, task, 2)  # a pairwise question again: indices are refused there
+    assert client.answer(2, 1)[0] == 400
+    assert client.answer(2, "second")[0] == 200 and asker2.result() == "second"
+
+
+def test_shuffled_best_of_3_keeps_each_items_index(task, tmp_path):
+    o = WebOracle(task, WebOracleConfig(shuffle_sides=True), seed=11, run_dir=tmp_path, stream=io.StringIO())
+    orders = [o.order(make_best_of_3(task, q)) for q in range(12)]
+    assert all(sorted(order) == [0, 1, 2] for order in orders) and len({tuple(x) for x in orders}) > 1
+    query = make_best_of_3(task, 4)
+    payload = o.question_payload(query)
+    assert [s["role"] for s in payload["sides"]] == orders[4]
+    assert [s["rollout"] for s in payload["sides"]] == [query.items[i].index for i in orders[4]]
+    assert WebOracle(task, WebOracleConfig(), seed=11).order(query) == [0, 1, 2]
+
+
+def test_progress_counts_a_question_by_the_newest_rollout(tmp_path):
+    events = [  # a pair scheme may ask about two initial rollouts after a learning rollout
+        {"type": "rollout", "index": 0, "phase": "init"},
+        {"type": "rollout", "index": 1, "phase": "init"},
+        {"type": "rollout", "index": 2, "phase": "learn"},
+        {"type": "query", "query": 0, "first": 1, "second": 0},
+        {"type": "answer", "query": 0, "answer": "first"},
+    ]
+    (tmp_path / "events.jsonl").write_text("".join(json.dumps(e) + "\n" for e in events))
+    snap = RunProgress(tmp_path).snapshot()
+    assert (snap["init_questions"], snap["learning_questions"]) == (0, 1)

@@ -66,3 +66,57 @@ def test_a_person_answers_by_click_and_key(tmp_path, webui_registry, live_oracle
     assert answers == [(i, expected) for i, (_, _, expected) in enumerate(ACTIONS)]
     png = (tmp_path / "question.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+
+
+# best of 3: number keys, a panel's button, equal and skip (the first question has only two stored rollouts)
+BEST_OF_3 = [
+    ("key", "2", "second"),
+    ("key", "3", 2),
+    ("key", "1", 0),
+    ("click", "btn-choose-1", 1),
+    ("key", "e", "equal"),
+    ("key", "s", "skip"),
+]
+
+
+def test_a_person_picks_the_best_of_3(tmp_path, webui_registry, live_oracles, make_config, in_background):
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    out = tmp_path / "run"
+    cfg = dict(make_config(rollouts=3), query={"type": "best-of-k", "k": 3})
+    run = in_background(lambda: run_experiment(cfg, out=out, progress=False))  # 6 questions
+    url = wait_for_url(out, stop=lambda: run.done)
+    driver = chromium_driver(tmp_path / "profile")
+    try:
+        wait = WebDriverWait(driver, 30, poll_frequency=0.05)
+        driver.get(url)
+        for i, (how, what, expected) in enumerate(BEST_OF_3):
+            wait.until(lambda d, i=i: body(d, "question-id") == str(i) and body(d, "state") == "question")
+            panels = driver.find_elements("css selector", ".compare .side")
+            assert len(panels) == (2 if i == 0 else 3)
+            if i == 2:
+                wait.until(lambda d: body(d, "playing") == "0")
+                driver.save_screenshot(str(tmp_path / "best_of_3.png"))
+                ActionChains(driver).send_keys("4").perform()  # no fourth panel: nothing happens
+                assert body(driver, "state") == "question"
+                captions = [driver.find_element("id", f"caption-{j}").text for j in range(3)]
+                assert all("goal at x" in c for c in captions)
+            if how == "click":
+                driver.find_element("id", what).click()
+            else:
+                ActionChains(driver).send_keys(what).perform()
+            wait.until(lambda d, i=i: body(d, "answered-id") == str(i))
+            assert body(driver, "last-answer") == str(expected)
+        assert body(driver, "draw-error") is None and body(driver, "js-error") is None
+        run.join(60)
+    finally:
+        driver.quit()
+
+    events = read_events(out / "events.jsonl")
+    assert [(e["query"], e["answer"]) for e in events if e["type"] == "answer"] == [
+        (i, expected) for i, (_, _, expected) in enumerate(BEST_OF_3)
+    ]
+    assert [len(e.get("items", [0, 0])) for e in events if e["type"] == "query"] == [2, 3, 3, 3, 3, 3]
+    png = (tmp_path / "best_of_3.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000

@@ -8,7 +8,9 @@ answer. Rules for answers (the HTTP status the server sends):
   a double click or a retried request is harmless;
 * a different answer to a question already answered (409 ``conflict``): the first answer stands;
 * to a question id that is not open and was never answered — unknown, or from a page left open across a
-  resume — refused (409 ``stale``): reload the page.
+  resume — refused (409 ``stale``): reload the page;
+* to the open question, but not a valid answer to a question of its k rollouts (400 ``invalid``; see
+  :func:`prefgrasp_core.interfaces.checked_answer`): nothing is recorded.
 """
 
 from __future__ import annotations
@@ -17,7 +19,8 @@ import threading
 from dataclasses import dataclass
 from typing import Any
 
-from prefgrasp_core.errors import PrefGraspError
+from prefgrasp_core.errors import InvalidPreference, PrefGraspError
+from prefgrasp_core.interfaces import checked_answer
 
 __all__ = ["QuestionBoard", "AnswerResult", "OracleClosed"]
 
@@ -29,7 +32,7 @@ class OracleClosed(PrefGraspError):
 @dataclass(frozen=True)
 class AnswerResult:
     http_status: int
-    status: str  # "recorded" | "already answered" | "conflict" | "stale"
+    status: str  # "recorded" | "already answered" | "conflict" | "stale" | "invalid"
     message: str
 
 
@@ -40,7 +43,8 @@ class QuestionBoard:
         self._cond = threading.Condition()
         self._open_id: int | None = None
         self._payload: dict[str, Any] | None = None
-        self._answers: dict[int, str] = {}
+        self._open_k = 2
+        self._answers: dict[int, Any] = {}
         self._closed = False
         self.asked = 0
 
@@ -48,17 +52,18 @@ class QuestionBoard:
     def closed(self) -> bool:
         return self._closed
 
-    def post(self, qid: int, payload: dict[str, Any]) -> None:
-        """Open question ``qid`` (a new question with the id of an earlier one replaces the old answer)."""
+    def post(self, qid: int, payload: dict[str, Any], k: int = 2) -> None:
+        """Open question ``qid`` about ``k`` rollouts (a new question with the id of an earlier one replaces the old
+        answer)."""
         with self._cond:
             if self._closed:
                 raise OracleClosed("the web oracle is closed; it cannot ask another question")
             self._answers.pop(qid, None)
-            self._open_id, self._payload = qid, payload
+            self._open_id, self._payload, self._open_k = qid, payload, int(k)
             self.asked += 1
             self._cond.notify_all()
 
-    def wait_answer(self, qid: int, poll_s: float = 0.5) -> str:
+    def wait_answer(self, qid: int, poll_s: float = 0.5) -> Any:
         """Block until question ``qid`` is answered (never guesses); raises :class:`OracleClosed` on close."""
         with self._cond:
             while qid not in self._answers:
@@ -92,7 +97,7 @@ class QuestionBoard:
                 return "waiting", None
             return "question", self._payload
 
-    def answer(self, qid: int, answer: str) -> AnswerResult:
+    def answer(self, qid: int, answer: Any) -> AnswerResult:
         with self._cond:
             if qid in self._answers:
                 first = self._answers[qid]
@@ -107,6 +112,10 @@ class QuestionBoard:
                     "stale",
                     f"question {qid} is not open (unknown, or from an earlier session of the run); reload the page",
                 )
+            try:
+                answer = checked_answer(answer, self._open_k, "the page")
+            except InvalidPreference as exc:
+                return AnswerResult(400, "invalid", str(exc))
             self._answers[qid] = answer
             self._cond.notify_all()
             return AnswerResult(200, "recorded", f"question {qid}: {answer!r} recorded")

@@ -11,6 +11,10 @@ The token comes from :mod:`secrets`, not from the run's seed: it is a credential
 ``shuffle_sides`` the page shows the newer rollout (``Query.first``) on the right for about half of the questions —
 a guard against a person's position bias — drawn from ``SeedSequence([seed, query id])``, so reproducible; answers
 are always recorded as ``first``/``second`` of the query, whichever side it was shown on.
+
+A best-of-k question (k > 2 rollouts, ``Query.items``) shows k panels side by side, each drawn by the task's renderer;
+keys ``1`` .. ``k`` (or the panel's button) pick the best, which is recorded as its index in ``Query.items``
+(``shuffle_sides`` shows the items in a random order, the recorded index is still the item's own).
 """
 
 from __future__ import annotations
@@ -147,21 +151,33 @@ class WebOracle(PreferenceOracle):
             return False
         return bool(np.random.default_rng(np.random.SeedSequence([self.seed, int(query_id)])).random() < 0.5)
 
+    def order(self, query: Query) -> list[int]:
+        """Positions in ``query.items`` from left to right: as asked, or shuffled with ``shuffle_sides``."""
+        if query.k == 2:
+            return [1, 0] if self.swapped(query.id) else [0, 1]
+        if not self.config.shuffle_sides:
+            return list(range(query.k))
+        rng = np.random.default_rng(np.random.SeedSequence([self.seed, int(query.id)]))
+        return [int(i) for i in rng.permutation(query.k)]
+
     def question_payload(self, query: Query) -> dict[str, Any]:
-        """The JSON the page draws: both sides (left to right) with their role, captions and frames."""
-        sides = [("first", query.first), ("second", query.second)]
-        if self.swapped(query.id):
-            sides.reverse()
+        """The JSON the page draws: the k sides (left to right) with their role — the answer that picks that side:
+        ``first``/``second`` for a pairwise question, the item's index for k > 2 — captions and frames."""
+        roles: list[Any] = ["first", "second"] if query.k == 2 else list(range(query.k))
+        sides = [(roles[i], query.items[i]) for i in self.order(query)]
         if self._scene is None:
             self._scene = to_json_frames(self.renderer.scene(self.task))
         return {
             "id": int(query.id),
             "task": getattr(self.task, "name", ""),
             "drawer": self.renderer.drawer,
-            "question": self.renderer.question,
+            "question": self.renderer.question
+            if query.k == 2
+            else f"{self.renderer.question} Pick the best of {query.k}.",
             "info_gain": float(query.info_gain)
             if query.info_gain is not None and np.isfinite(query.info_gain)
             else None,
+            "k": query.k,
             "playback_speed": self.config.playback_speed,
             "scene": self._scene,
             "sides": [
@@ -178,7 +194,7 @@ class WebOracle(PreferenceOracle):
 
     def _ask(self, query: Query):
         self.start()
-        self.board.post(int(query.id), self.question_payload(query))
+        self.board.post(int(query.id), self.question_payload(query), k=query.k)
         answer = self.board.wait_answer(int(query.id))
         self.progress.note_answer(answer)
         return answer

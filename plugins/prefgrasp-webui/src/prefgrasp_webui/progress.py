@@ -33,21 +33,22 @@ class RunProgress:
         self.skipped = 0
         self.equal = 0
         self.curve: list[tuple[int, float | None]] = []
-        self._phase: dict[int, str] = {}  # rollout index -> phase
-        self._asked_about: dict[int, str] = {}  # question id -> phase of its newer rollout
+        self._newest_phase = "init"  # of the newest rollout logged
+        self._asked_about: dict[int, str] = {}  # question id -> phase of the newest rollout when it was asked
         self.answered_by_phase = {"init": 0, "learn": 0}
         self._latest_phase = "init"  # of the newest question (the open one, if any)
 
     def _consume(self, event: dict[str, Any]) -> None:
         kind = event.get("type")
         if kind == "rollout":
-            self._phase[int(event.get("index", -1))] = str(event.get("phase"))
+            self._newest_phase = str(event.get("phase"))
             if event.get("phase") == "init":
                 self.init_rollouts += 1
             elif event.get("phase") == "learn":
                 self.learning_rollouts += 1
         elif kind == "query":
-            self._latest_phase = self._phase.get(int(event.get("first", -1)), "init")
+            # the learner asks right after storing the newest rollout; a question may show older ones only
+            self._latest_phase = self._newest_phase
             self._asked_about[int(event.get("query", -1))] = self._latest_phase
         elif kind == "answer":
             phase = self._asked_about.get(int(event.get("query", -1)), "init")
@@ -73,7 +74,7 @@ class RunProgress:
                     continue
         self._offset += end
 
-    def note_answer(self, answer: str) -> None:
+    def note_answer(self, answer: Any) -> None:
         """Count an answer when there is no event log to read it from (an oracle used outside a run)."""
         if self.path is None:
             with self._lock:

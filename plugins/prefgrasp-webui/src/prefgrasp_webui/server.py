@@ -8,13 +8,15 @@ Routes (``TOKEN`` is the random access token in the printed URL):
                                    "progress": {...}}``; ``&after=ID&wait=S`` long-polls up to S (<= 30) seconds
                                    for a question other than ID
 ``POST /api/answer``               JSON ``{"token", "id", "answer"}`` (token also as ``?token=`` or header
-                                   ``X-PrefGrasp-Token``); answer is ``first | second | equal | skip``
+                                   ``X-PrefGrasp-Token``); answer is ``first | second | equal | skip``, for a
+                                   question of k > 2 rollouts the index 0 .. k-1 of the best, ``equal`` or ``skip``
 ``GET /static/*``, ``/drawers/*``  the page's script, style and per-task drawers (no data, no token)
 =================================  =====================================================================
 
 ``POST /api/answer`` answers: 200 ``recorded``; 200 ``already answered`` for the same answer sent again (applied
 once); 409 ``conflict`` for a different answer to an answered question; 409 ``stale`` for a question id that is not
-open; 403 for a missing or wrong token; 400 for a malformed body; 413 for a body over 16 kB.
+open; 403 for a missing or wrong token; 400 for a malformed body or an answer that does not fit the open question
+(an index out of range, a word for a question of k > 2 rollouts); 413 for a body over 16 kB.
 
 Every response is ``Cache-Control: no-store`` and ``Referrer-Policy: no-referrer`` (the token is in the URL); the page
 runs under a content security policy that allows only this server's own scripts. Tokens are compared in constant time.
@@ -234,9 +236,15 @@ class WebServer:
                 qid, answer = body.get("id"), body.get("answer")
                 if isinstance(qid, bool) or not isinstance(qid, int):
                     return self._error(HTTPStatus.BAD_REQUEST, f"id must be the question's integer id, got {qid!r}")
-                if answer not in ANSWERS:
-                    return self._error(HTTPStatus.BAD_REQUEST, f"answer must be one of {list(ANSWERS)}, got {answer!r}")
+                index = isinstance(answer, int) and not isinstance(answer, bool) and answer >= 0
+                if not index and answer not in ANSWERS:
+                    return self._error(
+                        HTTPStatus.BAD_REQUEST,
+                        f"answer must be one of {list(ANSWERS)} or the index of the best rollout, got {answer!r}",
+                    )
                 result = server.board.answer(qid, answer)
+                if result.status == "invalid":
+                    return self._error(HTTPStatus.BAD_REQUEST, result.message)
                 return self._json(
                     result.http_status,
                     {"status": result.status, "message": result.message, "id": qid, "answer": answer},

@@ -1,4 +1,5 @@
-// prefgrasp web oracle: shows the open question, sends the answer, animates both rollouts with the task's drawer.
+// prefgrasp web oracle: shows the open question, sends the answer, animates the rollouts with the task's drawer.
+// A pairwise question has a left and a right panel; a best-of-k question (k > 2) has k panels, keys 1..k.
 // State for tests and styling: <body data-state="loading|question|answered|waiting|closed|error" data-question-id
 // data-answered-id data-last-answer data-playing="0|1">; data-draw-error / data-js-error name a failure.
 (function () {
@@ -17,6 +18,8 @@
   let anim = null;
   let animT0 = 0;
   let progress = null;
+  let pairMarkup = "";   // the page's own two panels, restored for a pairwise question
+  let shownK = 2;        // panels on the page
 
   function setState(state) { document.body.dataset.state = state; }
 
@@ -27,8 +30,35 @@
   }
 
   function setButtons(on) {
-    for (const id of ["btn-left", "btn-right", "btn-equal", "btn-skip"]) $(id).disabled = !on;
+    for (const b of document.querySelectorAll(".compare button[data-choice]")) b.disabled = !on;
+    for (const id of ["btn-equal", "btn-skip"]) $(id).disabled = !on;
     $("btn-replay").disabled = !question;
+  }
+
+  // k panels: the page's own two for a pairwise question, else built here (one canvas, caption, button each)
+  function layout(k) {
+    if (k === shownK) return;
+    const compare = document.querySelector(".compare");
+    compare.style.setProperty("--k", String(k));
+    shownK = k;
+    if (k === 2) { compare.innerHTML = pairMarkup; return; }
+    compare.textContent = "";
+    for (let i = 0; i < k; i++) {
+      const fig = document.createElement("figure");
+      fig.className = "side"; fig.id = "side-" + i;
+      const canvas = document.createElement("canvas");
+      canvas.id = "canvas-" + i; canvas.setAttribute("aria-label", "rollout " + (i + 1));
+      const cap = document.createElement("figcaption");
+      cap.id = "caption-" + i;
+      const btn = document.createElement("button");
+      btn.id = "btn-choose-" + i; btn.className = "choice"; btn.disabled = true; btn.dataset.choice = String(i);
+      btn.append(`${i + 1} is the best `);
+      const kbd = document.createElement("kbd");
+      kbd.textContent = String(i + 1);
+      btn.appendChild(kbd);
+      fig.append(canvas, cap, btn);
+      compare.appendChild(fig);
+    }
   }
 
   // ------------------------------------------------------------------------------------------ drawing --
@@ -138,6 +168,7 @@
   }
 
   function show(q) {
+    layout(q.sides.length);
     question = q;
     answered = false;
     document.body.dataset.questionId = String(q.id);
@@ -147,7 +178,9 @@
     q.sides.forEach((side, i) => { caption($("caption-" + i), side.caption); $("side-" + i).classList.remove("chosen"); });
     setState("question");
     setButtons(true);
-    say("Watch both, then choose: 1/← left, 2/→ right, e equal, s skip, r replay.");
+    const k = q.sides.length;
+    say(k === 2 ? "Watch both, then choose: 1/← left, 2/→ right, e equal, s skip, r replay."
+                : `Watch all ${k}, then pick the best: 1…${k}, e all equally good, s skip, r replay.`);
     play();
   }
 
@@ -189,7 +222,10 @@
 
   async function send(choice) {
     if (!question || answered) return;
-    const value = choice === "left" ? question.sides[0].role : choice === "right" ? question.sides[1].role : choice;
+    // the panel that was chosen (left = 0, right = 1, or its position for k > 2), or null for equal / skip
+    const pos = choice === "left" ? 0 : choice === "right" ? 1 : /^[0-9]+$/.test(choice) ? Number(choice) : null;
+    if (pos !== null && pos >= question.sides.length) return;
+    const value = pos === null ? choice : question.sides[pos].role;
     answered = true;
     setButtons(false);
     let res, data;
@@ -205,11 +241,12 @@
       return;
     }
     if (res.ok) {
-      document.body.dataset.lastAnswer = value;
+      document.body.dataset.lastAnswer = String(value);
       document.body.dataset.answeredId = String(question.id);
-      if (choice === "left" || choice === "right") $(choice === "left" ? "side-0" : "side-1").classList.add("chosen");
+      if (pos !== null) $("side-" + pos).classList.add("chosen");
       setState("answered");
-      say(`Answer “${choice}” recorded. The learner is working on the next rollout…`, "ok");
+      const said = pos !== null && question.sides.length > 2 ? `${pos + 1} is the best` : choice;
+      say(`Answer “${said}” recorded. The learner is working on the next rollout…`, "ok");
     } else if (res.status === 409) {
       setState("answered");
       say(`${data.message}`, "warn");
@@ -222,16 +259,22 @@
   function onKey(ev) {
     if (ev.ctrlKey || ev.metaKey || ev.altKey || ev.repeat) return;
     const key = ev.key.length === 1 ? ev.key.toLowerCase() : ev.key;
-    const action = { ArrowLeft: "left", "1": "left", ArrowRight: "right", "2": "right", e: "equal", s: "skip",
-                     r: "replay" }[key];
+    const k = question ? question.sides.length : 2;
+    let action = { e: "equal", s: "skip", r: "replay" }[key];
+    if (!action && k === 2) action = { ArrowLeft: "left", "1": "left", ArrowRight: "right", "2": "right" }[key];
+    if (!action && k > 2 && /^[1-9]$/.test(key) && Number(key) <= k) action = String(Number(key) - 1);
     if (!action) return;
     ev.preventDefault();
     if (action === "replay") play(); else send(action);
   }
 
   document.addEventListener("DOMContentLoaded", () => {
-    $("btn-left").addEventListener("click", () => send("left"));
-    $("btn-right").addEventListener("click", () => send("right"));
+    const compare = document.querySelector(".compare");
+    pairMarkup = compare.innerHTML;
+    compare.addEventListener("click", (ev) => {
+      const btn = ev.target.closest("button[data-choice]");
+      if (btn && !btn.disabled) send(btn.dataset.choice);
+    });
     $("btn-equal").addEventListener("click", () => send("equal"));
     $("btn-skip").addEventListener("click", () => send("skip"));
     $("btn-replay").addEventListener("click", play);
