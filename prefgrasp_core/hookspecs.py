@@ -148,7 +148,8 @@ def prefgrasp_register_oracles(register: Register) -> None:
 
 @hookspec
 def prefgrasp_register_query_schemes(register: Register) -> None:
-    """Register query schemes: which stored rollout the newest one is compared with.
+    """Register query schemes: what the person is asked after each rollout — which stored rollout the newest one is
+    compared with (``partner``), or which k >= 2 stored items are shown together (``question``).
 
     Factory: ``factory(config) -> QueryScheme`` (:class:`prefgrasp_core.interfaces.QueryScheme`), called when an
     experiment is set up. Conformance: :class:`prefgrasp_core.testing.QuerySchemeChecks`.
