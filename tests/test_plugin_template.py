@@ -63,4 +63,4 @@ def test_template_installs_and_works(tmp_path):
     out = _run([sys.executable, "-c", FIND_AND_CHECK], source, env)
     assert "query_schemes:worst" in out and "passed   test_partner_is_a_candidate" in out and "failed" not in out
     out = _run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "tests"], source, env)
-    assert "6 passed" in out and "failed" not in out
+    assert "7 passed" in out and "failed" not in out  # the template runs the new question check unchanged

@@ -11,7 +11,13 @@
   it prefers pairs that are good as well as uncertain.
 * ``best-of-k`` — the person sees k rollouts, the newest and the k - 1 stored ones whose comparisons with it have
   the largest expected information gain, and picks the best; the answer becomes k - 1 preferences (best > each
-  other one).
+  other one), each with the probit likelihood of Eq. 2.7. A multinomial probit (P(i best) = P(f_i + eps_i >
+  f_j + eps_j for all j), the synthetic oracle's exact model) has no closed form for k > 2; the pairwise form keeps
+  the model unchanged, at the price that the k - 1 pairs, which share the winner's noise, are treated as
+  independent answers (over-confident about the winner) and say nothing about the order of the others.
+
+The pair searches include the newest item in their pool (it is the rollout the person has just seen, and a pair of
+two older items is still possible); ties go to the pair found first, newest items first.
 
 Each reads only the learner's :class:`~prefgrasp_core.interfaces.QueryView`.
 """

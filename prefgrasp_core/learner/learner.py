@@ -251,7 +251,7 @@ class HierarchicalLearner:
             outcome_reward=self.estimation.outcome_reward,
             information_gain=self.estimation.information_gain,
             predictive=self.estimation.predictive,
-            answer_noise=self.estimation.preference_model.answer_noise,
+            answer_noise=getattr(self.estimation.preference_model, "answer_noise", None),
         )
 
     def _maybe_query(self, new: int, rollout: Rollout) -> None:
