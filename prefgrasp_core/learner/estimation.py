@@ -52,6 +52,15 @@ class RewardEstimation(ABC):
         """Whether "equal" answers are data (else they are recorded and dropped)."""
         return False
 
+    def predictive(self, items: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+        """Joint predictive (mean (q,), covariance (q, q)) of stored items' rewards, for the pair query schemes."""
+        raise InvalidData(f"{type(self).__name__} has no preference model to predict the answers of questions")
+
+    @property
+    def answer_noise(self) -> float | None:
+        """sigma_n of the answer likelihood (Eq. 2.7), or None without a preference model."""
+        return None
+
     @abstractmethod
     def item_features(self, rollout: Rollout) -> np.ndarray:
         """The stored input of a valid rollout about to become an item (the preference model's, if there is one)."""
@@ -101,6 +110,15 @@ class PreferenceEstimation(RewardEstimation):
     def _ties(self) -> dict[str, np.ndarray]:
         """The ``ties=`` keyword for the preference model: the stored ties if it models them, else nothing."""
         return {"ties": self.data.tie_array()} if self.models_ties else {}
+
+    def predictive(self, items: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+        """Joint predictive of stored items' latent rewards: mean (q,) and covariance (q, q) (see
+        :meth:`PreferenceRewardModel.predict_joint`)."""
+        return self.preference_model.predict_joint(self.data.item_matrix()[list(items)])
+
+    @property
+    def answer_noise(self) -> float | None:
+        return self.preference_model.answer_noise
 
     def information_gain(self, a: int, b: int, criterion: str | None = None) -> float:
         """Eq. 3.7 (``criterion``: see :meth:`PreferenceRewardModel.information_gain`)."""
