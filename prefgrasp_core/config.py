@@ -30,6 +30,7 @@ __all__ = [
     "InitConfig",
     "ScheduleConfig",
     "ActiveConfig",
+    "StableStop",
     "EvaluationConfig",
     "ReportConfig",
     "ExperimentConfig",
@@ -81,6 +82,23 @@ class ScheduleConfig(StrictModel):
     screen_samples: int = Field(5, ge=0, description="policy samples tried per candidate when its mean is infeasible")
 
 
+class StableStop(StrictModel):
+    """When the outcome model's ranking of the newest items has stopped changing, the gate stops asking.
+
+    A check follows every learning-phase answer that changed the model: the W items that were the newest at the
+    previous check are ranked by the model's predicted mean reward then and now, and Kendall's tau (tau-b) between
+    the two rankings is compared with ``tau``. After ``checks`` consecutive checks at or above it the gate asks no
+    more. Without ``max_rollouts_between`` that is for good (no answer, no new check); with it, the forced questions
+    keep checking, and a check below ``tau`` resumes asking.
+    """
+
+    window: int = Field(10, ge=3, description="W: how many of the newest items are ranked at each check")
+    tau: float = Field(
+        0.9, gt=-1.0, le=1.0, description="Kendall's tau between the rankings at two checks that counts as stable"
+    )
+    checks: int = Field(3, ge=1, description="c: consecutive stable checks before the gate stops asking")
+
+
 class ActiveConfig(StrictModel):
     """When to ask (Eq. 3.7): a question is asked when its expected information exceeds ``threshold`` lambda.
 
@@ -89,6 +107,12 @@ class ActiveConfig(StrictModel):
     be unsure"; ``laplace-kl`` — the thesis's Eq. 3.7 (expected KL between the Laplace posteriors, nats, not bounded;
     the thesis's lambda = 0.3 / 0.5 / 0.9 are in these units); ``bald`` — the mutual information in nats (< ln 2);
     ``always`` — every question.
+
+    Optional limits on the learning-phase questions (all off by default; the initial questions are not limited),
+    applied by :class:`prefgrasp_core.learner.gate.QueryGate` in this order: ``budget`` (then never ask),
+    ``max_rollouts_between`` (ask regardless of the threshold), ``stop_when_stable``, ``min_rollouts_between``,
+    then the criterion. Gaps count learning rollouts (invalid ones too) since the last learning-phase question, or
+    since the learning phase began.
     """
 
     criterion: Literal["always", "laplace-kl", "bald", "mutual-information"] = "laplace-kl"
@@ -98,6 +122,30 @@ class ActiveConfig(StrictModel):
         description="initial rollouts: ask every consecutive pair (the outcome model starts from nothing: "
         "under the prior a single answer carries too little information to pass any useful threshold)",
     )
+    min_rollouts_between: int | None = Field(
+        None, ge=1, description="n: at most one learning-phase question per n learning rollouts; None: no limit"
+    )
+    max_rollouts_between: int | None = Field(
+        None,
+        ge=1,
+        description="m: at least one learning-phase question per m learning rollouts: after m - 1 rollouts without "
+        "one, the next rollout is asked about whatever its information (keeps the model learning); None: no limit",
+    )
+    budget: int | None = Field(
+        None, ge=0, description="at most this many learning-phase questions (asked, skips included); None: no limit"
+    )
+    stop_when_stable: StableStop | None = Field(
+        None,
+        description="stop asking once the outcome model's ranking of the newest items is stable "
+        "(a table of window, tau, checks; true: the defaults); None or false: never stop",
+    )
+
+    @field_validator("stop_when_stable", mode="before")
+    @classmethod
+    def _stable_switch(cls, v):
+        if v is True:
+            return {}
+        return None if v is False else v
 
     @model_validator(mode="after")
     def _check(self):
@@ -108,7 +156,19 @@ class ActiveConfig(StrictModel):
                 "threshold: a pairwise answer carries at most 1 bit of mutual information, so a threshold of 1 bit "
                 "or more never asks; use a value in [0, 1), e.g. 0.05"
             )
+        n, m = self.min_rollouts_between, self.max_rollouts_between
+        if n is not None and m is not None and m < n:
+            raise ValueError(
+                f"max_rollouts_between ({m}) must be at least min_rollouts_between ({n}): a question cannot be forced "
+                "before one is allowed"
+            )
         return self
+
+    @property
+    def limited(self) -> bool:
+        """Whether any optional limit is set."""
+        limits = (self.min_rollouts_between, self.max_rollouts_between, self.budget, self.stop_when_stable)
+        return any(v is not None for v in limits)
 
 
 class EvaluationConfig(StrictModel):

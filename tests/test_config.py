@@ -20,7 +20,22 @@ def test_defaults_validate():
         ({"active": {"threshold": float("nan")}}, "active.threshold"),
         ({"active": {"threshold": -0.1}}, "active.threshold"),
         ({"active": {"criterion": "bald", "threshold": 0.9}}, "BALD"),
+        ({"active": {"criterion": "bald", "threshold": 0.6932}}, "threshold"),
+        ({"active": {"criterion": "bald", "threshold": -0.01}}, "active.threshold"),
         ({"active": {"criterion": "mutual-information", "threshold": 1.0}}, "at most 1 bit"),
+        ({"active": {"criterion": "mutual-information", "threshold": -0.01}}, "active.threshold"),
+        ({"active": {"criterion": "laplace-kl", "threshold": -0.01}}, "active.threshold"),
+        ({"active": {"criterion": "always", "threshold": -0.01}}, "active.threshold"),
+        ({"active": {"min_rollouts_between": 0}}, "active.min_rollouts_between"),
+        ({"active": {"max_rollouts_between": 0}}, "active.max_rollouts_between"),
+        ({"active": {"min_rollouts_between": 5, "max_rollouts_between": 4}}, "max_rollouts_between (4)"),
+        ({"active": {"budget": -1}}, "active.budget"),
+        ({"active": {"budget": 2.5}}, "active.budget"),
+        ({"active": {"stop_when_stable": {"tau": -1.0}}}, "active.stop_when_stable.tau"),
+        ({"active": {"stop_when_stable": {"tau": 1.01}}}, "active.stop_when_stable.tau"),
+        ({"active": {"stop_when_stable": {"window": 2}}}, "active.stop_when_stable.window"),
+        ({"active": {"stop_when_stable": {"checks": 0}}}, "active.stop_when_stable.checks"),
+        ({"active": {"stop_when_stable": {"windows": 5}}}, "active.stop_when_stable.windows"),
         ({"options": [0, 0]}, "options"),
         ({"schedule": {"policy_update_every": 0}}, "schedule.policy_update_every"),
     ],
@@ -29,6 +44,30 @@ def test_invalid_values_name_the_field(bad, field):
     with pytest.raises(ConfigError) as exc:
         parse_config({**BASE, **bad})
     assert field in str(exc.value)
+
+
+@pytest.mark.parametrize(
+    "active",
+    [
+        {"criterion": "bald", "threshold": 0.69},
+        {"criterion": "mutual-information", "threshold": 0.999},
+        {"criterion": "laplace-kl", "threshold": 5.0},  # the Laplace KL is not bounded
+        {"criterion": "always", "threshold": 0.0},
+        {"min_rollouts_between": 4, "max_rollouts_between": 4, "budget": 0},
+        {"stop_when_stable": {"tau": 1.0, "window": 3, "checks": 1}},
+    ],
+)
+def test_valid_gate_settings_are_accepted(active):
+    assert parse_config({**BASE, "active": active}).active.limited == (
+        set(active) - {"criterion", "threshold"} != set()
+    )
+
+
+def test_gate_limits_are_off_by_default_and_true_enables_the_stable_stop():
+    assert not parse_config(BASE).active.limited
+    stop = parse_config({**BASE, "active": {"stop_when_stable": True}}).active.stop_when_stable
+    assert stop is not None and (stop.window, stop.tau, stop.checks) == (10, 0.9, 3)
+    assert parse_config({**BASE, "active": {"stop_when_stable": False}}).active.stop_when_stable is None
 
 
 def test_component_params_validated_by_plugin_model(prefgrasp_registry):

@@ -3,11 +3,12 @@
 Per learning rollout: observe the global context; generate local contexts per option; the upper-level policy picks
 (s*, k*) by expected CGP-UCB (Eq. 3.9–3.11, 3.17); the lower-level policy of k* samples omega, resampled while the task
 says it is infeasible (§3.3.2) — both in :mod:`.planning`; the rollout is executed and its outcome o = phi(tau)
-stored; the query scheme picks a stored outcome to compare with, and the person (oracle) is asked only if the
-expected information gain exceeds lambda (Eq. 3.7); each answer updates the preference model's MAP. Every n rollouts
-of option k its policy is updated by contextual REPS on rewards predicted by the reward model; every m rollouts all
-reward models are refitted with their hyperparameters. How rewards are estimated from preferences — with an outcome
-reward model (the thesis) or without one (its no-ORM baseline) — is the :mod:`.estimation` strategy.
+stored; the query scheme picks a stored outcome to compare with, and the person (oracle) is asked only if the gate
+says so (:mod:`.gate`: the expected information gain exceeds lambda, Eq. 3.7, within optional limits); each answer
+updates the preference model's MAP. Every n rollouts of option k its policy is updated by contextual REPS on rewards
+predicted by the reward model; every m rollouts all reward models are refitted with their hyperparameters. How
+rewards are estimated from preferences — with an outcome reward model (the thesis) or without one (its no-ORM
+baseline) — is the :mod:`.estimation` strategy.
 
 On resume, rollouts and answers already in the event log are taken from it (:mod:`prefgrasp_core.runs.replay`).
 This module imports no backend: everything task-specific comes through the interfaces.
@@ -15,7 +16,6 @@ This module imports no backend: everything task-specific comes through the inter
 
 from __future__ import annotations
 
-import math
 import time
 from typing import Any
 
@@ -31,6 +31,7 @@ from ..runs.replay import logged_answer, logged_rollout
 from ..runs.serialize import plain_info
 from .data import Item, PreferenceData
 from .estimation import make_estimation
+from .gate import QueryGate
 from .planning import Planner
 from .streams import Streams
 
@@ -85,6 +86,9 @@ class HierarchicalLearner:
         self.data = PreferenceData()
         self.estimation = make_estimation(
             cfg.use_outcome_model, c.reward_model, self.task, self.options, self.policies, self.data, self.streams.fit
+        )
+        self.gate = QueryGate(
+            cfg.active, self.estimation.information_gain, self.estimation.outcome_reward, lambda: len(self.data.items)
         )
         self.rollouts: list[Rollout] = []
         self.n_queries = 0  # questions asked (answered or skipped)
@@ -210,6 +214,7 @@ class HierarchicalLearner:
         )
         self.rollouts.append(rollout)
         self.counts[k] += 1
+        self.gate.rollout_done(phase)
         if rollout.valid:
             self._store(rollout)
         return rollout
@@ -257,33 +262,22 @@ class HierarchicalLearner:
         partner = self.query_scheme.partner(new, earlier, self._query_view(), self.streams.plan) if earlier else None
         if partner is None:
             return
-        gain = None
-        always = self.cfg.active.criterion == "always" or (
-            rollout.phase == "init" and self.cfg.active.during_init == "always"
-        )
-        if not always:
-            gain = self._gate_information(new, partner)
-            if not gain > self.cfg.active.threshold:
-                self.log.append("no_query", item=new, partner=partner, info_gain=gain)
-                return
-        answer = self._ask(new, partner, gain, rollout)
+        decision = self.gate.decide(new, partner, rollout.phase)
+        why: dict[str, Any] = {"reason": decision.reason} if self.gate.limited else {}
+        if not decision.ask:
+            self.log.append("no_query", item=new, partner=partner, info_gain=decision.info_gain, **why)
+            return
+        answer = self._ask(new, partner, decision.info_gain, rollout, why)
         self._record_answer(new, partner, answer, rollout.phase)
 
-    def _gate_information(self, new: int, partner: int) -> float:
-        """What the gate compares with lambda (Eq. 3.7), in the criterion's units: nats for ``laplace-kl`` and
-        ``bald``, bits for ``mutual-information`` (the BALD mutual information / ln 2, at most 1 per question)."""
-        criterion = self.cfg.active.criterion
-        if criterion == "mutual-information":
-            return self.estimation.information_gain(new, partner, criterion="bald") / math.log(2)
-        return self.estimation.information_gain(new, partner, criterion=criterion)
-
-    def _ask(self, new: int, partner: int, gain: float | None, rollout: Rollout) -> str:
+    def _ask(self, new: int, partner: int, gain: float | None, rollout: Rollout, why: dict[str, Any]) -> str:
         """Ask the oracle (or take the logged answer) whether item ``new`` is better than ``partner``."""
         qid = self.n_queries
         first = self.rollouts[self.data.items[new].rollout]
         second = self.rollouts[self.data.items[partner].rollout]
         durable = getattr(self.oracle, "durable_answers", True)
-        self.log.append("query", query=qid, first=first.index, second=second.index, info_gain=gain, sync=durable)
+        self.log.append("query", query=qid, first=first.index, second=second.index, info_gain=gain, **why, sync=durable)
+        self.gate.asked(rollout.phase)
         t0 = time.perf_counter()
         answer = logged_answer(self.log, qid)
         if answer is None:
@@ -293,7 +287,7 @@ class HierarchicalLearner:
         self.n_queries += 1
         return answer
 
-    def _record_answer(self, new: int, partner: int, answer: str, phase: str) -> None:
+    def _record_answer(self, new: int, partner: int, answer: str, phase: Phase) -> None:
         if answer == "skip":
             self.n_skipped += 1
             return
@@ -303,6 +297,7 @@ class HierarchicalLearner:
             return
         self.data.pairs.append((new, partner) if answer == "first" else (partner, new))
         self.estimation.refit_preferences(optimize=False)
+        self.gate.model_changed(phase)
 
     # ----------------------------------------------------------------------------------------------- updates --
     def _update_models(self) -> None:

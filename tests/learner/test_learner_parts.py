@@ -3,10 +3,11 @@
 import numpy as np
 import pytest
 
-from prefgrasp_core.config import parse_config, resolve_components
+from prefgrasp_core.config import ActiveConfig, parse_config, resolve_components
 from prefgrasp_core.errors import InvalidData
 from prefgrasp_core.interfaces import GlobalContext, QueryScheme, QueryView
 from prefgrasp_core.learner import DualEstimation, HierarchicalLearner, JointPreferenceEstimation
+from prefgrasp_core.learner.gate import QueryGate
 from prefgrasp_core.runs.events import EventLog
 from prefgrasp_core.testing import TaskChecks, isolated_registry, toy
 
@@ -96,3 +97,45 @@ def test_query_schemes_see_a_read_only_view(tmp_path, short):
 def test_unknown_options_are_refused(tmp_path, short):
     with pytest.raises(InvalidData, match="do not exist"):
         _learner(tmp_path, dict(short, options=[0, 2]))
+
+
+def _gate(**active):
+    """A QueryGate with a fake information gain (0.1 nats for every pair) and fake rewards (item index)."""
+    items = [10]
+    scores = {"flip": False}
+
+    def reward(idx):
+        r = np.asarray(idx, float)
+        return -r if scores["flip"] else r
+
+    gate = QueryGate(ActiveConfig(**active), lambda a, b, criterion=None: 0.1, reward, lambda: items[0])
+    return gate, items, scores
+
+
+def test_gate_decisions_in_order():
+    gate, _, _ = _gate(criterion="laplace-kl", threshold=0.2, max_rollouts_between=3, budget=2)
+    decisions = []
+    for _ in range(8):
+        gate.rollout_done("learn")
+        d = gate.decide(1, 0, "learn")
+        decisions.append(d.reason)
+        if d.ask:
+            gate.asked("learn")
+    assert decisions == ["below_threshold", "below_threshold", "max_gap"] * 2 + ["budget"] * 2
+    assert gate.decide(1, 0, "init").reason == "always"  # the initial questions are not limited
+
+
+def test_gate_stability_check_resets_when_the_ranking_changes():
+    gate, items, scores = _gate(criterion="always", stop_when_stable={"window": 4, "tau": 0.9, "checks": 2})
+    gate.model_changed("learn")  # first check: only keeps the window
+    assert gate.stable_checks == 0 and not gate.stable
+    for _ in range(2):
+        items[0] += 1
+        gate.model_changed("learn")
+    assert gate.last_tau == 1.0 and gate.stable and gate.decide(1, 0, "learn").reason == "stable"
+    scores["flip"] = True  # the model now ranks the items the other way round
+    gate.model_changed("learn")
+    assert gate.last_tau == -1.0 and not gate.stable and gate.decide(1, 0, "learn").ask
+    gate.model_changed("learn")
+    gate.model_changed("init")  # the initial answers never count
+    assert gate.stable_checks == 1

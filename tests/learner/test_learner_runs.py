@@ -39,6 +39,27 @@ def test_seed_reproduces_and_resume_after_kill_matches(tmp_path, short, run, res
     assert json.loads((tmp_path / "again" / "summary.json").read_text()) == a
 
 
+def test_resume_replays_the_gate_limits(tmp_path, short, run, resume):
+    """The limits decide from replayed state only: a killed run resumes to the same decisions and summary."""
+    short["active"] = {
+        "criterion": "mutual-information",
+        "threshold": 0.05,
+        "min_rollouts_between": 2,
+        "max_rollouts_between": 5,
+        "budget": 10,
+        "stop_when_stable": {"window": 5, "tau": 0.6, "checks": 3},
+    }
+    full = tmp_path / "full"
+    run(short, full)
+    killed = tmp_path / "killed"
+    _kill_mid_run(full, killed)
+    resume(killed)
+    assert json.loads((killed / "summary.json").read_text()) == json.loads((full / "summary.json").read_text())
+    gate = [(e["type"], e.get("item"), e.get("query"), e.get("reason")) for e in read_events(full / "events.jsonl")]
+    again = [(e["type"], e.get("item"), e.get("query"), e.get("reason")) for e in read_events(killed / "events.jsonl")]
+    assert gate == again and {"min_gap", "below_threshold"} <= {r for *_, r in gate}
+
+
 def test_resume_with_another_seed_is_refused(tmp_path, short, run, resume):
     full = tmp_path / "full"
     run(short, full)
