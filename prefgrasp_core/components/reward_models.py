@@ -44,8 +44,14 @@ class GPPreferenceConfig(StrictModel):
 
 class GPRegressionConfig(StrictModel):
     kernel: KernelSpec = component_field("se", description=KERNEL_HELP)
-    noise_variance: float = Field(0.1, gt=0)
+    noise_variance: float = Field(0.1, gt=0, description="initial sigma_n^2, in units of the standardised targets")
     n_restarts: int = Field(2, ge=0)
+    prior_mean: Literal["data", "zero"] = Field(
+        "data",
+        description="the GP's prior mean, where a prediction falls back away from the data: 'data' the mean of the "
+        "targets (standardised targets); 'zero' 0, the thesis's Eq. 3.1 (targets scaled by their root mean square "
+        "only) — with the outcome model's zero-mean latent reward, 0 is that model's prior reward",
+    )
 
 
 class GPPreferenceModel(PreferenceRewardModel):
@@ -184,6 +190,7 @@ class GPRegressionModel(RegressionRewardModel):
             kernel=self.config.kernel.build(input_dim),
             noise_variance=self.config.noise_variance,
             n_restarts=self.config.n_restarts,
+            center_y=self.config.prior_mean == "data",
         )
         self.fitted = False
 

@@ -1,6 +1,9 @@
 """Gaussian-process regression with evidence maximisation (thesis §2.1.1 and §3.1.1).
 
-Model (Eq. 2.1, 3.1): ``y = f(x) + eps``, ``f ~ GP(0, k)``, ``eps ~ N(0, sigma_n^2)``.
+Model (Eq. 2.1, 3.1): ``y = f(x) + eps``, ``f ~ GP(0, k)``, ``eps ~ N(0, sigma_n^2)``. With ``normalize_y`` the
+GP is fitted to standardised targets ``(y - mean(y)) / std(y)``, so that its prior mean is the targets' mean (the
+default, a deviation from Eq. 3.1); with ``center_y=False`` only the scale is taken out, ``y / rms(y)``, and the prior
+mean stays 0 as in Eq. 3.1: away from the data the prediction falls back to 0, not to the mean target.
 Prediction (Eq. 2.4 / 3.2) at test inputs with cross-covariances ``kappa`` (n, m)::
 
     mu_*      = kappa^T K_y^{-1} y,                  K_y = K + sigma_n^2 I
@@ -42,10 +45,11 @@ _LOG_2PI = float(np.log(2.0 * np.pi))
 
 
 class GPRegression:
-    """Zero-mean GP regression whose hyperparameters are fitted by maximising Eq. 2.6.
+    """GP regression whose hyperparameters are fitted by maximising Eq. 2.6 (zero mean in model space; see the
+    module docstring for the targets' standardisation).
 
     Settings are keyword-only. Those the parameter-model config owns (``kernel``, ``noise_variance``,
-    ``n_restarts``) have no default here: their defaults live once, in
+    ``n_restarts``, ``center_y`` — its ``prior_mean``) have no default here: their defaults live once, in
     ``components.reward_models.GPRegressionConfig``. The settings no config exposes keep their defaults here.
 
     Args:
@@ -58,6 +62,8 @@ class GPRegression:
         n_restarts: extra optimiser starts drawn log-uniformly within the bounds (only when
             ``fit`` receives an ``rng``).
         normalize_y: fit on ``(y - mean) / std`` and undo it in ``predict``.
+        center_y: with ``normalize_y``, subtract the targets' mean (the prior mean becomes the mean target);
+            ``False`` divides by the root mean square only, keeping the prior mean at 0 (Eq. 3.1).
         standardize_x: fit on per-column standardised inputs (:class:`Standardizer`). Turn it
             off for kernels that read raw column values, such as :class:`OptionKernel` (its
             option index would be rescaled before rounding).
@@ -72,6 +78,7 @@ class GPRegression:
         kernel: Kernel | None,
         noise_variance: float,
         n_restarts: int,
+        center_y: bool,
         noise_bounds: tuple[float, float] = (1e-6, 10.0),
         normalize_y: bool = True,
         standardize_x: bool = True,
@@ -95,6 +102,7 @@ class GPRegression:
         self.noise_bounds = (lo, hi)
         self.n_restarts = int(n_restarts)
         self.normalize_y = bool(normalize_y)
+        self.center_y = bool(center_y)
         self.standardize_x = bool(standardize_x)
         self.optimize = bool(optimize)
         self.jitter = float(jitter)
@@ -156,13 +164,7 @@ class GPRegression:
 
         scaler = Standardizer().fit(X) if self.standardize_x else None
         Z = scaler.transform(X) if scaler is not None else X.copy()
-        if self.normalize_y:
-            y_mean = float(y.mean())
-            y_std = float(y.std())
-            if not y_std > 1e-12 * max(1.0, abs(y_mean)):
-                y_std = 1.0
-        else:
-            y_mean, y_std = 0.0, 1.0
+        y_mean, y_std = self._target_scaling(y)
         t = (y - y_mean) / y_std
 
         self._L = self._alpha = None  # a failed fit must not leave a stale factorisation behind
@@ -187,6 +189,16 @@ class GPRegression:
         info["hyperparameter_names"] = self.kernel_.hyperparameter_names + ["noise_variance"]
         self.fit_info_ = info
         return self
+
+    def _target_scaling(self, y: np.ndarray) -> tuple[float, float]:
+        """(offset, scale) of the model-space targets ``t = (y - offset) / scale``; the offset is the prior mean."""
+        if not self.normalize_y:
+            return 0.0, 1.0
+        if self.center_y:
+            y_mean, y_std = float(y.mean()), float(y.std())
+            return y_mean, y_std if y_std > 1e-12 * max(1.0, abs(y_mean)) else 1.0
+        rms = float(np.sqrt(np.mean(y**2)))
+        return 0.0, rms if rms > 1e-12 else 1.0
 
     def _same_dim(self, d: int) -> bool:
         return self._Z is not None and self._Z.shape[1] == d
@@ -356,6 +368,7 @@ class GPRegression:
             "noise_bounds": list(self.noise_bounds),
             "n_restarts": self.n_restarts,
             "normalize_y": self.normalize_y,
+            "center_y": self.center_y,
             "standardize_x": self.standardize_x,
             "optimize": self.optimize,
             "jitter": self.jitter,
@@ -372,6 +385,7 @@ class GPRegression:
             noise_bounds=tuple(d["noise_bounds"]),
             n_restarts=d["n_restarts"],
             normalize_y=d["normalize_y"],
+            center_y=d.get("center_y", True),  # written before the option existed: centred
             standardize_x=d["standardize_x"],
             optimize=d["optimize"],
             jitter=d["jitter"],

@@ -19,7 +19,9 @@ from prefgrasp_kernels_additive import additive_se
 def _gp(kernel=None, **settings) -> GPRegression:
     """A GPRegression with the parameter-model config's settings (the numerics layer has no defaults for them)."""
     config = GPRegressionConfig()
-    base = dict(noise_variance=config.noise_variance, n_restarts=config.n_restarts)
+    base = dict(
+        noise_variance=config.noise_variance, n_restarts=config.n_restarts, center_y=config.prior_mean == "data"
+    )
     return GPRegression(kernel=kernel, **{**base, **settings})
 
 
@@ -27,7 +29,9 @@ def test_settings_are_keyword_only_and_required():
     with pytest.raises(TypeError):
         GPRegression(SquaredExponential(1.0, 1.0, input_dim=1), noise_variance=0.1, n_restarts=0)  # kernel by position
     with pytest.raises(TypeError):
-        GPRegression(kernel=None)  # noise_variance and n_restarts come from the config model
+        GPRegression(kernel=None)  # noise_variance, n_restarts and center_y come from the config model
+    with pytest.raises(TypeError):
+        GPRegression(kernel=None, noise_variance=0.1, n_restarts=0)
 
 
 def _sine_data(n=40, noise_std=0.1, seed=0):
@@ -80,6 +84,29 @@ def test_prediction_equals_closed_form_with_normalisation():
     mean, v = gp.predict(Xs)
     np.testing.assert_allclose(mean, kappa.T @ np.linalg.solve(Ky, t) * y.std() + y.mean(), rtol=1e-10)
     np.testing.assert_allclose(v, (var - np.einsum("ij,ij->j", kappa, np.linalg.solve(Ky, kappa))) * y.var(), rtol=1e-9)
+
+
+def test_zero_prior_mean_scales_by_the_rms_and_reverts_to_zero_far_away():
+    rng = np.random.default_rng(1)
+    X = rng.normal(loc=5.0, scale=[2.0, 0.3], size=(6, 2))
+    y = 10.0 + 3.0 * rng.normal(size=6)
+    Xs = np.vstack([rng.normal(loc=5.0, size=(3, 2)), [[1e3, 1e3]]])
+    ls, var, noise = np.array([0.9, 1.2]), 0.8, 0.1
+    kernel = SquaredExponential(lengthscale=ls, variance=var)
+    gp = _gp(kernel, noise_variance=noise, optimize=False, center_y=False).fit(X, y)
+    mu, sd = X.mean(axis=0), X.std(axis=0)
+    Z, Zs = (X - mu) / sd, (Xs - mu) / sd
+    rms = np.sqrt(np.mean(y**2))
+    Ky = _se_matrix(Z, Z, ls, var) + noise * np.eye(6)
+    kappa = _se_matrix(Z, Zs, ls, var)
+    mean, v = gp.predict(Xs)
+    np.testing.assert_allclose(mean, kappa.T @ np.linalg.solve(Ky, y / rms) * rms, rtol=1e-10)  # Eq. 3.2a, no offset
+    np.testing.assert_allclose(v, (var - np.einsum("ij,ij->j", kappa, np.linalg.solve(Ky, kappa))) * rms**2, rtol=1e-9)
+    assert mean[-1] == 0.0  # far from the data: the prior mean of Eq. 3.1
+    centred = _gp(kernel, noise_variance=noise, optimize=False).fit(X, y)
+    assert centred.predict(Xs[-1:])[0][0] == pytest.approx(y.mean())  # the default falls back to the mean target
+    restored = GPRegression.from_dict(json.loads(json.dumps(gp.to_dict())))
+    np.testing.assert_array_equal(restored.predict(Xs)[0], mean)
 
 
 def test_log_marginal_likelihood_equals_gaussian_log_density():
