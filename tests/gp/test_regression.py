@@ -266,3 +266,18 @@ def test_option_kernel_keeps_options_independent():
     mean, var = gp.predict(np.array([[0.0, 1.0], [1.0, 1.0]]))
     assert mean[0] > 4.0
     assert mean[1] == 0.0 and var[1] == pytest.approx(1.0)  # untouched option stays at its prior
+
+
+def test_parameter_model_config_chooses_the_prior_mean():
+    from pydantic import ValidationError
+
+    from prefgrasp_core.components.reward_models import GPRegressionModel
+
+    X, y = _sine_data(n=10)
+    far = np.array([[1e3]])
+    for prior_mean, expected in (("data", y.mean() + 5.0), ("zero", 0.0)):
+        model = GPRegressionModel(1, GPRegressionConfig(prior_mean=prior_mean))
+        model.fit(X, y + 5.0, rng=np.random.default_rng(0))
+        assert model.predict(far)[0][0] == pytest.approx(expected)
+    with pytest.raises(ValidationError, match="prior_mean"):
+        GPRegressionConfig(prior_mean="mean")
