@@ -57,7 +57,8 @@ def test_resume_replays_the_gate_limits(tmp_path, short, run, resume):
     assert json.loads((killed / "summary.json").read_text()) == json.loads((full / "summary.json").read_text())
     gate = [(e["type"], e.get("item"), e.get("query"), e.get("reason")) for e in read_events(full / "events.jsonl")]
     again = [(e["type"], e.get("item"), e.get("query"), e.get("reason")) for e in read_events(killed / "events.jsonl")]
-    assert gate == again and {"min_gap", "below_threshold"} <= {r for *_, r in gate}
+    assert gate == again
+    assert {"threshold", "max_gap", "min_gap", "stable", "budget"} <= {r for *_, r in gate}  # every limit decided
 
 
 def test_resume_with_another_seed_is_refused(tmp_path, short, run, resume):
