@@ -89,6 +89,16 @@ class QueryGate:
         rule = self.config.stop_when_stable
         return rule is not None and self.stable_checks >= rule.checks
 
+    def to_dict(self) -> dict[str, int | float | bool | None]:
+        """The gate's counters for checkpoints (a resumed run rebuilds them by replay)."""
+        return {
+            "learning_questions": self.learning_questions,
+            "rollouts_since_question": self.since_question,
+            "stable_checks": self.stable_checks,
+            "stable": self.stable,
+            "last_tau": None if self.last_tau is None or math.isnan(self.last_tau) else self.last_tau,  # JSON: no NaN
+        }
+
     # ------------------------------------------------------------------------------------------------ decide --
     def decide(self, new: int, partner: int, phase: Phase) -> GateDecision:
         """Whether to ask whether item ``new`` is better than item ``partner``, now."""

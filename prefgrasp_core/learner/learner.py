@@ -335,6 +335,7 @@ class HierarchicalLearner:
             "counts": self.counts,
             "options": self.options,
             "policies": {str(k): p.to_dict() for k, p in self.policies.items()},
+            "gate": self.gate.to_dict(),
             **self.estimation.to_dict(),
         }
         arrays = {

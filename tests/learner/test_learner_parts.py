@@ -123,6 +123,13 @@ def test_gate_decisions_in_order():
             gate.asked("learn")
     assert decisions == ["below_threshold", "below_threshold", "max_gap"] * 2 + ["budget"] * 2
     assert gate.decide(1, 0, "init").reason == "always"  # the initial questions are not limited
+    assert gate.to_dict() == {
+        "learning_questions": 2,
+        "rollouts_since_question": 2,
+        "stable_checks": 0,
+        "stable": False,
+        "last_tau": None,
+    }
 
 
 def test_gate_stability_check_resets_when_the_ranking_changes():
