@@ -3,11 +3,12 @@
 Per learning rollout: observe the global context; generate local contexts per option; the upper-level policy picks
 (s*, k*) by expected CGP-UCB (Eq. 3.9–3.11, 3.17); the lower-level policy of k* samples omega, resampled while the task
 says it is infeasible (§3.3.2) — both in :mod:`.planning`; the rollout is executed and its outcome o = phi(tau)
-stored; the query scheme picks a stored outcome to compare with, and the person (oracle) is asked only if the
-expected information gain exceeds lambda (Eq. 3.7); each answer updates the preference model's MAP. Every n rollouts
-of option k its policy is updated by contextual REPS on rewards predicted by the reward model; every m rollouts all
-reward models are refitted with their hyperparameters. How rewards are estimated from preferences — with an outcome
-reward model (the thesis) or without one (its no-ORM baseline) — is the :mod:`.estimation` strategy.
+stored; the query scheme picks a stored outcome to compare with, and the person (oracle) is asked only if the gate
+says so (:mod:`.gate`: the expected information gain exceeds lambda, Eq. 3.7, within optional limits); each answer
+updates the preference model's MAP. Every n rollouts of option k its policy is updated by contextual REPS on rewards
+predicted by the reward model; every m rollouts all reward models are refitted with their hyperparameters. How
+rewards are estimated from preferences — with an outcome reward model (the thesis) or without one (its no-ORM
+baseline) — is the :mod:`.estimation` strategy.
 
 On resume, rollouts and answers already in the event log are taken from it (:mod:`prefgrasp_core.runs.replay`).
 This module imports no backend: everything task-specific comes through the interfaces.
@@ -16,7 +17,6 @@ This module imports no backend: everything task-specific comes through the inter
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from typing import Any
 
@@ -32,6 +32,7 @@ from ..runs.replay import check_logged_query, logged_answer, logged_rollout
 from ..runs.serialize import plain_info
 from .data import Item, PreferenceData
 from .estimation import make_estimation
+from .gate import QueryGate
 from .planning import Planner
 from .streams import Streams
 
@@ -93,6 +94,9 @@ class HierarchicalLearner:
             self.data,
             self.streams.fit,
             reward_source=cfg.reward_source,
+        )
+        self.gate = QueryGate(
+            cfg.active, self.estimation.information_gain, self.estimation.outcome_reward, lambda: len(self.data.items)
         )
         self.rollouts: list[Rollout] = []
         self.n_queries = 0  # questions asked (answered or skipped)
@@ -230,6 +234,7 @@ class HierarchicalLearner:
         )
         self.rollouts.append(rollout)
         self.counts[k] += 1
+        self.gate.rollout_done(phase)
         if rollout.valid:
             self._store(rollout)
         return rollout
@@ -282,17 +287,13 @@ class HierarchicalLearner:
         if question is None:
             return
         items = self._checked_question(question, new)
-        gain = None
-        always = self.cfg.active.criterion == "always" or (
-            rollout.phase == "init" and self.cfg.active.during_init == "always"
-        )
-        if not always:
-            gain = self._gate_information(items)
-            if not gain > self.cfg.active.threshold:
-                more: dict[str, Any] = {"items": list(items)} if len(items) > 2 else {}
-                self.log.append("no_query", item=items[0], partner=items[1], info_gain=gain, **more)
-                return
-        answer = self._ask(items, gain, rollout)
+        decision = self.gate.decide(items, rollout.phase)
+        why: dict[str, Any] = {"reason": decision.reason} if self.gate.limited else {}
+        if not decision.ask:
+            more: dict[str, Any] = {"items": list(items)} if len(items) > 2 else {}
+            self.log.append("no_query", item=items[0], partner=items[1], info_gain=decision.info_gain, **more, **why)
+            return
+        answer = self._ask(items, decision.info_gain, rollout, why)
         self._record_answer(items, answer, rollout.phase)
 
     def _checked_question(self, question, new: int) -> tuple[int, ...]:
@@ -308,25 +309,7 @@ class HierarchicalLearner:
             )
         return items
 
-    def _gate_information(self, items: tuple[int, ...]) -> float:
-        """What the gate compares with lambda (Eq. 3.7), in the criterion's units: nats for ``laplace-kl`` and
-        ``bald``, bits for ``mutual-information`` (the BALD mutual information / ln 2, at most 1 per comparison).
-
-        A question of k > 2 items counts the comparisons of ``items[0]`` (the newest, for ``best-of-k``) with each
-        other item: the sum of their k - 1 pairwise values (at most k - 1 bits), so that lambda keeps its meaning of
-        information per comparison and a question asked to gain several comparisons is worth their sum."""
-        total = self._pair_information(items[0], items[1])
-        for other in items[2:]:
-            total += self._pair_information(items[0], other)
-        return total
-
-    def _pair_information(self, a: int, b: int) -> float:
-        criterion = self.cfg.active.criterion
-        if criterion == "mutual-information":
-            return self.estimation.information_gain(a, b, criterion="bald") / math.log(2)
-        return self.estimation.information_gain(a, b, criterion=criterion)
-
-    def _ask(self, items: tuple[int, ...], gain: float | None, rollout: Rollout):
+    def _ask(self, items: tuple[int, ...], gain: float | None, rollout: Rollout, why: dict[str, Any]):
         """Ask the oracle (or take the logged answer) which of ``items`` is best (k = 2: is ``items[0]`` better
         than ``items[1]``?)."""
         qid = self.n_queries
@@ -334,9 +317,10 @@ class HierarchicalLearner:
         durable = getattr(self.oracle, "durable_answers", True)
         more: dict[str, Any] = {"items": [r.index for r in shown]} if len(shown) > 2 else {}
         event = self.log.append(
-            "query", query=qid, first=shown[0].index, second=shown[1].index, info_gain=gain, **more, sync=durable
+            "query", query=qid, first=shown[0].index, second=shown[1].index, info_gain=gain, **more, **why, sync=durable
         )
         check_logged_query(event, [r.index for r in shown])
+        self.gate.asked(rollout.phase)
         t0 = time.perf_counter()
         answer = logged_answer(self.log, qid, len(shown))
         if answer is None:
@@ -346,9 +330,9 @@ class HierarchicalLearner:
         self.n_queries += 1
         return answer
 
-    def _record_answer(self, items: tuple[int, ...], answer, phase: str) -> None:
+    def _record_answer(self, items: tuple[int, ...], answer, phase: Phase) -> None:
         """A best answer becomes the k - 1 pairs best > each other item; "equal" the k - 1 ties of ``items[0]``
-        with the others (recorded, not modelled); a skip nothing."""
+        with the others; a skip nothing."""
         if answer == "skip":
             self.n_skipped += 1
             return
@@ -363,6 +347,7 @@ class HierarchicalLearner:
         best = items[winner]
         self.data.pairs.extend((best, other) for other in items if other != best)
         self.estimation.refit_preferences(optimize=False)
+        self.gate.model_changed(phase)
 
     # ----------------------------------------------------------------------------------------------- updates --
     def _update_models(self) -> None:
@@ -416,6 +401,7 @@ class HierarchicalLearner:
             "counts": self.counts,
             "options": self.options,
             "policies": {str(k): p.to_dict() for k, p in self.policies.items()},
+            "gate": self.gate.to_dict(),
             **self.estimation.to_dict(),
         }
         arrays = {

@@ -3,10 +3,11 @@
 import numpy as np
 import pytest
 
-from prefgrasp_core.config import parse_config, resolve_components
+from prefgrasp_core.config import ActiveConfig, parse_config, resolve_components
 from prefgrasp_core.errors import InvalidData
 from prefgrasp_core.interfaces import GlobalContext, QueryScheme, QueryView
 from prefgrasp_core.learner import DualEstimation, HierarchicalLearner, JointPreferenceEstimation
+from prefgrasp_core.learner.gate import QueryGate
 from prefgrasp_core.runs.events import EventLog, read_events
 from prefgrasp_core.testing import TaskChecks, isolated_registry, toy
 
@@ -125,12 +126,14 @@ def test_a_best_of_3_answer_is_k_minus_1_pairs(tmp_path, short):
 
 
 def test_the_gate_of_k_items_sums_the_comparisons_of_the_first(tmp_path, short):
-    learner = _learner(tmp_path, dict(short, active={"criterion": "laplace-kl", "threshold": 0.1}))
-    learner.estimation.information_gain = lambda a, b, criterion=None: 10.0 * a + b
-    assert learner._gate_information((5, 1)) == 51.0
-    assert learner._gate_information((5, 1, 4)) == 51.0 + 54.0
-    learner.cfg.active.criterion = "mutual-information"
-    assert learner._gate_information((5, 1, 4)) == pytest.approx((51.0 + 54.0) / np.log(2))
+    def gain(a, b, criterion=None):
+        return 10.0 * a + b
+
+    gate = QueryGate(ActiveConfig(criterion="laplace-kl", threshold=0.1), gain, lambda items: np.zeros(len(items)), len)
+    assert gate.information((5, 1)) == 51.0
+    assert gate.information((5, 1, 4)) == 51.0 + 54.0
+    gate = QueryGate(ActiveConfig(criterion="mutual-information"), gain, lambda items: np.zeros(len(items)), len)
+    assert gate.information((5, 1, 4)) == pytest.approx((51.0 + 54.0) / np.log(2))
 
 
 @pytest.mark.parametrize("question", [(3,), (3, 3), (3, 7), (3, -1), "ab"])
@@ -166,3 +169,52 @@ def test_the_view_gives_the_joint_predictive(tmp_path, short):
     np.testing.assert_allclose(mean, m, rtol=1e-10)
     np.testing.assert_allclose(np.diag(cov), v, rtol=1e-8)
     assert cov.shape == (3, 3) and np.allclose(cov, cov.T) and view.answer_noise > 0
+
+
+def _gate(**active):
+    """A QueryGate with a fake information gain (0.1 nats for every pair) and fake rewards (item index)."""
+    items = [10]
+    scores = {"flip": False}
+
+    def reward(idx):
+        r = np.asarray(idx, float)
+        return -r if scores["flip"] else r
+
+    gate = QueryGate(ActiveConfig(**active), lambda a, b, criterion=None: 0.1, reward, lambda: items[0])
+    return gate, items, scores
+
+
+def test_gate_decisions_in_order():
+    gate, _, _ = _gate(criterion="laplace-kl", threshold=0.2, max_rollouts_between=3, budget=2)
+    decisions = []
+    for _ in range(8):
+        gate.rollout_done("learn")
+        d = gate.decide((1, 0), "learn")
+        decisions.append(d.reason)
+        if d.ask:
+            gate.asked("learn")
+    assert decisions == ["below_threshold", "below_threshold", "max_gap"] * 2 + ["budget"] * 2
+    assert gate.decide((1, 0), "init").reason == "always"  # the initial questions are not limited
+    assert gate.to_dict() == {
+        "learning_questions": 2,
+        "rollouts_since_question": 2,
+        "stable_checks": 0,
+        "stable": False,
+        "last_tau": None,
+    }
+
+
+def test_gate_stability_check_resets_when_the_ranking_changes():
+    gate, items, scores = _gate(criterion="always", stop_when_stable={"window": 4, "tau": 0.9, "checks": 2})
+    gate.model_changed("learn")  # first check: only keeps the window
+    assert gate.stable_checks == 0 and not gate.stable
+    for _ in range(2):
+        items[0] += 1
+        gate.model_changed("learn")
+    assert gate.last_tau == 1.0 and gate.stable and gate.decide((1, 0), "learn").reason == "stable"
+    scores["flip"] = True  # the model now ranks the items the other way round
+    gate.model_changed("learn")
+    assert gate.last_tau == -1.0 and not gate.stable and gate.decide((1, 0), "learn").ask
+    gate.model_changed("learn")
+    gate.model_changed("init")  # the initial answers never count
+    assert gate.stable_checks == 1

@@ -82,6 +82,28 @@ def test_resume_with_another_k_is_refused(tmp_path, short, run, resume):
         resume(killed)
 
 
+def test_resume_replays_the_gate_limits(tmp_path, short, run, resume):
+    """The limits decide from replayed state only: a killed run resumes to the same decisions and summary."""
+    short["active"] = {
+        "criterion": "mutual-information",
+        "threshold": 0.05,
+        "min_rollouts_between": 2,
+        "max_rollouts_between": 5,
+        "budget": 10,
+        "stop_when_stable": {"window": 5, "tau": 0.6, "checks": 3},
+    }
+    full = tmp_path / "full"
+    run(short, full)
+    killed = tmp_path / "killed"
+    _kill_mid_run(full, killed)
+    resume(killed)
+    assert json.loads((killed / "summary.json").read_text()) == json.loads((full / "summary.json").read_text())
+    gate = [(e["type"], e.get("item"), e.get("query"), e.get("reason")) for e in read_events(full / "events.jsonl")]
+    again = [(e["type"], e.get("item"), e.get("query"), e.get("reason")) for e in read_events(killed / "events.jsonl")]
+    assert gate == again
+    assert {"threshold", "max_gap", "min_gap", "stable", "budget"} <= {r for *_, r in gate}  # every limit decided
+
+
 def test_resume_with_another_seed_is_refused(tmp_path, short, run, resume):
     full = tmp_path / "full"
     run(short, full)
