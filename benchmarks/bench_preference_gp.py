@@ -53,7 +53,7 @@ import numpy as np  # noqa: E402
 from scipy.stats import kendalltau  # noqa: E402
 
 from prefgrasp_core.active import expected_information_gain  # noqa: E402
-from prefgrasp_core.components.reward_models import GPPreferenceConfig  # noqa: E402
+from prefgrasp_core.components.reward_models import GPPreferenceConfig, GPPreferenceModel  # noqa: E402
 from prefgrasp_core.gp.kernels import SquaredExponential  # noqa: E402
 from prefgrasp_core.gp.preference import WEAK_LENGTHSCALE_PRIOR, GPPreference  # noqa: E402
 
@@ -77,19 +77,47 @@ except ImportError:
 
 FULL_N = (25, 100, 200, 400, 800, 1600, 2000)
 QUICK_N = (25, 100, 200)
+ISSUE_N = (100, 200, 400)
+ISSUE_DIMS = (2, 6, 10)
+ISSUE_FIRST_SEED = 10
 N_TEST = 2000
 SCHEMES = ("random", "consecutive")
 OUTCOME_RANGE = np.array([10.0, 8.0])
+RELEVANT_6D = 6  # the 10-D utility is the 6-D one of the first 6 columns; columns 7-10 are irrelevant
 
 
 # ---- data -----------------------------------------------------------------------------------
 def utility(o: np.ndarray) -> np.ndarray:
-    """``R(o) = -o1 - o2^2 / 8 + 5`` for outcomes ``o`` (q, 2) in natural units."""
-    return -o[:, 0] - o[:, 1] ** 2 / 8.0 + 5.0
+    """The noise-free utility (q,) of outcomes ``o`` (q, d) in natural units.
+
+    * d = 2: ``R(o) = -o1 - o2^2 / 8 + 5``, ``o1 in [0, 10]``, ``o2 in [0, 8]``;
+    * d = 6, ``u in [0, 1]^6``: ``R(u) = 4 u1 - 3 u2^2 + 2.5 sin(pi u3) - 8 (u4 - 0.5)^2 + 3 u5 u6``
+      (every column relevant; ranges 4, 3, 2.5, 2 and 3 for the interaction; u2-u6 nonlinear);
+    * d = 10, ``u in [0, 1]^10``: the 6-D utility of ``u1..u6``; ``u7..u10`` are irrelevant.
+    """
+    d = o.shape[1]
+    if d == 2:
+        return -o[:, 0] - o[:, 1] ** 2 / 8.0 + 5.0
+    u = o
+    return (
+        4.0 * u[:, 0]
+        - 3.0 * u[:, 1] ** 2
+        + 2.5 * np.sin(np.pi * u[:, 2])
+        - 8.0 * (u[:, 3] - 0.5) ** 2
+        + 3.0 * u[:, 4] * u[:, 5]
+    )
 
 
-def outcomes(rng: np.random.Generator, q: int) -> np.ndarray:
-    return rng.uniform(0.0, 1.0, size=(q, 2)) * OUTCOME_RANGE
+def outcome_range(d: int) -> np.ndarray:
+    if d == 2:
+        return OUTCOME_RANGE
+    if d in (6, 10):
+        return np.ones(d)
+    raise SystemExit(f"--dims: utilities exist for d = 2, 6 and 10, not {d}")
+
+
+def outcomes(rng: np.random.Generator, q: int, d: int = 2) -> np.ndarray:
+    return rng.uniform(0.0, 1.0, size=(q, d)) * outcome_range(d)
 
 
 def comparisons(rng: np.random.Generator, o: np.ndarray, scheme: str) -> np.ndarray:
@@ -106,15 +134,19 @@ def comparisons(rng: np.random.Generator, o: np.ndarray, scheme: str) -> np.ndar
     return np.where(first[:, None], np.column_stack([i, j]), np.column_stack([j, i])).astype(np.int64)
 
 
-def make_problem(n: int, seed: int, scheme: str):
-    rng = np.random.default_rng([seed, n, SCHEMES.index(scheme)])
-    o = outcomes(rng, n)
+def make_problem(n: int, seed: int, scheme: str, d: int = 2):
+    """Training inputs (N, d) and pairs (M, 2), held-out inputs (2000, d), their utility and 2000 held-out pairs;
+    inputs scaled to the unit cube. The 2-D problem draws exactly what it drew before other dimensions existed."""
+    extra = [] if d == 2 else [d]
+    rng = np.random.default_rng([seed, n, SCHEMES.index(scheme), *extra])
+    o = outcomes(rng, n, d)
     pairs = comparisons(rng, o, scheme)
-    test_rng = np.random.default_rng([seed, 10_000 + n])
-    o_test = outcomes(test_rng, N_TEST)
+    test_rng = np.random.default_rng([seed, 10_000 + n, *extra])
+    o_test = outcomes(test_rng, N_TEST, d)
     ia = test_rng.integers(0, N_TEST, size=N_TEST)
     ib = (ia + test_rng.integers(1, N_TEST, size=N_TEST)) % N_TEST
-    return o / OUTCOME_RANGE, pairs, o_test / OUTCOME_RANGE, utility(o_test), ia, ib
+    scale = outcome_range(d)
+    return o / scale, pairs, o_test / scale, utility(o_test), ia, ib
 
 
 def scores(mean: np.ndarray, truth: np.ndarray, ia: np.ndarray, ib: np.ndarray) -> tuple[float, float]:
@@ -122,49 +154,58 @@ def scores(mean: np.ndarray, truth: np.ndarray, ia: np.ndarray, ib: np.ndarray) 
     return accuracy, float(kendalltau(mean, truth).statistic)
 
 
-# ---- the two models ---------------------------------------------------------------------------
-def default_model(**settings) -> GPPreference:
-    """GPPreference with the outcome model's default settings (``GPPreferenceConfig``): ARD SE kernel on
-    standardised inputs, ``sigma_n = 1`` fixed, the thesis's plain evidence; ``fit`` gets no ``rng``, so
-    only the deterministic start runs."""
-    config = GPPreferenceConfig()
-    base = {
-        "kernel": None,
-        "noise": config.noise,
-        "fit_noise": config.fit_noise,
-        "n_restarts": config.n_restarts,
-        "standardize_x": True,
-        "hyperprior": None,
-    }
-    return GPPreference(**{**base, **settings})
+# ---- the models ---------------------------------------------------------------------------------
+def outcome_model(d: int, **config) -> GPPreference:
+    """The learner's outcome model (``GPPreferenceConfig`` defaults, overridden by ``config``) on ``d`` columns:
+    ARD SE kernel on standardised inputs, ``sigma_n = 1`` fixed; ``fit`` gets no ``rng``, so only the
+    deterministic start runs."""
+    return GPPreferenceModel(d, GPPreferenceConfig(**config)).model
 
 
-def with_pairwise_gp_prior() -> GPPreference:
+def with_pairwise_gp_prior(d: int) -> GPPreference:
     """GPPreference with PairwiseGP's default prior: Gamma(2.4, 2.7) on each lengthscale of the
-    unit-square inputs (so no standardisation), started at that prior's mode, and the signal
+    unit-cube inputs (so no standardisation), started at that prior's mode, and the signal
     variance in PairwiseGP's outputscale box (our variance is twice its outputscale, because its
     likelihood is ``Phi(f_a - f_b)`` where ours is ``Phi((f_a - f_b) / (sqrt 2 sigma_n))``)."""
     kernel = SquaredExponential(
-        lengthscale=[1.4 / 2.7] * 2, variance=2.0, variance_bounds=(1e-2, 4e2), lengthscale_bounds=(1e-4, 1e2)
+        lengthscale=[1.4 / 2.7] * d, variance=2.0, variance_bounds=(1e-2, 4e2), lengthscale_bounds=(1e-4, 1e2)
     )
-    return default_model(kernel=kernel, standardize_x=False, hyperprior={"lengthscale": (2.4, 2.7)})
+    config = GPPreferenceConfig()
+    return GPPreference(
+        kernel=kernel,
+        noise=config.noise,
+        fit_noise=config.fit_noise,
+        n_restarts=config.n_restarts,
+        standardize_x=False,
+        hyperprior={"lengthscale": (2.4, 2.7)},
+    )
 
 
-def with_weak_prior() -> GPPreference:
-    """GPPreference (standardised inputs) maximising evidence + the weak lengthscale prior (MAP-II)."""
-    return default_model(hyperprior={"lengthscale": WEAK_LENGTHSCALE_PRIOR})
+#: (key, column label, factory of a GPPreference for d input columns)
+OURS = (
+    ("ours", "ours", outcome_model),
+    ("plain", "plain", lambda d: outcome_model(d, lengthscale_prior="none")),
+    ("weak", "+weak", lambda d: outcome_model(d, lengthscale_prior=WEAK_LENGTHSCALE_PRIOR)),
+    ("prior", "+PGP", with_pairwise_gp_prior),
+)
+LABELS = {key: label for key, label, _ in OURS} | {"ref": "PairwiseGP"}
 
 
-OURS = (("ours", default_model), ("weak", with_weak_prior), ("prior", with_pairwise_gp_prior))
+def unit_lengthscales(model: GPPreference) -> np.ndarray:
+    """The fitted lengthscales (d,) in unit-cube input units (the model may see standardised columns)."""
+    kernel = model.kernel_
+    assert isinstance(kernel, SquaredExponential)
+    scaler = model._scaler
+    return kernel.lengthscale * (scaler.scale_ if scaler is not None else 1.0)
 
 
-def run_ours(X, pairs, X_test, make=default_model):
+def run_ours(X, pairs, X_test, make):
     t0 = time.perf_counter()
-    model = make().fit(X, pairs)
+    model = make(X.shape[1]).fit(X, pairs)
     t1 = time.perf_counter()
     mean, _ = model.predict(X_test)
     t2 = time.perf_counter()
-    return t1 - t0, t2 - t1, mean
+    return t1 - t0, t2 - t1, mean, unit_lengthscales(model)
 
 
 def run_botorch(X, pairs, X_test):
@@ -183,18 +224,19 @@ def run_botorch(X, pairs, X_test):
             mean = posterior.mean.squeeze(-1).numpy()
             posterior.variance  # noqa: B018 - timed like our predictive variance
         t2 = time.perf_counter()
-    return t1 - t0, t2 - t1, mean
+        lengthscales = model.covar_module.base_kernel.lengthscale.detach().numpy().ravel()
+    return t1 - t0, t2 - t1, mean, lengthscales
 
 
 # ---- active-learning criterion ------------------------------------------------------------------
 def eig_cost(n: int = 500, n_candidates: int = 50, seed: int = 0) -> tuple[float, float, float]:
-    """Fit at ``n`` points / ``n`` random comparisons, then time Eq. 3.7 for random candidate pairs.
+    """Fit at ``n`` points / ``n`` random comparisons (2-D), then time Eq. 3.7 for random candidate pairs.
 
     Returns (ms per decision, fit seconds, mean EIG in nats)."""
     X, pairs, *_ = make_problem(n, seed, "random")
-    model = default_model().fit(X, pairs)
+    model = outcome_model(2).fit(X, pairs)
     t0 = time.perf_counter()
-    model = default_model().fit(X, pairs)
+    model = outcome_model(2).fit(X, pairs)
     fit_s = time.perf_counter() - t0
     rng = np.random.default_rng(seed)
     candidates = [(int(a), int(b)) for a, b in rng.integers(0, n, size=(2 * n_candidates, 2)) if a != b][:n_candidates]
@@ -207,6 +249,9 @@ def eig_cost(n: int = 500, n_candidates: int = 50, seed: int = 0) -> tuple[float
 
 
 # ---- reporting ------------------------------------------------------------------------------------
+KEYS = ("fit", "pred", "acc", "tau")
+
+
 def _median(values):
     return statistics.median(values) if values else math.nan
 
@@ -217,17 +262,23 @@ def _fmt(x, spec):
     return format(x, spec)
 
 
-def run_scheme(scheme: str, sizes, seeds: int, cap: float, use_botorch: bool) -> list[dict]:
+def _mean_se(values, spec):
+    if not values:
+        return "-"
+    se = statistics.stdev(values) / math.sqrt(len(values)) if len(values) > 1 else math.nan
+    return f"{format(statistics.fmean(values), spec)} +- {format(se, spec)}"
+
+
+def run_scheme(scheme: str, d: int, sizes, seeds, cap: float, use_botorch: bool) -> list[dict]:
     rows, botorch_stopped = [], None
-    keys = ("fit", "pred", "acc", "tau")
     for n in sizes:
-        runs = {name: {k: [] for k in keys} for name in [n for n, _ in OURS] + ["ref"]}
+        runs = {name: {k: [] for k in (*KEYS, "ls")} for name in [*[key for key, _, _ in OURS], "ref"]}
         note = ""
-        for seed in range(seeds):
-            X, pairs, X_test, truth, ia, ib = make_problem(n, seed, scheme)
-            for name, make in OURS:
-                fit_s, pred_s, mean = run_ours(X, pairs, X_test, make)
-                for key, v in zip(keys, (fit_s, pred_s, *scores(mean, truth, ia, ib))):
+        for seed in seeds:
+            X, pairs, X_test, truth, ia, ib = make_problem(n, seed, scheme, d)
+            for name, _, make in OURS:
+                fit_s, pred_s, mean, ls = run_ours(X, pairs, X_test, make)
+                for key, v in zip((*KEYS, "ls"), (fit_s, pred_s, *scores(mean, truth, ia, ib), ls)):
                     runs[name][key].append(v)
             if not use_botorch:
                 continue
@@ -238,77 +289,94 @@ def run_scheme(scheme: str, sizes, seeds: int, cap: float, use_botorch: bool) ->
                     f"a fit took {stop_s:.3g} s > cap {cap:g} s" + ("" if done else f" at N={stop_n}")
                 )
                 continue
-            fit_s, pred_s, mean = run_botorch(X, pairs, X_test)
-            for key, v in zip(keys, (fit_s, pred_s, *scores(mean, truth, ia, ib))):
+            fit_s, pred_s, mean, ls = run_botorch(X, pairs, X_test)
+            for key, v in zip((*KEYS, "ls"), (fit_s, pred_s, *scores(mean, truth, ia, ib), ls)):
                 runs["ref"][key].append(v)
             if fit_s > cap:
                 botorch_stopped = (n, fit_s)
-        row = {name: {k: _median(v) for k, v in run.items()} for name, run in runs.items()}
+        row = {name: {k: _median(v) for k, v in run.items() if k != "ls"} for name, run in runs.items()}
         for name, run in runs.items():
-            row[name]["acc_seeds"] = list(run["acc"])
+            row[name]["seeds"] = run
         row["n"], row["note"] = n, note
         rows.append(row)
         print_row(row, use_botorch)
     return rows
 
 
-def print_header(scheme: str, seeds: int, use_botorch: bool) -> None:
-    print(f"\n{scheme} pairs (M = N comparisons), median over {seeds} seed(s); times in seconds")
-    head = f"{'N':>5} | {'ours fit':>8} {'pred':>6} {'acc':>6} {'tau':>6} | {'+weak fit':>9} {'acc':>6} {'tau':>6}"
-    head += f" | {'+PGP fit':>8} {'acc':>6} {'tau':>6}"
+def _names(use_botorch: bool) -> list[str]:
+    return [key for key, _, _ in OURS] + (["ref"] if use_botorch else [])
+
+
+def print_header(scheme: str, d: int, seeds, use_botorch: bool) -> None:
+    print(
+        f"\n{d}-D utility, {scheme} pairs (M = N comparisons), median over seeds {seeds[0]}-{seeds[-1]}; "
+        "times in seconds; speed-up = PairwiseGP fit / our fit"
+    )
+    head = f"{'N':>5}"
+    for name in _names(use_botorch):
+        label = LABELS[name]
+        head += f" | {label + ' fit':>{max(8, len(label) + 4)}} {'pred':>6} {'acc':>6} {'tau':>6}"
     if use_botorch:
-        head += f" | {'PairwiseGP fit':>14} {'pred':>6} {'acc':>6} {'tau':>6}"
-        head += f" | {'speed-up':>8} {'+weak':>7} {'+PGP':>7}"
+        head += " | speed-up " + " ".join(f"{LABELS[key]:>7}" for key, _, _ in OURS)
     print(head)
     print("-" * len(head))
 
 
 def print_row(row: dict, use_botorch: bool) -> None:
-    o, w, p, r = row["ours"], row["weak"], row["prior"], row["ref"]
-    line = (
-        f"{row['n']:>5} | {_fmt(o['fit'], '8.3f')} {_fmt(o['pred'], '6.3f')} "
-        f"{_fmt(o['acc'], '6.3f')} {_fmt(o['tau'], '6.3f')}"
-        f" | {_fmt(w['fit'], '9.3f')} {_fmt(w['acc'], '6.3f')} {_fmt(w['tau'], '6.3f')}"
-        f" | {_fmt(p['fit'], '8.3f')} {_fmt(p['acc'], '6.3f')} {_fmt(p['tau'], '6.3f')}"
-    )
+    line = f"{row['n']:>5}"
+    for name in _names(use_botorch):
+        r, label = row[name], LABELS[name]
+        line += f" | {_fmt(r['fit'], f'{max(8, len(label) + 4)}.3f')} {_fmt(r['pred'], '6.3f')}"
+        line += f" {_fmt(r['acc'], '6.3f')} {_fmt(r['tau'], '6.3f')}"
     if use_botorch:
-        line += f" | {_fmt(r['fit'], '14.3f')} {_fmt(r['pred'], '6.3f')} {_fmt(r['acc'], '6.3f')} "
-        line += f"{_fmt(r['tau'], '6.3f')} | "
-        if math.isnan(r["fit"]):
-            line += f"{'-':>8} {'-':>7} {'-':>7}"
-        else:
-            line += f"{r['fit'] / o['fit']:7.1f}x {r['fit'] / w['fit']:6.1f}x {r['fit'] / p['fit']:6.1f}x"
+        ref = row["ref"]["fit"]
+        line += " | " + " " * 8
+        for key, _, _ in OURS:
+            line += f" {'-':>7}" if math.isnan(ref) else f" {ref / row[key]['fit']:6.1f}x"
         if row["note"]:
             line += f"  ({row['note']})"
     print(line, flush=True)
 
 
-def print_mean_accuracy(rows: list[dict], use_botorch: bool) -> None:
-    """Held-out accuracy as mean +- standard error over the seeds (the table above shows medians, which with
-    few seeds follow a single seed)."""
-    names = [("ours", "ours"), ("weak", "+weak"), ("prior", "+PGP")] + ([("ref", "PairwiseGP")] if use_botorch else [])
-    print("accuracy, mean +- s.e. over seeds: " + ", ".join(label for _, label in names))
+def print_means(rows: list[dict], use_botorch: bool) -> None:
+    """Accuracy, Kendall tau and fit time as mean +- standard error over the seeds (the medians above follow a
+    single seed when there are few)."""
+    for key, what, spec in (
+        ("acc", "held-out accuracy", ".4f"),
+        ("tau", "Kendall tau", ".4f"),
+        ("fit", "fit s", ".3f"),
+    ):
+        print(f"{what}, mean +- s.e. over seeds:")
+        for row in rows:
+            cells = [f"{LABELS[name]} {_mean_se(row[name]['seeds'][key], spec)}" for name in _names(use_botorch)]
+            print(f"{row['n']:>5} | " + " | ".join(cells), flush=True)
+
+
+def print_lengthscales(rows: list[dict], d: int, use_botorch: bool) -> None:
+    """Per-column fitted lengthscales (unit-cube units), median over the seeds."""
+    relevant = d if d != 10 else RELEVANT_6D
+    print(f"fitted lengthscales (unit-cube units), median over seeds; columns 1-{relevant} relevant", end="")
+    print(f", {relevant + 1}-{d} irrelevant" if relevant < d else "")
     for row in rows:
-        cells = []
-        for name, label in names:
-            acc = row[name]["acc_seeds"]
-            if not acc:
-                cells.append(f"{label} -")
+        for name in _names(use_botorch):
+            ls = row[name]["seeds"]["ls"]
+            if not ls:
                 continue
-            se = statistics.stdev(acc) / math.sqrt(len(acc)) if len(acc) > 1 else math.nan
-            cells.append(f"{label} {statistics.fmean(acc):.4f} +- {se:.4f}")
-        print(f"{row['n']:>5} | " + " | ".join(cells), flush=True)
+            med = np.median(np.vstack(ls), axis=0)
+            print(f"{row['n']:>5} {LABELS[name]:>10} | " + " ".join(f"{v:7.3g}" for v in med), flush=True)
+
+
+def _ints(s: str) -> tuple[int, ...]:
+    return tuple(int(v) for v in s.split(","))
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument(
-        "--n",
-        type=lambda s: tuple(int(v) for v in s.split(",")),
-        default=None,
-        help=f"comma-separated N values (default {','.join(map(str, FULL_N))})",
-    )
+    parser.add_argument("--n", type=_ints, default=None, help=f"comma-separated N values (default {FULL_N})")
+    parser.add_argument("--dims", type=_ints, default=(2,), help="comma-separated utility dimensions: 2, 6, 10")
+    parser.add_argument("--schemes", default=",".join(SCHEMES), help="comma-separated: random, consecutive")
     parser.add_argument("--seeds", type=int, default=None, help="seeds per N (default 5, --quick 2)")
+    parser.add_argument("--first-seed", type=int, default=None, help="first seed (default 0, --issue 10)")
     parser.add_argument(
         "--cap",
         type=float,
@@ -316,13 +384,28 @@ def main(argv=None) -> int:
         help="seconds; once a PairwiseGP fit takes longer, PairwiseGP is skipped at larger N",
     )
     parser.add_argument("--quick", action="store_true", help="N <= 200 and 2 seeds")
+    parser.add_argument(
+        "--issue",
+        action="store_true",
+        help=f"dims {ISSUE_DIMS}, N {ISSUE_N}, random pairs, 5 seeds from {ISSUE_FIRST_SEED}, no EIG timing",
+    )
     parser.add_argument("--no-reference", action="store_true", help="run only GPPreference")
-    parser.add_argument("--eig-n", type=int, default=500, help="N for the active-learning cost (0 skips it)")
+    parser.add_argument("--eig-n", type=int, default=None, help="N for the active-learning cost (0 skips it)")
     args = parser.parse_args(argv)
-    sizes = args.n or (QUICK_N if args.quick else FULL_N)
+    if args.issue:
+        dims, sizes, schemes = ISSUE_DIMS, args.n or ISSUE_N, ("random",)
+        first_seed = ISSUE_FIRST_SEED if args.first_seed is None else args.first_seed
+        eig_n = args.eig_n or 0
+    else:
+        dims, sizes, schemes = args.dims, args.n or (QUICK_N if args.quick else FULL_N), tuple(args.schemes.split(","))
+        first_seed, eig_n = args.first_seed or 0, 500 if args.eig_n is None else args.eig_n
     if args.quick:
         sizes = tuple(n for n in sizes if n <= 200)
-    seeds = args.seeds or (2 if args.quick else 5)
+    for d in dims:
+        outcome_range(d)
+    if not set(schemes) <= set(SCHEMES):
+        raise SystemExit(f"--schemes: choose from {', '.join(SCHEMES)}")
+    seeds = tuple(range(first_seed, first_seed + (args.seeds or (2 if args.quick else 5))))
     use_botorch = _HAVE_BOTORCH and not args.no_reference
 
     print(f"python {platform.python_version()}, numpy {np.__version__}, {platform.processor() or platform.machine()}")
@@ -332,6 +415,8 @@ def main(argv=None) -> int:
     if _HAVE_BOTORCH:
         pinned += ", torch.set_num_threads(1)"
     print(f"threads pinned to 1 ({pinned})")
+    prior = GPPreferenceConfig().lengthscale_prior
+    print(f"ours = the outcome model's defaults (lengthscale_prior = {prior!r}); plain = lengthscale_prior 'none'")
     if _HAVE_BOTORCH:
         print(
             f"reference: BoTorch {_BOTORCH_VERSION} PairwiseGP + fit_gpytorch_mll (torch {torch.__version__}); "
@@ -343,15 +428,18 @@ def main(argv=None) -> int:
             "to compare against PairwiseGP"
         )
 
-    for scheme in SCHEMES:
-        print_header(scheme, seeds, use_botorch)
-        rows = run_scheme(scheme, sizes, seeds, args.cap, use_botorch)
-        print_mean_accuracy(rows, use_botorch)
+    for d in dims:
+        for scheme in schemes:
+            print_header(scheme, d, seeds, use_botorch)
+            rows = run_scheme(scheme, d, sizes, seeds, args.cap, use_botorch)
+            print_means(rows, use_botorch)
+            if d > 2:
+                print_lengthscales(rows, d, use_botorch)
 
-    if args.eig_n > 0:
-        ms, fit_s, mean_eig = eig_cost(args.eig_n)
+    if eig_n > 0:
+        ms, fit_s, mean_eig = eig_cost(eig_n)
         print(
-            f"\nactive learning (Eq. 3.7, two warm-started refits per candidate) at N = M = {args.eig_n}: "
+            f"\nactive learning (Eq. 3.7, two warm-started refits per candidate) at N = M = {eig_n}: "
             f"{ms:.1f} ms per decision (mean EIG {mean_eig:.3f} nats; the fit took {fit_s:.2f} s)"
         )
     return 0

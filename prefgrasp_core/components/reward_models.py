@@ -14,6 +14,7 @@ from pydantic import Field, PositiveFloat
 
 from ..active import bald_information_gain, expected_information_gain
 from ..config import ComponentOf, ComponentSpec, StrictModel, component_field
+from ..gp.hyperprior import dimension_scaled_lengthscale_prior
 from ..gp.kernels import Kernel, OptionKernel
 from ..gp.preference import GPPreference, laplace_posterior
 from ..gp.regression import GPRegression
@@ -34,11 +35,12 @@ class GPPreferenceConfig(StrictModel):
     fit_noise: bool = False
     n_restarts: int = Field(1, ge=0)
     criterion: Literal["laplace-kl", "bald"] = Field("laplace-kl", description="information gain used by queries")
-    lengthscale_prior: tuple[PositiveFloat, PositiveFloat] | None = Field(
-        None,
-        description="Gamma(concentration, rate) prior on every kernel lengthscale (in the model's input units, "
-        "standardised outcomes): the fit maximises evidence + log prior (MAP-II); None: the "
-        "thesis's plain evidence (Eq. 2.12c)",
+    lengthscale_prior: Literal["dimension-scaled", "none"] | tuple[PositiveFloat, PositiveFloat] = Field(
+        "dimension-scaled",
+        description="prior on every kernel lengthscale (in the model's input units, standardised outcomes); the "
+        "fit maximises evidence + log prior (MAP-II): 'dimension-scaled' (default, an extension) Gamma(3, "
+        "sqrt(2/d)) on d input columns, mode sqrt(2d); [concentration, rate] a Gamma prior of your own; "
+        "'none' the thesis's plain evidence (Eq. 2.12c)",
     )
 
 
@@ -67,14 +69,22 @@ class GPPreferenceModel(PreferenceRewardModel):
             fit_noise=self.config.fit_noise,
             n_restarts=self.config.n_restarts,
             standardize_x=not option_dim,
-            hyperprior=None
-            if self.config.lengthscale_prior is None
-            else {"lengthscale": tuple(self.config.lengthscale_prior)},
+            hyperprior=self._hyperprior(),
         )
         self._X = np.zeros((0, input_dim))
         self._pairs = np.zeros((0, 2), dtype=np.int64)
         # (X, pairs, K, state) of the last information-gain call: a query scheme asks many
         self._before: tuple[np.ndarray, np.ndarray, np.ndarray, LaplaceState | None] | None = None
+
+    def _hyperprior(self) -> dict | None:
+        """The configured lengthscale prior; ``d`` of the dimension-scaled one counts the columns the kernel
+        relates by distance (not the option index of ``option_dim``)."""
+        prior = self.config.lengthscale_prior
+        if prior == "none":
+            return None
+        if prior == "dimension-scaled":
+            return {"lengthscale": dimension_scaled_lengthscale_prior(self.input_dim - int(self.option_dim))}
+        return {"lengthscale": tuple(prior)}
 
     def _kernel(self) -> Kernel:
         if not self.option_dim:

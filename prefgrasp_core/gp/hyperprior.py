@@ -13,7 +13,7 @@ import numpy as np
 
 from prefgrasp_core.errors import ConfigError
 
-__all__ = ["WEAK_LENGTHSCALE_PRIOR", "hyperprior_log_density"]
+__all__ = ["WEAK_LENGTHSCALE_PRIOR", "dimension_scaled_lengthscale_prior", "hyperprior_log_density"]
 
 _HYPERPRIOR_KEYS = ("lengthscale", "variance")
 
@@ -27,6 +27,26 @@ _HYPERPRIOR_KEYS = ("lengthscale", "variance")
 #: accuracy +1.2-1.9 points at N = 25, +0.1-0.25 at N = 100-200, within +-0.02 points at N = 400-800 (random
 #: and consecutive pairs, 30-40 seeds each).
 WEAK_LENGTHSCALE_PRIOR = (2.0, 0.5)
+
+
+def dimension_scaled_lengthscale_prior(d: int) -> tuple[float, float]:
+    """Gamma(3, sqrt(2 / d)) on every lengthscale of ``d`` standardised input columns: the outcome model's default
+    (``outcome_model.lengthscale_prior = "dimension-scaled"``), returned as (concentration, rate).
+
+    Mode ``sqrt(2 d)`` (2 at d = 2, the mode of :data:`WEAK_LENGTHSCALE_PRIOR`), mean ``3 sqrt(d / 2)``. Why the
+    mode grows with ``sqrt(d)``: the SE kernel sums ``d`` squared scaled distances, so for the prior to keep the
+    correlation of two typical points (its complexity) as ``d`` grows, every lengthscale must grow like
+    ``sqrt(d)`` (the argument of Hvarfner, Hellsten & Nardi 2024, "Vanilla Bayesian optimization performs great
+    in high dimensions", whose prior is a wide log-normal). Why concentration 3: as a density of theta = log l
+    it is ``3 theta - sqrt(2 / d) e^theta``, about 2 nats per unit of l / mode beyond the mode, which keeps the
+    evidence of a few comparisons from switching a relevant column off (l at its upper bound, seen with the plain
+    evidence from N = 100 comparisons of 6- and 10-D utilities), while an irrelevant column still gets a
+    lengthscale several times the unit range. Chosen between concentration 2 and 3 (same mode) on seeds 0-2 of
+    ``benchmarks/bench_preference_gp.py --issue``; the figures reported there are on seeds 10-14.
+    """
+    if int(d) < 1:
+        raise ConfigError(f"the dimension-scaled lengthscale prior needs d >= 1 input columns, got {d}.")
+    return 3.0, math.sqrt(2.0 / int(d))
 
 
 def _check_hyperprior(hyperprior: Any) -> dict | None:

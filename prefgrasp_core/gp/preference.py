@@ -38,7 +38,12 @@ import numpy as np
 from prefgrasp_core.errors import ConfigError, InvalidData, ModelFittingError
 from prefgrasp_core.gp.evidence import _Evidence, laplace_evidence_gradient
 from prefgrasp_core.gp.hyperopt import optimise_hyperparameters
-from prefgrasp_core.gp.hyperprior import WEAK_LENGTHSCALE_PRIOR, _check_hyperprior, hyperprior_log_density
+from prefgrasp_core.gp.hyperprior import (
+    WEAK_LENGTHSCALE_PRIOR,
+    _check_hyperprior,
+    dimension_scaled_lengthscale_prior,
+    hyperprior_log_density,
+)
 from prefgrasp_core.gp.kernels import Kernel, kernel_from_spec
 from prefgrasp_core.gp.laplace import (
     _check_noise,
@@ -57,6 +62,7 @@ __all__ = [
     "LaplaceState",
     "WEAK_LENGTHSCALE_PRIOR",
     "check_pairs",
+    "dimension_scaled_lengthscale_prior",
     "hyperprior_log_density",
     "laplace_posterior",
     "laplace_predictive",

@@ -568,9 +568,50 @@ def test_weak_prior_shortens_the_lengthscales_of_a_linear_utility_and_is_set_by_
     assert model.model.hyperprior == {"lengthscale": (2.0, 0.5)}
     model.fit(X, pairs)
     np.testing.assert_allclose(model.model.kernel_.theta, weak.kernel_.theta, atol=1e-3)
-    assert GPPreferenceModel(2).model.hyperprior is None  # the default is the thesis's plain evidence
+    assert GPPreferenceModel(2, GPPreferenceConfig(lengthscale_prior="none")).model.hyperprior is None  # the thesis's
     with pytest.raises(pydantic.ValidationError, match="greater than 0"):
         GPPreferenceConfig(lengthscale_prior=(2.0, -0.5))
+
+
+def _six_d_preferences(seed: int, n: int = 100):
+    """``n`` uniform points of [0, 1]^6 and ``n`` noisy random comparisons of a utility of all six columns."""
+    rng = np.random.default_rng(seed)
+    X = rng.uniform(size=(n, 6))
+    u = (
+        4 * X[:, 0]
+        - 3 * X[:, 1] ** 2
+        + 2.5 * np.sin(np.pi * X[:, 2])
+        - 8 * (X[:, 3] - 0.5) ** 2
+        + 3 * X[:, 4] * X[:, 5]
+    )
+    i = rng.integers(0, n, n)
+    j = (i + rng.integers(1, n, n)) % n
+    first = u[i] + rng.standard_normal(n) > u[j] + rng.standard_normal(n)
+    return X, np.where(first[:, None], np.column_stack([i, j]), np.column_stack([j, i]))
+
+
+def test_default_dimension_scaled_prior_keeps_relevant_columns_switched_on():
+    from prefgrasp_core.components.reward_models import GPPreferenceConfig, GPPreferenceModel
+
+    assert GPPreferenceConfig().lengthscale_prior == "dimension-scaled"
+    for d in (1, 2, 6, 10):
+        alpha, beta = preference.dimension_scaled_lengthscale_prior(d)
+        assert (alpha - 1) / beta == pytest.approx(np.sqrt(2 * d))  # the mode grows like sqrt(d)
+        assert GPPreferenceModel(d).model.hyperprior == {"lengthscale": (alpha, beta)}
+    # the no-outcome-model variant: the option index is not a distance column
+    joint = GPPreferenceModel(4, option_dim=True).model.hyperprior
+    assert joint == {"lengthscale": preference.dimension_scaled_lengthscale_prior(3)}
+    with pytest.raises(ConfigError, match="d >= 1"):
+        preference.dimension_scaled_lengthscale_prior(0)
+
+    X, pairs = _six_d_preferences(seed=5)
+    upper = 100.0  # the SE kernel's default lengthscale bound (standardised units)
+    plain = GPPreferenceModel(6, GPPreferenceConfig(lengthscale_prior="none")).fit(X, pairs).model
+    default = GPPreferenceModel(6).fit(X, pairs).model
+    # 100 comparisons: the plain evidence switches column 4 (an (x - 0.5)^2 term) off at the bound ...
+    assert plain.kernel_.lengthscale[3] > 0.95 * upper
+    # ... the default prior keeps every column on, at lengthscales of a few standard deviations
+    assert np.all(default.kernel_.lengthscale < 0.1 * upper)
 
 
 def test_settings_are_keyword_only_and_required():
