@@ -1,30 +1,35 @@
 """Benchmark: prefgrasp's GPPreference against BoTorch's PairwiseGP on the same synthetic data.
 
-Utility ``R(o) = -o1 - o2^2 / 8 + 5`` of a 2-D outcome ``o1 in [0, 10]``, ``o2 in [0, 8]``; both
-models see the outcomes scaled to the unit square. ``N`` points and ``M = N`` noisy comparisons
-(the winner has the larger ``R + eps``, ``eps ~ N(0, 1)`` drawn for each side), either between
-random pairs of points or between consecutive points ``(i, i + 1)`` (cyclic). Both models fit
-their hyperparameters by maximising their Laplace evidence: ``GPPreference.fit`` (defaults, one
-deterministic start) and ``fit_gpytorch_mll`` on ``PairwiseLaplaceMarginalLogLikelihood``
-(BoTorch's default, which adds its hyperparameter priors). Because priors matter for small ``N``,
-GPPreference is also run MAP-II with two lengthscale priors: "+weak" is our optional weak prior
-(``WEAK_LENGTHSCALE_PRIOR``, Gamma(2, 0.5) on the standardised lengthscales, the outcome model's
-``lengthscale_prior = [2.0, 0.5]``), "+PGP" BoTorch's own (Gamma(2.4, 2.7) on the unit-square
-lengthscales, its outputscale box). Reported per ``N`` (median over the
-seeds): fit time, time to predict mean and variance at 2000 held-out points (PairwiseGP is asked
-for one joint posterior over all of them), accuracy on 2000 held-out pairs (the ordering of the
-noise-free utility) and Kendall's tau between the predicted mean and the utility. Also reports
-the cost of one active-learning decision (Eq. 3.7, ``expected_information_gain``) at N = 500.
+Utilities (``--dims``; formulas in :func:`utility`): 2-D ``R(o) = -o1 - o2^2 / 8 + 5`` of ``o1 in [0, 10]``,
+``o2 in [0, 8]``; 6-D ``R(u) = 4 u1 - 3 u2^2 + 2.5 sin(pi u3) - 8 (u4 - 0.5)^2 + 3 u5 u6`` on ``[0, 1]^6`` (every
+column relevant, five of the six nonlinearly); 10-D the 6-D utility of the first six columns and four irrelevant
+ones. Both models see the outcomes scaled to the unit cube. ``N`` points and ``M = N`` noisy comparisons (the
+winner has the larger ``R + eps``, ``eps ~ N(0, 1)`` drawn for each side), either between random pairs of points
+or between consecutive points ``(i, i + 1)`` (cyclic). Both models fit their hyperparameters by maximising their
+Laplace evidence: ``GPPreference.fit`` and ``fit_gpytorch_mll`` on ``PairwiseLaplaceMarginalLogLikelihood``
+(BoTorch's default, which adds its hyperparameter priors). GPPreference runs as four variants: "ours", the
+learner's outcome model with its default settings (``GPPreferenceConfig``: the dimension-scaled lengthscale prior,
+MAP-II, one deterministic start); "plain", ``lengthscale_prior = "none"``, the thesis's evidence alone; "+weak",
+the fixed weak prior ``WEAK_LENGTHSCALE_PRIOR`` (Gamma(2, 0.5) on the standardised lengthscales); "+PGP",
+BoTorch's own prior (Gamma(2.4, 2.7) on the unit-cube lengthscales, its outputscale box). Reported per ``N``
+(median over the seeds, then mean +- standard error of accuracy, tau and fit time): fit time, time to predict mean
+and variance at 2000 held-out points (PairwiseGP is asked for one joint posterior over all of them), accuracy on
+2000 held-out pairs (the ordering of the noise-free utility) and Kendall's tau between the predicted mean and the
+utility; for d > 2 the fitted lengthscales per column. Also reports the cost of one active-learning decision
+(Eq. 3.7, ``expected_information_gain``) at N = 500.
 
 Threads are pinned to one (environment variables set before numpy/torch are imported, plus
 threadpoolctl and ``torch.set_num_threads`` when available), so that the timings compare
 algorithms, not BLAS thread counts.
 
-    python benchmarks/bench_preference_gp.py            # N up to 2000, 5 seeds (25-35 minutes)
-    python benchmarks/bench_preference_gp.py --quick    # N <= 200, 2 seeds (under a minute)
+    python benchmarks/bench_preference_gp.py            # 2-D, N up to 2000, 5 seeds (25-35 minutes)
+    python benchmarks/bench_preference_gp.py --quick    # 2-D, N <= 200, 2 seeds (under a minute)
+    python benchmarks/bench_preference_gp.py --issue    # 2-, 6-, 10-D, N = 100, 200, 400, random pairs, seeds 10-14
+    python benchmarks/bench_preference_gp.py --dims 6,10 --n 100,200 --schemes random --seeds 3
     python benchmarks/bench_preference_gp.py --n 200,800 --seeds 3 --cap 30
 
-The reference needs ``pip install torch==2.13.0 botorch==0.18.1``; without it only our side runs.
+The reference needs ``pip install torch==2.13.0 botorch==0.18.1`` (measured with the CPU wheel torch 2.13.0+cpu,
+botorch 0.18.1, gpytorch 1.15.2, linear_operator 0.6.1); without it only our side runs.
 """
 
 from __future__ import annotations
