@@ -14,6 +14,9 @@ def _gate_events(run_dir):
 
 def test_mutual_information_gate_is_in_bits_and_its_threshold_sets_how_often_it_asks(short, run, tmp_path):
     asked = {}
+    # the thresholds were set for the plain evidence: with the default lengthscale prior the toy task's 30 learning
+    # rollouts all carry less than 0.02 bits, and neither threshold asks
+    short.setdefault("outcome_model", {})["lengthscale_prior"] = "none"
     for threshold in (0.02, 0.2):
         short["active"] = {"criterion": "mutual-information", "threshold": threshold}
         out = tmp_path / f"t{threshold}"
