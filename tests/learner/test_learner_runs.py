@@ -92,6 +92,9 @@ def test_resume_replays_the_gate_limits(tmp_path, short, run, resume):
         "budget": 10,
         "stop_when_stable": {"window": 5, "tau": 0.6, "checks": 3},
     }
+    # the plain evidence: under the default lengthscale prior the toy task's gains stay below 0.005 bits, so the
+    # threshold would decide nothing and the run would not exercise every limit
+    short["outcome_model"] = {"lengthscale_prior": "none"}
     full = tmp_path / "full"
     run(short, full)
     killed = tmp_path / "killed"
