@@ -45,15 +45,18 @@ def plot_run(run_dir: Path) -> list[Path]:
         (k, t) for k, t in PANELS if any(any(row.get(k) is not None for row in c["curve"]) for c in curves.values())
     ]
     fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4), squeeze=False)
+    # tab10 repeats its colours after ten lines; more variants get tab20's, so that no two lines share one
+    colours = plt.get_cmap("tab20" if len(curves) > 10 else "tab10").colors
     for ax, (key, title) in zip(axes[0], panels):
-        for name, c in curves.items():
+        for i, (name, c) in enumerate(curves.items()):
+            colour = colours[i % len(colours)]
             x = np.array([row["rollouts"] for row in c["curve"]], float)
             y = np.array([np.nan if row.get(key) is None else row[key] for row in c["curve"]], float)
-            ax.plot(x, y, label=name)
+            ax.plot(x, y, label=name, color=colour)
             std = [row.get(key + "_std") for row in c["curve"]]
             if all(s is not None for s in std):
                 s = np.array(std, float)
-                ax.fill_between(x, y - s, y + s, alpha=0.2)
+                ax.fill_between(x, y - s, y + s, alpha=0.12 if len(curves) > 4 else 0.2, color=colour)
         ax.set_title(title)
         ax.set_xlabel("rollouts")
         ax.grid(alpha=0.3)
