@@ -138,6 +138,8 @@ def test_results_do_not_depend_on_the_number_of_workers(tmp_path, short, run):
         for trial in (0, 1):
             a = json.loads((tmp_path / "one" / "variants" / variant / f"trial-{trial}" / "summary.json").read_text())
             b = json.loads((tmp_path / "two" / "variants" / variant / f"trial-{trial}" / "summary.json").read_text())
+            # the provenance says which code ran (a worker process reads the checkout when it starts), not a result
+            a.pop("provenance"), b.pop("provenance")
             assert a == b
     t0 = json.loads((tmp_path / "one" / "variants" / "ours" / "trial-0" / "summary.json").read_text())
     t1 = json.loads((tmp_path / "one" / "variants" / "ours" / "trial-1" / "summary.json").read_text())
