@@ -1,6 +1,7 @@
 """Smoke runs of the shipped grasping examples (thesis §4.2.2 known objects, §4.2.3 familiar objects), every variant,
 shortened to seconds."""
 
+import json
 from pathlib import Path
 
 import pytest
@@ -69,3 +70,20 @@ def test_grasp_example_runs_shortened(name, tmp_path, prefgrasp_use_registry):
 @pytest.mark.slow
 def test_grasp_known_icp_variant_runs_shortened(tmp_path, prefgrasp_use_registry):
     _smoke("grasp_known.toml", tmp_path, prefgrasp_use_registry, lambda v: v in SLOW_VARIANTS)
+
+
+@pytest.mark.slow
+def test_the_learner_climbs_from_sloppy_demonstrations(tmp_path, prefgrasp_use_registry):
+    """A reduced grasp_sloppy (one trial, 100 learning rollouts, 12 test grasps): success rises by at least 0.2."""
+    run_experiment(
+        EXAMPLES / "grasp_sloppy.toml",
+        out=tmp_path / "sloppy",
+        overrides=["trials=1", "workers=1", "rollouts=100", "evaluation.every=100", "evaluation.contexts=12"],
+        variants=["ours"],
+        progress=False,
+    )
+    curve = json.loads((tmp_path / "sloppy" / "variants" / "ours" / "summary.json").read_text())["curve"]
+    start, end = curve[0]["success_rate"], curve[-1]["success_rate"]
+    assert [row["rollouts"] for row in curve] == [0, 100]
+    assert start <= 0.7, f"the sloppy demonstrations should leave room to learn, start {start:.2f}"
+    assert end - start >= 0.2, f"success {start:.2f} -> {end:.2f} after 100 rollouts"
