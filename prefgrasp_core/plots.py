@@ -46,7 +46,8 @@ def plot_run(run_dir: Path) -> list[Path]:
     ]
     fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4), squeeze=False)
     # tab10 repeats its colours after ten lines; more variants get tab20's, so that no two lines share one
-    colours = plt.get_cmap("tab20" if len(curves) > 10 else "tab10").colors
+    cmap = plt.get_cmap("tab20" if len(curves) > 10 else "tab10")
+    colours = [cmap(i) for i in range(cmap.N)]
     for ax, (key, title) in zip(axes[0], panels):
         for i, (name, c) in enumerate(curves.items()):
             colour = colours[i % len(colours)]
@@ -120,7 +121,41 @@ def write_table(run_dir: Path) -> Path | None:
                 cell += f" ({report.reference_name}: {_fmt(ref[f'{k}@{m}'])})"
             cells.append(cell)
         lines.append(f"| {name} | {c.get('trials', 1)} | " + " | ".join(cells) + " |")
+    lines += _per_context_table(curves)
+    lines += _provenance_lines(run_dir)
     out = run_dir / "figures" / "table.md"
     out.parent.mkdir(exist_ok=True)
     out.write_text("\n".join(lines) + "\n")
     return out
+
+
+def _per_context_table(curves: dict[str, dict]) -> list[str]:
+    """Success and correct option per context key (the objects of a grasping task) at the end, one row a variant;
+    nothing for tasks without a finite set of contexts."""
+    finals = {name: c.get("final", {}).get("per_context") for name, c in curves.items()}
+    keys = sorted({k for pc in finals.values() if pc for k in pc})
+    if not keys:
+        return []
+    lines = ["", "Per context at the end (success / correct option, mean over trials):", ""]
+    lines += ["| variant | " + " | ".join(keys) + " |", "|" + "---|" * (len(keys) + 1)]
+    for name, pc in finals.items():
+        if not pc:
+            continue
+        cells = [
+            f"{_fmt(pc[k].get('success_rate'))} / {_fmt(pc[k].get('correct_option_rate'))}" if k in pc else "–"
+            for k in keys
+        ]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _provenance_lines(run_dir: Path) -> list[str]:
+    """Where the figures come from: the commit and the package versions recorded in ``summary.json``."""
+    prov = json.loads((run_dir / "summary.json").read_text()).get("provenance")
+    if not prov:
+        return []
+    commit = (prov.get("git_commit") or "an installed package (no git checkout)")[:12]
+    dirty = " with uncommitted changes" if prov.get("git_dirty") else ""
+    packages = prov.get("packages", {})
+    shown = ", ".join(f"{n} {v}" for n, v in packages.items() if not n.startswith("prefgrasp-"))
+    return ["", f"Measured at commit {commit}{dirty}; Python {prov.get('python')}; {shown}."]

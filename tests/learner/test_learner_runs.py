@@ -164,6 +164,9 @@ def test_summary_records_the_commit_and_the_package_versions(short, run, tmp_pat
     import subprocess
     from pathlib import Path
 
+    from prefgrasp_core.runs.provenance import provenance
+
+    provenance.cache_clear()  # read the checkout now, not when an earlier test of this process first asked
     run(short, tmp_path / "p")
     prov = json.loads((tmp_path / "p" / "summary.json").read_text())["provenance"]
     assert prov["packages"]["numpy"] and prov["packages"]["prefgrasp-core"]

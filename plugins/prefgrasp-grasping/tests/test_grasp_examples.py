@@ -59,6 +59,8 @@ def _smoke(name, tmp_path, registry, only):
     table = (out / "figures" / "table.md").read_text()
     assert "success_rate @ 0" in table and all(v in table for v in variants)
     assert (reference in table) == ("ours" in variants)  # the thesis's figures sit next to our variant
+    assert "Per context at the end" in table  # success and correct type per object
+    assert "Measured at commit " in table and "mujoco " in table  # where the figures come from
     assert (out / "figures" / "learning_curves.png").exists()
 
 
