@@ -43,12 +43,12 @@ CASES = {
         "informative_0_3",
     ),
     "grasp_known": (
-        "examples/grasp_known.toml",
+        "tests/golden/configs/grasp_known.toml",  # frozen: the example's default gate has changed since
         ["rollouts=40", "trials=1", "workers=1", "evaluation.every=20"],
         "ours",
     ),
     "grasp_known_additive": (
-        "examples/grasp_known.toml",
+        "tests/golden/configs/grasp_known.toml",
         ["rollouts=24", "trials=1", "workers=1", "evaluation.every=24"],
         "additive",
     ),
