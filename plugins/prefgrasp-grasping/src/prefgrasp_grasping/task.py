@@ -2,8 +2,12 @@
 and lifts it on a grasp simulator backend, and the outcome o = [horizontal, vertical displacement, orientation
 change] is what preferences are about.
 
-* global context: the object presented (from the library; ``objects`` in the config), standing at ``object_pos``;
-  ``features`` = [x, y, z, yaw, extent_x, extent_y, extent_z] (7,).
+* global context: the object presented (from the library; ``objects`` in the config), standing at ``object_pos``
+  with ``object_yaw`` or, with ``poses``, at a pose drawn around it (learning contexts from the stream the learner
+  gives, evaluation contexts from the evaluation's own stream, so test poses are not the learning ones);
+  ``features`` = [x, y, z, yaw, extent_x, extent_y, extent_z] (7,). Everything downstream (placement in the
+  simulator, candidates, feasibility, contacts, true reward) uses the context's pose; demonstrations stay at the
+  nominal pose.
 * options: the three grasp types (pinch, power, medium wrap).
 * local context s (12,): thumb and index contact positions and normals (:mod:`prefgrasp_scene.grasp`).
 * omega (10,): pre-grasp position, grasp position, grasp orientation (normalised before use).
@@ -27,11 +31,12 @@ change] is what preferences are about.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Sequence
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 
 from prefgrasp_core.component_spec import validate_config
 from prefgrasp_core.config import ComponentOf, ComponentSpec, StrictModel, component_field
@@ -58,6 +63,31 @@ __all__ = ["GraspingConfig", "GraspingTask", "KNOWN_OBJECTS"]
 
 KNOWN_OBJECTS = ["small_box", "small_cylinder", "bottle", "can", "rod", "bar"]
 NOMINAL_APERTURE = {"pinch": 0.035, "power": 0.066, "medium_wrap": 0.032}  # m, contact width a type suits best
+MAX_POSE_XY = 0.15  # m, |x|, |y| of a drawn pose: well inside the table (half extents 0.4 m), near the hand's reach
+PLACED_CACHE = 64  # placed objects kept at drawn poses (a context's candidates, checks and rollout reuse one)
+
+
+class PoseRanges(StrictModel):
+    """Uniform ranges of the object's pose around the nominal ``object_pos`` / ``object_yaw`` (offsets)."""
+
+    x: tuple[float, float] = Field((0.0, 0.0), description="m, [lo, hi] offset along x added to object_pos")
+    y: tuple[float, float] = Field((0.0, 0.0), description="m, [lo, hi] offset along y added to object_pos")
+    yaw: tuple[float, float] = Field((0.0, 0.0), description="rad, [lo, hi] offset added to object_yaw, in [-pi, pi]")
+
+    @field_validator("x", "y", "yaw")
+    @classmethod
+    def _ordered(cls, v, info):
+        if not v[0] <= v[1]:
+            raise ValueError(f"{info.field_name} = {list(v)}: give [lo, hi] with lo <= hi")
+        if info.field_name == "yaw" and max(abs(v[0]), abs(v[1])) > np.pi + 1e-4:
+            raise ValueError(f"yaw = {list(v)} rad: keep it within [-pi, pi] (a full turn)")
+        return v
+
+    def draw(self, rng) -> tuple[float, float, float]:
+        """(dx, dy, dyaw) uniform in the ranges: three draws from ``rng``."""
+        lo, hi = np.array([self.x[0], self.y[0], self.yaw[0]]), np.array([self.x[1], self.y[1], self.yaw[1]])
+        dx, dy, dyaw = rng.uniform(lo, hi)
+        return float(dx), float(dy), float(dyaw)
 
 
 class GraspingConfig(StrictModel):
@@ -70,8 +100,14 @@ class GraspingConfig(StrictModel):
     simulator: Annotated[ComponentSpec, ComponentOf("simulators")] = component_field(
         "mujoco", description="grasp simulator backend: name or {type = name, ...its params}"
     )
-    object_pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    object_yaw: float = 0.0
+    object_pos: tuple[float, float, float] = Field((0.0, 0.0, 0.0), description="m, nominal base centre of the object")
+    object_yaw: float = Field(0.0, description="rad, nominal yaw of the object about +z")
+    poses: PoseRanges | None = Field(
+        None,
+        description="random object poses: {x = [lo, hi], y = [lo, hi], yaw = [lo, hi]} (m, rad; uniform offsets "
+        "from object_pos / object_yaw) drawn for every learning and evaluation context; none: the nominal pose. "
+        f"|x|, |y| of a drawn pose at most {MAX_POSE_XY} m",
+    )
     candidate_yaw_std: float = Field(0.1, ge=0, description="std (rad) of the placeholder candidates' approach yaw")
     position_std_floor: float = Field(0.005, gt=0, description="m, added to the demos' position std")
     quat_std_floor: float = Field(0.03, gt=0, description="added to the demos' quaternion std")
@@ -106,6 +142,18 @@ class GraspingConfig(StrictModel):
             raise ValueError(f"objects are listed twice: {v}")
         return v
 
+    @model_validator(mode="after")
+    def _poses_on_the_table(self):
+        if self.poses is not None:
+            for axis, (lo, hi) in (("x", self.poses.x), ("y", self.poses.y)):
+                base = self.object_pos["xy".index(axis)]
+                if max(abs(base + lo), abs(base + hi)) > MAX_POSE_XY:
+                    raise ValueError(
+                        f"poses.{axis} = {[lo, hi]} m around object_pos {axis} = {base}: a drawn object would stand "
+                        f"more than {MAX_POSE_XY} m from the table centre; use a smaller range"
+                    )
+        return self
+
 
 class GraspingTask(Task):
     name = "grasping"
@@ -127,51 +175,80 @@ class GraspingTask(Task):
         self.table = Table()
         self.timings = Timings()
         self.simulator = simulator if simulator is not None else self.config.simulator.build()
-        self._placed: dict[str, PlacedObject] = {}
+        self._placed: OrderedDict[tuple, PlacedObject] = OrderedDict()
         self._demos: dict[int, list] = {}
         self._hand_points: dict[int, tuple] = {}
 
     # -- contexts ------------------------------------------------------------------------------------------------
-    def context_for(self, obj: ObjectSpec) -> GlobalContext:
+    def context_for(self, obj: ObjectSpec, rng=None) -> GlobalContext:
+        """``obj`` at the nominal pose or, with ``poses`` configured and an ``rng`` given, at a pose drawn from it
+        (then ``info["pose"]`` = [x, y, z, yaw] as well)."""
         c = self.config
-        feats = np.concatenate([np.asarray(c.object_pos, float), [c.object_yaw], obj.extents])
-        return GlobalContext(key=obj.name, features=feats, info={"object": obj.name, "grasp_type": obj.grasp_type})
+        pos, yaw, info = (
+            np.asarray(c.object_pos, float),
+            c.object_yaw,
+            {"object": obj.name, "grasp_type": obj.grasp_type},
+        )
+        if c.poses is not None and rng is not None:
+            dx, dy, dyaw = c.poses.draw(rng)
+            pos, yaw = pos + [dx, dy, 0.0], float(c.object_yaw + dyaw)
+            info["pose"] = [*(float(v) for v in pos), yaw]
+        feats = np.concatenate([pos, [yaw], obj.extents])
+        return GlobalContext(key=obj.name, features=feats, info=info)
 
     def sample_global_context(self, rng):
-        return self.context_for(self.objects[int(rng.integers(len(self.objects)))])
+        """A configured object drawn from ``rng``, then (with ``poses``) its pose from the same stream."""
+        return self.context_for(self.objects[int(rng.integers(len(self.objects)))], rng)
 
     def global_contexts(self):
-        """One per configured object: evaluations report success and correct type per object."""
+        """One per configured object at the nominal pose: evaluations report success and correct type per object."""
         return [self.context_for(o) for o in self.objects]
 
     def evaluation_contexts(self, n, rng):
-        """Every configured object in turn (shuffled once by ``rng``), repeated to ``n`` contexts."""
+        """Every configured object in turn (shuffled once by ``rng``), repeated to ``n`` contexts; with ``poses``
+        each at a pose drawn from ``rng`` (the evaluation's own stream, not the learning one)."""
         order = rng.permutation(len(self.objects))
-        return [self.context_for(self.objects[order[i % len(order)]]) for i in range(n)]
+        return [self.context_for(self.objects[order[i % len(order)]], rng) for i in range(n)]
 
     def initial_contexts(self, option, n, rng, options: Sequence[int]):
-        """Objects meant for ``option`` among the configured ones (all of them if none is)."""
+        """Objects meant for ``option`` among the configured ones (all of them if none is), posed as learning
+        contexts are."""
         pool = [o for o in self.objects if o.grasp_type == GRASP_TYPES[option]] or self.objects
-        return [self.context_for(pool[int(rng.integers(len(pool)))]) for _ in range(n)]
+        return [self.context_for(pool[int(rng.integers(len(pool)))], rng) for _ in range(n)]
 
     def object_for(self, context: GlobalContext) -> ObjectSpec:
         """The object a global context presents."""
         return self.library.get(context.key)
 
-    def placed(self, obj: ObjectSpec) -> PlacedObject:
-        if obj.name not in self._placed:
-            self._placed[obj.name] = PlacedObject(obj, self.config.object_pos, self.config.object_yaw)
-        return self._placed[obj.name]
+    @staticmethod
+    def pose_of(context: GlobalContext) -> tuple[tuple[float, float, float], float]:
+        """The object's base centre (3,) and yaw (rad) in a context: its features [x, y, z, yaw, ...]."""
+        f = np.asarray(context.features, float)
+        return (float(f[0]), float(f[1]), float(f[2])), float(f[3])
+
+    def placed(self, obj: ObjectSpec, context: GlobalContext | None = None) -> PlacedObject:
+        """``obj``'s convex pieces at the context's pose (default: the nominal pose); the last few are cached."""
+        pos, yaw = self.pose_of(context) if context is not None else (self.config.object_pos, self.config.object_yaw)
+        key = (obj.name, tuple(float(v) for v in pos), float(yaw))
+        if key not in self._placed:
+            self._placed[key] = PlacedObject(obj, pos, yaw)
+            while len(self._placed) > PLACED_CACHE:
+                self._placed.popitem(last=False)
+        self._placed.move_to_end(key)
+        return self._placed[key]
 
     def candidates(self, context, option, n, rng):
-        """Geometric placeholder: contacts along the type's canonical approach at random height and yaw."""
+        """Geometric placeholder: contacts along the type's canonical approach at random height and yaw; at a drawn
+        pose the approach turns with the object (by its yaw offset from the nominal ``object_yaw``, the
+        demonstrations' frame), so it meets the same faces as at the nominal pose."""
         obj = self.object_for(context)
         gtype = GRASP_TYPES[option]
-        placed = self.placed(obj)
-        base = np.asarray(self.config.object_pos, float)
+        placed = self.placed(obj, context)
+        pos, obj_yaw = self.pose_of(context)
+        base, turn = np.asarray(pos, float), obj_yaw - self.config.object_yaw
         out = []
         for _ in range(n):
-            yaw = float(rng.normal(0.0, self.config.candidate_yaw_std))
+            yaw = turn + float(rng.normal(0.0, self.config.candidate_yaw_std))
             lo, hi = CANDIDATE_HEIGHTS[gtype]
             if approach_kind(gtype) == "top":
                 planner = TopGrasp(depth=float(rng.uniform(lo, hi)), yaw=yaw)
@@ -301,7 +378,7 @@ class GraspingTask(Task):
             return False
         if np.linalg.norm(pose.grasp - pose.pre) > 0.3 or np.any(np.abs(pose.grasp[:2]) > 0.4):
             return False
-        placed = self.placed(self.object_for(context))
+        placed = self.placed(self.object_for(context), context)
         _, _, corners0 = self._preshaped_hand(option)
         R = quat_to_matrix(pose.quat)
         lifted = pose.grasp + np.array([0.0, 0.0, self.timings.lift_height])
@@ -318,7 +395,7 @@ class GraspingTask(Task):
         :data:`~prefgrasp_scene.grasp.START_PENETRATION_TOLERANCE`: such a rollout is not simulated."""
         pose = parse_omega(omega)
         return self._overlaps(
-            self.placed(self.object_for(context)),
+            self.placed(self.object_for(context), context),
             option,
             quat_to_matrix(pose.quat),
             pose.pre,
@@ -327,11 +404,12 @@ class GraspingTask(Task):
 
     # -- execution ---------------------------------------------------------------------------------------------------
     def setup_for(self, context, option, open_fingers=False) -> GraspSetup:
+        pos, yaw = self.pose_of(context)
         return GraspSetup(
             self.object_for(context),
             GRASP_TYPES[option],
-            self.config.object_pos,
-            self.config.object_yaw,
+            pos,
+            yaw,
             self.timings,
             open_fingers=open_fingers,
         )

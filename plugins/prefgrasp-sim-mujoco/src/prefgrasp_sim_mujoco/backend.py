@@ -70,14 +70,14 @@ class MujocoGraspSimulator(Simulator):
     # -- model -------------------------------------------------------------------------------------------------
     def model_for(self, setup: GraspSetup):
         obj = setup.object
-        # the entry keeps ``obj.shapes`` alive, so its id cannot be reused by another object while cached
-        key = (obj.name, obj.mass, obj.friction, id(obj.shapes), setup.object_pos, setup.object_yaw)
+        # the entry keeps ``obj.shapes`` alive, so its id cannot be reused by another object while cached. The object
+        # is compiled at the origin and placed through its free joint (see _execute): one model serves every pose,
+        # which saves a compile (~0.1 s, a third of a rollout) per rollout when poses are drawn at random
+        key = (obj.name, obj.mass, obj.friction, id(obj.shapes))
         if key in self._models:
             self._models.move_to_end(key)
             return self._models[key]
-        xml = scene_mjcf(
-            obj, self.hand, object_pos=setup.object_pos, object_quat=setup.object_quat(), timestep=self.config.timestep
-        )
+        xml = scene_mjcf(obj, self.hand, timestep=self.config.timestep)
         try:
             model = mujoco.MjModel.from_xml_string(xml)
         except ValueError as exc:
@@ -92,6 +92,8 @@ class MujocoGraspSimulator(Simulator):
         pose, protocol = rollout_protocol(setup, omega, "mujoco")
         cm = self.model_for(setup)
         model, data = cm.model, mujoco.MjData(cm.model)
+        data.qpos[cm.object_qadr : cm.object_qadr + 3] = setup.object_pos
+        data.qpos[cm.object_qadr + 3 : cm.object_qadr + 7] = setup.object_quat()
         data.qpos[cm.palm_qadr : cm.palm_qadr + 3] = pose.pre
         data.qpos[cm.palm_qadr + 3 : cm.palm_qadr + 7] = pose.quat
         data.qpos[cm.finger_qadr] = protocol.fingers(0.0)
