@@ -31,6 +31,7 @@ SETUP = {
     "grasp_known.toml": ((12, 36, 250, 3), "(thesis: 0.58)", "demonstrations"),
     "grasp_familiar.toml": ((12, 36, 500, 3), "(thesis: 0.53)", "demonstrations"),
     "grasp_sloppy.toml": ((12, 36, 250, 3), "(thesis: 0.58)", "demonstrations"),
+    "grasp_poses.toml": ((12, 36, 500, 3), None, "demonstrations"),  # random poses: the thesis has no figure
 }
 ASKS_NOTHING = {"true_reward"}  # learns from the true reward: no question
 
@@ -58,7 +59,10 @@ def _smoke(name, tmp_path, registry, only):
         assert all(0.0 <= row["success_rate"] <= 1.0 and 0.0 <= row["correct_option_rate"] <= 1.0 for row in curve)
     table = (out / "figures" / "table.md").read_text()
     assert "success_rate @ 0" in table and all(v in table for v in variants)
-    assert (reference in table) == ("ours" in variants)  # the thesis's figures sit next to our variant
+    if reference is None:
+        assert "(thesis:" not in table
+    else:
+        assert (reference in table) == ("ours" in variants)  # the thesis's figures sit next to our variant
     assert (out / "figures" / "learning_curves.png").exists()
 
 

@@ -2,15 +2,19 @@
 their own streams and lie in the ranges, candidates, feasibility and the simulator follow the context's pose, bad
 ranges are refused naming the field."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from grasping_test_helpers import REGISTRY, make_task
+from prefgrasp_core.config import load_config
 from prefgrasp_core.errors import ConfigError
 from prefgrasp_grasping.scripted import DEMO_VARIANTS, scripted_grasp
-from prefgrasp_grasping.task import GraspingTask
+from prefgrasp_grasping.task import KNOWN_OBJECTS, GraspingTask
 from prefgrasp_scene.grasp import GRASP_TYPES
 
+EXAMPLES = Path(__file__).resolve().parents[3] / "examples"
 POSES = {"x": (-0.06, 0.06), "y": (-0.06, 0.06), "yaw": (-0.785, 0.785)}
 
 
@@ -127,3 +131,11 @@ def test_ranges_count_from_the_nominal_position():
     ok = GraspingTask({"include_extras": False, "poses": {"x": [0.0, 0.06]}, "object_pos": [0.05, 0, 0]}, REGISTRY)
     ctx = ok.sample_global_context(np.random.default_rng(0))
     assert 0.05 <= ctx.features[0] <= 0.11 and ctx.features[1] == 0.0 and ctx.features[3] == 0.0
+
+
+def test_the_example_draws_poses_within_6_cm_and_45_degrees():
+    cfg, raw = load_config(EXAMPLES / "grasp_poses.toml")
+    task = GraspingTask({k: v for k, v in raw["task"].items() if k != "type"}, registry=REGISTRY)
+    assert cfg.evaluation.contexts == 24 and task.config.objects == KNOWN_OBJECTS
+    ctxs = task.evaluation_contexts(cfg.evaluation.contexts, np.random.default_rng(0))
+    assert all(_in_ranges(c) and "pose" in c.info for c in ctxs)
