@@ -257,7 +257,7 @@ def test_example_configs_validate_unchanged():
 
     root = Path(__file__).resolve().parents[1]
     registry = plugins.get_registry()
-    for name in ("grasp_known.toml", "grasp_familiar.toml", "grasp_sloppy.toml"):
+    for name in ("grasp_known.toml", "grasp_familiar.toml", "grasp_sloppy.toml", "grasp_poses.toml"):
         for variant, raw in expand_variants(tomllib.loads((root / "examples" / name).read_text())).items():
             components = resolve_components(parse_config(raw, source=f"{name} {variant}"), registry)
             if variant == "additive":

@@ -139,3 +139,20 @@ def test_the_example_draws_poses_within_6_cm_and_45_degrees():
     assert cfg.evaluation.contexts == 24 and task.config.objects == KNOWN_OBJECTS
     ctxs = task.evaluation_contexts(cfg.evaluation.contexts, np.random.default_rng(0))
     assert all(_in_ranges(c) and "pose" in c.info for c in ctxs)
+
+
+def test_antipodal_candidates_follow_a_drawn_pose(posed):
+    from prefgrasp_candidates_antipodal.generator import AntipodalCandidates
+
+    rng = np.random.default_rng(7)
+    obj = posed.library.get("bar")
+    ctx = posed.context_for(obj, rng)
+    assert np.linalg.norm(ctx.features[:2]) > 0.01
+    here, nominal = posed.placed(obj, ctx), posed.placed(obj)
+    cands = AntipodalCandidates().generate(posed, ctx, GRASP_TYPES.index("medium_wrap"), 5, rng)
+    assert cands
+    for c in cands:
+        contacts = np.stack([c.s[0:3], c.s[6:9]])
+        # on the surface at the drawn pose (the cloud's sampling spacing, not the exact faces), off it at the nominal
+        assert abs(here.penetration(contacts, np.zeros(2))) < 2e-3
+        assert abs(nominal.penetration(contacts, np.zeros(2))) > 2e-3
