@@ -114,10 +114,10 @@ def test_a_shifted_object_is_lifted_by_a_grasp_planned_for_its_pose(task):
 @pytest.mark.parametrize(
     ("poses", "field"),
     [
-        ({"x": [0.05, -0.05]}, "x"),
-        ({"yaw": [0.0, 4.0]}, "yaw"),
-        ({"y": [-0.2, 0.0]}, "poses.y"),
-        ({"z": [0.0, 0.1]}, "z"),
+        ({"x": [0.05, -0.05]}, "task.poses.x: .*lo <= hi"),
+        ({"yaw": [0.0, 4.0]}, r"task.poses.yaw: .*\[-pi, pi\]"),
+        ({"y": [-0.2, 0.0]}, "poses.y = .* more than 0.15 m"),
+        ({"z": [0.0, 0.1]}, "task.poses.z"),
     ],
 )
 def test_bad_ranges_are_refused_naming_the_field(poses, field):
