@@ -2,23 +2,15 @@
 
 import numpy as np
 import pytest
+from learner_test_helpers import toy_learner
 
-from prefgrasp_core.config import ActiveConfig, parse_config, resolve_components
+from prefgrasp_core.config import ActiveConfig
 from prefgrasp_core.errors import InvalidData
 from prefgrasp_core.interfaces import GlobalContext, QueryScheme, QueryView
-from prefgrasp_core.learner import DualEstimation, HierarchicalLearner, JointPreferenceEstimation
+from prefgrasp_core.learner import DualEstimation, JointPreferenceEstimation
 from prefgrasp_core.learner.gate import QueryGate
-from prefgrasp_core.runs.events import EventLog, read_events
-from prefgrasp_core.testing import TaskChecks, isolated_registry, toy
-
-
-def _learner(tmp_path, cfg):
-    registry = isolated_registry([toy])
-    parsed = parse_config(cfg)
-    log = EventLog(tmp_path / "events.jsonl")
-    return HierarchicalLearner(
-        parsed, resolve_components(parsed, registry), registry, log, np.random.SeedSequence([0, 0])
-    )
+from prefgrasp_core.runs.events import read_events
+from prefgrasp_core.testing import TaskChecks, toy
 
 
 class TestToyTask(TaskChecks):
@@ -53,7 +45,7 @@ def test_toy_switches():
 
 @pytest.mark.parametrize("use_outcome_model, strategy", [(True, DualEstimation), (False, JointPreferenceEstimation)])
 def test_the_config_picks_the_reward_estimation(tmp_path, short, use_outcome_model, strategy):
-    learner = _learner(tmp_path, dict(short, use_outcome_model=use_outcome_model))
+    learner = toy_learner(tmp_path, dict(short, use_outcome_model=use_outcome_model))
     assert type(learner.estimation) is strategy
     learner.initialise()
     features = learner.data.item_matrix()
@@ -74,7 +66,7 @@ def test_the_config_picks_the_reward_estimation(tmp_path, short, use_outcome_mod
 
 
 def test_query_schemes_see_a_read_only_view(tmp_path, short):
-    learner = _learner(tmp_path, short)
+    learner = toy_learner(tmp_path, short)
     seen = []
 
     class Recording(QueryScheme):
@@ -96,14 +88,14 @@ def test_query_schemes_see_a_read_only_view(tmp_path, short):
 
 def test_unknown_options_are_refused(tmp_path, short):
     with pytest.raises(InvalidData, match="do not exist"):
-        _learner(tmp_path, dict(short, options=[0, 2]))
+        toy_learner(tmp_path, dict(short, options=[0, 2]))
 
 
 BEST_OF_3 = {"type": "best-of-k", "k": 3, "pool": 10}
 
 
 def test_a_best_of_3_answer_is_k_minus_1_pairs(tmp_path, short):
-    learner = _learner(tmp_path, dict(short, query=BEST_OF_3, rollouts=6))
+    learner = toy_learner(tmp_path, dict(short, query=BEST_OF_3, rollouts=6))
     learner.initialise()
     for _ in range(6):
         learner.step()
@@ -138,7 +130,7 @@ def test_the_gate_of_k_items_sums_the_comparisons_of_the_first(tmp_path, short):
 
 @pytest.mark.parametrize("question", [(3,), (3, 3), (3, 7), (3, -1), "ab"])
 def test_a_scheme_asking_a_bad_question_is_refused(tmp_path, short, question):
-    learner = _learner(tmp_path, short)
+    learner = toy_learner(tmp_path, short)
 
     class Bad(QueryScheme):
         def partner(self, new, candidates, view, rng):
@@ -153,7 +145,7 @@ def test_a_scheme_asking_a_bad_question_is_refused(tmp_path, short, question):
 
 
 def test_the_view_gives_the_joint_predictive(tmp_path, short):
-    learner = _learner(tmp_path, short)
+    learner = toy_learner(tmp_path, short)
     seen = []
 
     class Recording(QueryScheme):

@@ -4,27 +4,17 @@ import json
 
 import numpy as np
 import pytest
+from learner_test_helpers import toy_learner
 
-from prefgrasp_core.config import parse_config, resolve_components
+from prefgrasp_core.config import parse_config
 from prefgrasp_core.errors import ConfigError
-from prefgrasp_core.learner import HierarchicalLearner
 from prefgrasp_core.learner.estimation import DualEstimation, TrueRewardEstimation
-from prefgrasp_core.runs.events import EventLog, read_events
-from prefgrasp_core.testing import isolated_registry, toy
-
-
-def _learner(tmp_path, cfg):
-    registry = isolated_registry([toy])
-    parsed = parse_config(cfg)
-    log = EventLog(tmp_path / "events.jsonl")
-    return HierarchicalLearner(
-        parsed, resolve_components(parsed, registry), registry, log, np.random.SeedSequence([0, 0])
-    )
+from prefgrasp_core.runs.events import read_events
 
 
 def test_the_default_learns_from_preferences(tmp_path, short):
     assert parse_config(short).reward_source == "preferences"
-    assert type(_learner(tmp_path, short).estimation) is DualEstimation
+    assert type(toy_learner(tmp_path, short).estimation) is DualEstimation
 
 
 def test_true_reward_with_the_no_orm_baseline_is_refused(short):
@@ -35,7 +25,7 @@ def test_true_reward_with_the_no_orm_baseline_is_refused(short):
 
 
 def test_policies_learn_from_the_true_rewards_and_nothing_is_asked(tmp_path, short):
-    learner = _learner(tmp_path, dict(short, reward_source="true-reward"))
+    learner = toy_learner(tmp_path, dict(short, reward_source="true-reward"))
     assert type(learner.estimation) is TrueRewardEstimation
     seen: list[tuple[np.ndarray, np.ndarray]] = []
 
