@@ -158,6 +158,9 @@ class HierarchicalLearner:
                 self._components.params("lower_policy"),
                 self.streams.policy,
             )
+        # Demonstrations are all executed and checked before the first question about them: a person is never
+        # asked about demonstrations that the task then refuses. Random initial rollouts are asked about as they come.
+        demonstrations = self.cfg.init.type == "demonstrations"
         longest = max(len(p) for p in plans.values())
         for i in range(longest):  # interleave options so consecutive comparisons span them, as during learning
             for k in self.options:
@@ -165,9 +168,13 @@ class HierarchicalLearner:
                     ctx, local, omega = plans[k][i]
                     if omega is None:
                         omega = self.planner.feasible_omega(k, ctx, local, self.streams.plan)
-                    self._do_rollout(ctx, local, k, omega, phase="init")
-        if self.cfg.init.type == "demonstrations":  # the rollouts just executed: nothing is simulated twice
-            self.task.check_demonstrations([r for r in self.rollouts if r.phase == "init"])
+                    self._do_rollout(ctx, local, k, omega, phase="init", store=not demonstrations)
+        if demonstrations:  # the rollouts just executed: nothing is simulated twice
+            executed = [r for r in self.rollouts if r.phase == "init"]
+            self.task.check_demonstrations(executed)
+            for rollout in executed:
+                if rollout.valid:
+                    self._store(rollout)
         contexts = self.task.global_contexts()
         if contexts is not None:  # a stream of its own: the learner's streams are not touched
             self.planner.check_contexts(contexts, np.random.default_rng([self.streams.sim_seed, 2**32 - 1]))
@@ -212,8 +219,16 @@ class HierarchicalLearner:
 
     # ---------------------------------------------------------------------------------------------- rollouts --
     def _do_rollout(
-        self, ctx: GlobalContext, local: LocalContext, k: int, omega: np.ndarray | None, phase: Phase
+        self,
+        ctx: GlobalContext,
+        local: LocalContext,
+        k: int,
+        omega: np.ndarray | None,
+        phase: Phase,
+        store: bool = True,
     ) -> Rollout:
+        """Execute (or replay) a rollout and log it; a valid one is stored (and maybe asked about) unless ``store``
+        is False, when the caller stores it later."""
         index = len(self.rollouts)
         rollout = self._obtain_rollout(index, ctx, local, k, omega, phase)
         self.log.append(
@@ -235,7 +250,7 @@ class HierarchicalLearner:
         self.rollouts.append(rollout)
         self.counts[k] += 1
         self.gate.rollout_done(phase)
-        if rollout.valid:
+        if rollout.valid and store:
             self._store(rollout)
         return rollout
 

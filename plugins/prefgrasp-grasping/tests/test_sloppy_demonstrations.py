@@ -83,6 +83,7 @@ def test_a_run_whose_demonstrations_lift_nothing_stops_before_learning(tmp_path,
     events = read_events(tmp_path / "run" / "events.jsonl")
     assert len([e for e in events if e["type"] == "rollout"]) == 36  # the demonstrations, executed once
     assert not [e for e in events if e["type"] in ("model_update", "policy_update", "evaluation")]
+    assert not [e for e in events if e["type"] == "query"]  # nobody was asked about refused demonstrations
 
 
 THIN = box("coin_box", "pinch", (0.05, 0.05, 0.008), 0.02)  # 8 mm: below the fingertips' table clearance
