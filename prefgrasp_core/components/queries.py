@@ -75,11 +75,16 @@ class MostInformativeScheme(QueryScheme):
         self.config = config or MostInformativeConfig()
 
     def partner(self, new, candidates, view, rng):
-        if not len(candidates):
-            return None
-        pool = list(candidates)[-self.config.pool :]
-        gains = [view.information_gain(new, j) for j in pool]
-        return pool[int(np.argmax(gains))]
+        ranked = _by_information(new, candidates, view, self.config.pool)
+        return ranked[0] if ranked else None
+
+
+def _by_information(new: int, candidates: Sequence[int], view: QueryView, pool: int) -> list[int]:
+    """The newest ``pool`` of ``candidates``, by the expected information gain of comparing each with ``new``,
+    largest first (ties: the older first)."""
+    recent = list(candidates)[-pool:] if len(candidates) else []
+    gains = np.array([view.information_gain(new, j) for j in recent])
+    return [recent[i] for i in np.argsort(-gains, kind="stable")]
 
 
 class PairSearchConfig(StrictModel):
@@ -168,17 +173,11 @@ class BestOfKScheme(QueryScheme):
     def __init__(self, config: BestOfKConfig | None = None):
         self.config = config or BestOfKConfig()
 
-    def _ranked(self, new, candidates, view) -> list[int]:
-        pool = list(candidates)[-self.config.pool :]
-        gains = np.array([view.information_gain(new, j) for j in pool])
-        return [pool[i] for i in np.argsort(-gains, kind="stable")]  # ties: the older first, as np.argmax
-
     def partner(self, new, candidates, view, rng):
-        ranked = self._ranked(new, candidates, view) if len(candidates) else []
+        ranked = _by_information(new, candidates, view, self.config.pool)
         return ranked[0] if ranked else None
 
     def question(self, new, candidates, view, rng):
         """(new, the k - 1 most informative stored items, most informative first); fewer while fewer are stored."""
-        if not len(candidates):
-            return None
-        return (new, *self._ranked(new, candidates, view)[: self.config.k - 1])
+        ranked = _by_information(new, candidates, view, self.config.pool)
+        return (new, *ranked[: self.config.k - 1]) if ranked else None

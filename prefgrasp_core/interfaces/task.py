@@ -138,17 +138,7 @@ class Task(ABC):
         try:
             rollout = self._execute(index, context, local, option, omega, phase=phase, record=record, seed=seed)
         except InvalidRollout as exc:
-            return Rollout(
-                index=index,
-                option=option,
-                context=context,
-                local=local,
-                omega=omega,
-                outcome=np.full(self.outcome_dim, np.nan),
-                valid=False,
-                phase=phase,
-                info={"error": str(exc)},
-            )
+            return Rollout.without_outcome(index, option, context, local, omega, self.outcome_dim, phase, str(exc))
         if rollout.outcome.shape != (self.outcome_dim,) or not np.all(np.isfinite(rollout.outcome)):
             rollout.valid = False
             rollout.info.setdefault("error", f"non-finite or mis-shaped outcome {rollout.outcome.tolist()}")

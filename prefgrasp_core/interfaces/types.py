@@ -99,6 +99,35 @@ class Rollout:
     info: dict[str, Any] = field(default_factory=dict)
     frames: Any = None
 
+    @classmethod
+    def without_outcome(
+        cls,
+        index: int,
+        option: int,
+        context: GlobalContext,
+        local: LocalContext,
+        omega: np.ndarray,
+        outcome_dim: int,
+        phase: Phase,
+        error: str,
+        success: bool | None = None,
+        **info: Any,
+    ) -> Rollout:
+        """A rollout that produced no outcome (refused before execution, or failed during it): NaN outcome (d_o,),
+        ``valid=False``, ``info = {"error": error, **info}``."""
+        return cls(
+            index=index,
+            option=option,
+            context=context,
+            local=local,
+            omega=omega,
+            outcome=np.full(outcome_dim, np.nan),
+            valid=False,
+            phase=phase,
+            success=success,
+            info={"error": error, **info},
+        )
+
 
 @dataclass(frozen=True)
 class Query:

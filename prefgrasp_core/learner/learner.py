@@ -257,18 +257,9 @@ class HierarchicalLearner:
     def _obtain_rollout(self, index: int, ctx, local, k: int, omega: np.ndarray | None, phase: Phase) -> Rollout:
         """The rollout not executed (no feasible omega), taken from the event log (resume), or executed."""
         if omega is None:  # nothing feasible was found: nothing is executed, and nothing is learned from it
-            return Rollout(
-                index=index,
-                option=k,
-                context=ctx,
-                local=local,
-                omega=self.policies[k].mean_action(local.s[None])[0],
-                outcome=np.full(self.task.outcome_dim, np.nan),
-                valid=False,
-                phase=phase,
-                success=False,
-                info={"error": "no feasible motion parameters found; not executed"},
-            )
+            mean = self.policies[k].mean_action(local.s[None])[0]
+            error = "no feasible motion parameters found; not executed"
+            return Rollout.without_outcome(index, k, ctx, local, mean, self.task.outcome_dim, phase, error, False)
         logged = logged_rollout(self.log, index, ctx, local, k, omega, phase)
         if logged is not None:
             return logged

@@ -417,21 +417,18 @@ class GraspingTask(Task):
     def _execute(self, index, context, local, option, omega, *, phase, record, seed):
         if self.starts_inside(context, option, omega):
             # not simulated: no outcome (kept out of every model), but a failed grasp for the success rate
-            return Rollout(
-                index=index,
-                option=option,
-                context=context,
-                local=local,
-                omega=omega,
-                outcome=np.full(self.outcome_dim, np.nan),
-                phase=phase,
-                valid=False,
+            return Rollout.without_outcome(
+                index,
+                option,
+                context,
+                local,
+                omega,
+                self.outcome_dim,
+                phase,
+                "the hand would start inside the object or the table (pre-grasp pose)",
                 success=False,
-                info={
-                    "error": "the hand would start inside the object or the table (pre-grasp pose)",
-                    "object": context.key,
-                    "lifted": False,
-                },
+                object=context.key,
+                lifted=False,
             )
         traj = self.simulator.execute(self.setup_for(context, option), omega, record=record, seed=seed)
         summary = GraspSummary.from_trajectory(traj)
