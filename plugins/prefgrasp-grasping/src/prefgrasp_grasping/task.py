@@ -57,6 +57,7 @@ from prefgrasp_scene.outcome import C1, C2, OUTCOME_NAMES, GraspSummary, contact
 from prefgrasp_scene.shapes import quat_angle, quat_to_matrix
 
 from .geometry import PlacedObject, hand_sample_points
+from .grasp_frame import align_quaternions, from_world, to_world
 from .scripted import CANDIDATE_HEIGHTS, DEMO_VARIANTS, SideGrasp, TopGrasp, approach_kind, scripted_grasp
 
 __all__ = ["GraspingConfig", "GraspingTask", "KNOWN_OBJECTS"]
@@ -96,6 +97,12 @@ class GraspingConfig(StrictModel):
         min_length=1,
         description="names of the library objects presented (global contexts)",
     )
+    test_objects: list[str] = Field(
+        default_factory=list,
+        description="library objects presented only in evaluations, never while learning (held-out objects, "
+        "examples/grasp_unseen.toml): evaluation contexts and per-object results come from them; none: the "
+        "evaluations present `objects`",
+    )
     include_extras: bool = Field(True, description="also offer pybullet_data meshes if that package is installed")
     simulator: Annotated[ComponentSpec, ComponentOf("simulators")] = component_field(
         "mujoco", description="grasp simulator backend: name or {type = name, ...its params}"
@@ -127,6 +134,13 @@ class GraspingConfig(StrictModel):
         "(examples/grasp_sloppy.toml); at most 0.1 m per axis",
     )
 
+    omega_frame: Literal["world", "grasp"] = Field(
+        "world",
+        description='frame of the motion parameters omega that the lower-level policies learn: "world" (the thesis) '
+        'or "grasp" (relative to the candidate contacts s: origin between them, x from thumb to index, z up; see '
+        "prefgrasp_grasping.grasp_frame), so that a grasp learnt at one object pose holds at every other",
+    )
+
     @field_validator("demo_offset")
     @classmethod
     def _small_offsets(cls, v):
@@ -135,12 +149,22 @@ class GraspingConfig(StrictModel):
                 raise ValueError(f"{gtype}: {list(off)} m; offsets are in metres, at most 0.1 per axis")
         return v
 
-    @field_validator("objects")
+    @field_validator("objects", "test_objects")
     @classmethod
     def _unique(cls, v):
         if len(set(v)) != len(v):
             raise ValueError(f"objects are listed twice: {v}")
         return v
+
+    @model_validator(mode="after")
+    def _held_out(self):
+        shared = sorted(set(self.objects) & set(self.test_objects))
+        if shared:
+            raise ValueError(
+                f"test_objects {shared} are also in objects: a held-out object must never be presented while "
+                "learning; remove it from one list"
+            )
+        return self
 
     @model_validator(mode="after")
     def _poses_on_the_table(self):
@@ -169,6 +193,7 @@ class GraspingTask(Task):
         self.config = config or GraspingConfig()
         self.library = default_library(self.config.include_extras)
         self.objects = [self.library.get(n) for n in self.config.objects]  # unknown names: ConfigError
+        self.test_objects = [self.library.get(n) for n in self.config.test_objects] or self.objects
         for name in KNOWN_OBJECTS:
             self.library.get(name)
         self.hand = default_hand()
@@ -201,14 +226,16 @@ class GraspingTask(Task):
         return self.context_for(self.objects[int(rng.integers(len(self.objects)))], rng)
 
     def global_contexts(self):
-        """One per configured object at the nominal pose: evaluations report success and correct type per object."""
-        return [self.context_for(o) for o in self.objects]
+        """One per evaluated object (``test_objects``, else ``objects``) at the nominal pose: evaluations report
+        success and correct type per object."""
+        return [self.context_for(o) for o in self.test_objects]
 
     def evaluation_contexts(self, n, rng):
-        """Every configured object in turn (shuffled once by ``rng``), repeated to ``n`` contexts; with ``poses``
-        each at a pose drawn from ``rng`` (the evaluation's own stream, not the learning one)."""
-        order = rng.permutation(len(self.objects))
-        return [self.context_for(self.objects[order[i % len(order)]], rng) for i in range(n)]
+        """Every evaluated object (``test_objects``, else ``objects``) in turn (shuffled once by ``rng``), repeated
+        to ``n`` contexts; with ``poses`` each at a pose drawn from ``rng`` (the evaluation's own stream, not the
+        learning one)."""
+        order = rng.permutation(len(self.test_objects))
+        return [self.context_for(self.test_objects[order[i % len(order)]], rng) for i in range(n)]
 
     def initial_contexts(self, option, n, rng, options: Sequence[int]):
         """Objects meant for ``option`` among the configured ones (all of them if none is), posed as learning
@@ -272,13 +299,29 @@ class GraspingTask(Task):
             demos = []
             for obj in self.demo_objects(gtype):
                 demos += [
-                    (self.context_for(obj), LocalContext(s=s, info={"demo": params}), self._offset(gtype, omega))
+                    (
+                        self.context_for(obj),
+                        LocalContext(s=s, info={"demo": params}),
+                        self.policy_omega(s, self._offset(gtype, omega)),
+                    )
                     for params, omega, s in self._demo_plans(obj) or []
                 ]
             if len(demos) != 12:
                 raise InvalidData(f"grasp type {gtype!r} has {len(demos)} demonstrations instead of 12")
             self._demos[option] = demos
         return list(self._demos[option])
+
+    def policy_omega(self, s, omega_world: np.ndarray) -> np.ndarray:
+        """World omega -> the policies' omega (``omega_frame``) at local context ``s``."""
+        return omega_world if self.config.omega_frame == "world" else from_world(s, omega_world)
+
+    def world_omega(self, local: LocalContext | None, omega: np.ndarray) -> np.ndarray:
+        """The policies' omega at ``local`` -> world omega (what the hand executes)."""
+        if self.config.omega_frame == "world":
+            return omega
+        if local is None:
+            raise InvalidData('omega_frame = "grasp" needs the local context s of the grasp to place omega')
+        return to_world(local.s, omega)
 
     def _offset(self, gtype: str, omega: np.ndarray) -> np.ndarray:
         """``omega`` with the type's ``demo_offset`` added to its pre-grasp and grasp positions (unchanged if none)."""
@@ -348,6 +391,8 @@ class GraspingTask(Task):
     def initial_policy(self, option):
         """Mean and covariance of the type's demonstration omegas, plus a diagonal floor (std floors of the config)."""
         W = np.stack([w for _, _, w in self.demonstrations(option)])
+        if self.config.omega_frame == "grasp":
+            W = align_quaternions(W)
         mean = W.mean(axis=0)
         floor = np.array([self.config.position_std_floor] * 6 + [self.config.quat_std_floor] * 4)
         cov = np.cov(W, rowvar=False) + np.diag(floor**2)
@@ -373,7 +418,7 @@ class GraspingTask(Task):
         """False if the palm goes below the table top or the pre-shaped hand overlaps the table or the object by more
         than ``penetration_tolerance`` anywhere on pre-grasp -> grasp (5 poses) or at the lifted pose."""
         try:
-            pose = parse_omega(omega)
+            pose = parse_omega(self.world_omega(local, omega))
         except InvalidData:
             return False
         if np.linalg.norm(pose.grasp - pose.pre) > 0.3 or np.any(np.abs(pose.grasp[:2]) > 0.4):
@@ -415,7 +460,8 @@ class GraspingTask(Task):
         )
 
     def _execute(self, index, context, local, option, omega, *, phase, record, seed):
-        if self.starts_inside(context, option, omega):
+        world = self.world_omega(local, omega)  # the rollout keeps the policy's omega; the hand executes ``world``
+        if self.starts_inside(context, option, world):
             # not simulated: no outcome (kept out of every model), but a failed grasp for the success rate
             return Rollout.without_outcome(
                 index,
@@ -430,7 +476,7 @@ class GraspingTask(Task):
                 object=context.key,
                 lifted=False,
             )
-        traj = self.simulator.execute(self.setup_for(context, option), omega, record=record, seed=seed)
+        traj = self.simulator.execute(self.setup_for(context, option), world, record=record, seed=seed)
         summary = GraspSummary.from_trajectory(traj)
         lifted = lift_flag(summary)
         info: dict[str, Any] = {
@@ -441,6 +487,8 @@ class GraspingTask(Task):
             "object": context.key,
             "simulator": getattr(self.simulator, "name", "?"),
         }
+        if self.config.omega_frame != "world":
+            info["omega_world"] = world.tolist()
         contacts = contacts_from_trajectory(traj, self.hand.link_names)
         if contacts is not None:  # object frame, end of closing: what the contact databases store
             info["contacts"] = contacts.to_json()

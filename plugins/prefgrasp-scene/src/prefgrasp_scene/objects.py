@@ -539,10 +539,13 @@ def _generated_objects() -> list[ObjectSpec]:
 
 @functools.lru_cache(maxsize=2)
 def default_library(include_extras: bool = True) -> ObjectLibrary:
-    """6 known + 21 familiar generated objects, plus ``pybullet_data`` meshes if installed and requested.
+    """6 known + 21 familiar generated objects, the members of the generated shape families
+    (:mod:`.families`), plus ``pybullet_data`` meshes if installed and requested.
 
     Cached: objects are immutable, so every caller shares one library."""
-    objs = _generated_objects()
+    from .families import family_members
+
+    objs = _generated_objects() + list(family_members())
     if include_extras:
         objs += pybullet_data_objects()
     return ObjectLibrary(objs)
