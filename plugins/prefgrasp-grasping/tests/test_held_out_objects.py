@@ -28,9 +28,9 @@ def test_evaluations_present_only_the_test_objects():
     task = GraspingTask({"objects": ["can_power_0", "rod_wrap_0"], "test_objects": ["can_power_6", "rod_wrap_7"]})
     rng = np.random.default_rng(0)
     assert {c.key for c in task.evaluation_contexts(8, rng)} == {"can_power_6", "rod_wrap_7"}
-    assert [c.key for c in task.global_contexts()] == ["can_power_6", "rod_wrap_7"]
+    assert [c.key for c in task.global_contexts()] == ["can_power_0", "rod_wrap_0", "can_power_6", "rod_wrap_7"]
     assert {task.sample_global_context(rng).key for _ in range(30)} == {"can_power_0", "rod_wrap_0"}
-    assert task.correct_options(task.global_contexts()[1]) == {2}
+    assert task.correct_options(task.global_contexts()[3]) == {2}
 
 
 def test_without_test_objects_evaluations_present_the_learning_objects():

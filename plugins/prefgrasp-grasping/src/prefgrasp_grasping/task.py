@@ -226,9 +226,12 @@ class GraspingTask(Task):
         return self.context_for(self.objects[int(rng.integers(len(self.objects)))], rng)
 
     def global_contexts(self):
-        """One per evaluated object (``test_objects``, else ``objects``) at the nominal pose: evaluations report
-        success and correct type per object."""
-        return [self.context_for(o) for o in self.test_objects]
+        """One per object presented, while learning or in evaluations (``objects``, then any ``test_objects``), at
+        the nominal pose: each is checked for candidates before learning, and evaluations report success and correct
+        type per object."""
+        learnt = {o.name for o in self.objects}
+        held_out = [o for o in self.test_objects if o.name not in learnt]
+        return [self.context_for(o) for o in self.objects + held_out]
 
     def evaluation_contexts(self, n, rng):
         """Every evaluated object (``test_objects``, else ``objects``) in turn (shuffled once by ``rng``), repeated
