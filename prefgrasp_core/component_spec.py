@@ -131,7 +131,7 @@ class _Invalid(Exception):
         self.entry = entry
 
 
-def _resolve(kind: str, spec: Any, registry) -> ComponentSpec:
+def _resolve(kind: str, spec: Any, registry, config_dir: str | None = None) -> ComponentSpec:
     try:
         type_, params = _split(spec)
     except ConfigError as exc:
@@ -146,7 +146,7 @@ def _resolve(kind: str, spec: Any, registry) -> ComponentSpec:
             raise _Invalid([([], f"{type_!r} takes no parameters, got {sorted(params)}", None, False)], type_)
         return ComponentSpec(kind, type_, None, entry)
     try:
-        config = model.model_validate(params, context={"registry": registry})
+        config = model.model_validate(params, context={"registry": registry, "config_dir": config_dir})
     except ValidationError as exc:
         raise _Invalid(_flatten(exc, params), type_, entry) from None
     return ComponentSpec(kind, type_, config, entry)
@@ -162,16 +162,20 @@ def _raise(exc: _Invalid, path: str, what: str) -> NoReturn:
     raise ConfigError(f"{path}{what} is invalid:\n{lines}") from None
 
 
-def resolve_component(kind: str, spec: Any, *, registry=None, path: str) -> ComponentSpec:
+def resolve_component(
+    kind: str, spec: Any, *, registry=None, path: str, config_dir: str | None = None
+) -> ComponentSpec:
     """Look ``spec`` (a name or ``{type = name, ...params}``) up in the registry's ``kind`` and validate its params
     with the entry's config model (nested components included); errors name ``path`` (see the module docstring).
+    ``config_dir``: the directory of the config file, in the validation context (``info.context["config_dir"]``)
+    of every model, for params that are paths relative to it.
 
     Raises:
         PluginNotFound / PluginNotInstalled: ``{path}.type: no ... named ...`` (or a nested component's).
         ConfigError: a malformed spec, params of a component that takes none, or params its model refuses.
     """
     try:
-        return _resolve(kind, spec, _registry(registry))
+        return _resolve(kind, spec, _registry(registry), config_dir)
     except _Invalid as exc:
         if exc.entry is None and all(e[2] is None for e in exc.errors):  # malformed, or params for none: one error
             raise ConfigError(f"{path}: {exc.errors[0][1]}") from None
@@ -195,7 +199,8 @@ def _validate_nested(kind: str, value: Any, info: ValidationInfo) -> ComponentSp
     if isinstance(value, ComponentSpec) and value.kind == kind:
         return value
     try:
-        return _resolve(kind, value, _registry((info.context or {}).get("registry")))
+        context = info.context or {}
+        return _resolve(kind, value, _registry(context.get("registry")), context.get("config_dir"))
     except _Invalid as exc:
         what = f" ({_singular(kind)} {exc.type!r}, from {exc.entry.distribution})" if exc.entry is not None else ""
         errors = [

@@ -207,6 +207,11 @@ class ExperimentConfig(StrictModel):
     """One experiment: a learner on a task, repeated over seeded trials and optional variants."""
 
     name: str = "experiment"
+    config_dir: str | None = Field(
+        None,
+        description="directory that file paths in component params are relative to; load_config sets it to the "
+        "config file's directory (kept when the run's copy of the config is resumed)",
+    )
     seed: int = Field(0, ge=0)
     trials: int = Field(1, ge=1)
     workers: int = Field(1, ge=1, description="parallel trial processes (results do not depend on it)")
@@ -326,6 +331,7 @@ def load_config(path: str | Path, overrides: list[str] | None = None) -> tuple[E
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path} is not valid TOML: {exc}") from None
     raw = apply_overrides(raw, overrides or [])
+    raw.setdefault("config_dir", str(path.resolve().parent))
     return parse_config(raw, source=str(path)), raw
 
 
@@ -334,7 +340,9 @@ def resolve_components(cfg: ExperimentConfig, registry) -> dict[str, tuple[Any, 
     out: dict[str, tuple[Any, Any]] = {}
     for field_name, kind in COMPONENT_KINDS.items():
         comp: Component = getattr(cfg, field_name)
-        spec = resolve_component(kind, {"type": comp.type, **comp.params}, registry=registry, path=field_name)
+        spec = resolve_component(
+            kind, {"type": comp.type, **comp.params}, registry=registry, path=field_name, config_dir=cfg.config_dir
+        )
         out[field_name] = (spec.entry, spec.config if spec.config is not None else {})
     return out
 

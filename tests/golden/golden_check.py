@@ -54,8 +54,9 @@ CASES = {
     ),
 }
 
-# Wall-clock fields, and the provenance (git commit, package versions), which changes with every commit.
-_WALL_CLOCK = {"time", "query_wait_s", "wall_s", "elapsed_s", "seconds", "provenance"}
+# Wall-clock fields, the provenance (git commit, package versions), which changes with every commit, and the config
+# file's directory (a path on the machine that ran it).
+_WALL_CLOCK = {"time", "query_wait_s", "wall_s", "elapsed_s", "seconds", "provenance", "config_dir"}
 
 
 def _canonical(obj):

@@ -52,7 +52,8 @@ from prefgrasp_scene.grasp import (
     parse_omega,
 )
 from prefgrasp_scene.hand import default_hand
-from prefgrasp_scene.objects import ObjectSpec, Table, default_library
+from prefgrasp_scene.object_specs import MANIFEST, ObjectEntry, ObjectSet, check_object_names, configured_library
+from prefgrasp_scene.objects import ObjectSpec, Table
 from prefgrasp_scene.outcome import C1, C2, OUTCOME_NAMES, GraspSummary, contact_term, lift_flag, outcome_features
 from prefgrasp_scene.shapes import quat_angle, quat_to_matrix
 
@@ -91,10 +92,18 @@ class PoseRanges(StrictModel):
 
 
 class GraspingConfig(StrictModel):
-    objects: list[str] = Field(
-        default_factory=lambda: list(KNOWN_OBJECTS),
-        min_length=1,
-        description="names of the library objects presented (global contexts)",
+    objects: list[ObjectEntry] | None = Field(
+        None,
+        description='objects presented (global contexts): library names or tables {name, mesh = "path" | urdf = '
+        '"path", grasp_type, mass, ...} (prefgrasp_scene.object_specs); default: the six known objects, or none '
+        "if object_sets are given",
+    )
+    object_sets: list[ObjectSet] = Field(
+        default_factory=list, description=f"directories of object files with a manifest {MANIFEST}, presented too"
+    )
+    evaluation_objects: list[ObjectEntry] = Field(
+        default_factory=list,
+        description="objects used only in the evaluations (never presented while learning), same forms as objects",
     )
     include_extras: bool = Field(True, description="also offer pybullet_data meshes if that package is installed")
     simulator: Annotated[ComponentSpec, ComponentOf("simulators")] = component_field(
@@ -135,12 +144,10 @@ class GraspingConfig(StrictModel):
                 raise ValueError(f"{gtype}: {list(off)} m; offsets are in metres, at most 0.1 per axis")
         return v
 
-    @field_validator("objects")
-    @classmethod
-    def _unique(cls, v):
-        if len(set(v)) != len(v):
-            raise ValueError(f"objects are listed twice: {v}")
-        return v
+    @model_validator(mode="after")
+    def _object_names(self):
+        check_object_names(self.objects or [], self.object_sets, self.evaluation_objects)
+        return self
 
     @model_validator(mode="after")
     def _poses_on_the_table(self):
@@ -167,8 +174,16 @@ class GraspingTask(Task):
         if isinstance(config, dict):  # the simulator is looked up in ``registry`` (default: the installed plugins')
             config = validate_config(GraspingConfig, config, registry=registry, path="task")
         self.config = config or GraspingConfig()
-        self.library = default_library(self.config.include_extras)
-        self.objects = [self.library.get(n) for n in self.config.objects]  # unknown names: ConfigError
+        c = self.config
+        chosen = configured_library(
+            KNOWN_OBJECTS if c.objects is None and not c.object_sets else c.objects or [],
+            c.object_sets,
+            c.evaluation_objects,
+            include_extras=c.include_extras,
+        )
+        self.library = chosen.library
+        self.objects = [self.library.get(n) for n in chosen.presented]  # unknown names: ConfigError
+        self.evaluation_objects = [self.library.get(n) for n in chosen.evaluation_only]
         for name in KNOWN_OBJECTS:
             self.library.get(name)
         self.hand = default_hand()
@@ -201,14 +216,17 @@ class GraspingTask(Task):
         return self.context_for(self.objects[int(rng.integers(len(self.objects)))], rng)
 
     def global_contexts(self):
-        """One per configured object at the nominal pose: evaluations report success and correct type per object."""
-        return [self.context_for(o) for o in self.objects]
+        """One per configured object (presented and evaluation-only) at the nominal pose: evaluations report success
+        and correct type per object."""
+        return [self.context_for(o) for o in self.objects + self.evaluation_objects]
 
     def evaluation_contexts(self, n, rng):
-        """Every configured object in turn (shuffled once by ``rng``), repeated to ``n`` contexts; with ``poses``
-        each at a pose drawn from ``rng`` (the evaluation's own stream, not the learning one)."""
-        order = rng.permutation(len(self.objects))
-        return [self.context_for(self.objects[order[i % len(order)]], rng) for i in range(n)]
+        """Every configured object in turn, the evaluation-only ones included (shuffled once by ``rng``), repeated to
+        ``n`` contexts; with ``poses`` each at a pose drawn from ``rng`` (the evaluation's own stream, not the
+        learning one)."""
+        tested = self.objects + self.evaluation_objects
+        order = rng.permutation(len(tested))
+        return [self.context_for(tested[order[i % len(order)]], rng) for i in range(n)]
 
     def initial_contexts(self, option, n, rng, options: Sequence[int]):
         """Objects meant for ``option`` among the configured ones (all of them if none is), posed as learning
@@ -465,4 +483,4 @@ class GraspingTask(Task):
         )
 
     def correct_options(self, context):
-        return {GRASP_TYPES.index(self.object_for(context).grasp_type)}
+        return {GRASP_TYPES.index(t) for t in self.object_for(context).grasp_types}

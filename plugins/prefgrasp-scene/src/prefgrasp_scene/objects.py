@@ -18,6 +18,7 @@ shape"): see :func:`default_library`.
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import functools
 import os
@@ -99,8 +100,10 @@ class ObjectSpec:
     """One graspable object.
 
     ``shapes``: convex collision pieces in the object frame; ``mass`` (kg) > 0; ``friction`` > 0;
-    ``grasp_type``: the grasp type it is meant for (one of :data:`~.grasp.GRASP_TYPES`); ``known``: one of the six
-    objects the demonstrations use; ``category``: cylinder, bottle, mug, bowl, box, book, sphere, superquadric, mesh.
+    ``grasp_type``: the grasp type it is meant for (one of :data:`~.grasp.GRASP_TYPES`; its demonstrations use it);
+    ``also_correct``: further grasp types that count as correct for it (see :attr:`grasp_types`); ``known``: one of
+    the six objects the demonstrations use; ``category``: cylinder, bottle, mug, bowl, box, book, sphere,
+    superquadric, mesh, urdf.
     """
 
     name: str
@@ -111,6 +114,7 @@ class ObjectSpec:
     category: str = "mesh"
     known: bool = False
     source: str = "generated"
+    also_correct: tuple[str, ...] = ()
     _cache: dict = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self):
@@ -118,9 +122,20 @@ class ObjectSpec:
             raise InvalidData(f"object name must be a non-empty string, got {self.name!r}")
         if self.grasp_type not in GRASP_TYPES:
             raise InvalidData(f"object {self.name!r}: grasp type {self.grasp_type!r} is not one of {GRASP_TYPES}")
+        for extra in self.also_correct:
+            if extra not in GRASP_TYPES or extra == self.grasp_type or self.also_correct.count(extra) > 1:
+                raise InvalidData(
+                    f"object {self.name!r}: also_correct {list(self.also_correct)} must be distinct grasp types of "
+                    f"{GRASP_TYPES} other than its grasp type {self.grasp_type!r}"
+                )
         if not self.shapes:
             raise InvalidData(f"object {self.name!r} has no collision shapes")
         _check_mass_friction(self.name, self.mass, self.friction)
+
+    @property
+    def grasp_types(self) -> tuple[str, ...]:
+        """Every grasp type that counts as correct for the object: ``grasp_type`` first, then ``also_correct``."""
+        return (self.grasp_type, *self.also_correct)
 
     def mesh(self):
         """All pieces as one trimesh (a point-cloud source; pieces may overlap, so it is not a boolean union)."""
@@ -211,14 +226,10 @@ class ObjectSpec:
         return np.concatenate(pts_out)[:n], np.concatenate(nrm_out)[:n]
 
     def with_mass(self, mass: float) -> ObjectSpec:
-        return ObjectSpec(
-            self.name, self.grasp_type, self.shapes, float(mass), self.friction, self.category, self.known, self.source
-        )
+        return dataclasses.replace(self, mass=float(mass), _cache={})
 
     def with_friction(self, friction: float) -> ObjectSpec:
-        return ObjectSpec(
-            self.name, self.grasp_type, self.shapes, self.mass, float(friction), self.category, self.known, self.source
-        )
+        return dataclasses.replace(self, friction=float(friction), _cache={})
 
 
 # -- generators ----------------------------------------------------------------------------------------------------
@@ -444,14 +455,24 @@ def pybullet_data_objects() -> list[ObjectSpec]:
 
 # -- the library ---------------------------------------------------------------------------------------------------
 class ObjectLibrary:
-    """Objects by name. ``get`` of an unknown name raises ConfigError with the nearest names."""
+    """Objects by name. ``get`` of an unknown name raises ConfigError with the nearest names; ``add`` puts an object
+    in (a name already there raises ConfigError); ``copy`` is a library of the same objects to add to (the shared
+    :func:`default_library` is copied, never changed)."""
 
-    def __init__(self, objects: Iterable[ObjectSpec]):
+    def __init__(self, objects: Iterable[ObjectSpec] = ()):
         self._objects: dict[str, ObjectSpec] = {}
         for obj in objects:
-            if obj.name in self._objects:
-                raise InvalidData(f"object name {obj.name!r} appears twice in the library")
-            self._objects[obj.name] = obj
+            self.add(obj)
+
+    def add(self, obj: ObjectSpec) -> None:
+        if not isinstance(obj, ObjectSpec):
+            raise InvalidData(f"a library holds ObjectSpec objects, got {type(obj).__name__}")
+        if obj.name in self._objects:
+            raise ConfigError(f"object name {obj.name!r} is already in the library; give the object another name")
+        self._objects[obj.name] = obj
+
+    def copy(self) -> ObjectLibrary:
+        return ObjectLibrary(self._objects.values())
 
     @property
     def names(self) -> list[str]:
