@@ -136,7 +136,7 @@ def test_ranges_count_from_the_nominal_position():
 def test_the_example_draws_poses_within_6_cm_and_45_degrees():
     cfg, raw = load_config(EXAMPLES / "grasp_poses.toml")
     task = GraspingTask({k: v for k, v in raw["task"].items() if k != "type"}, registry=REGISTRY)
-    assert cfg.evaluation.contexts == 24 and task.config.objects == KNOWN_OBJECTS
+    assert cfg.evaluation.contexts == 24 and [o.name for o in task.objects] == KNOWN_OBJECTS
     ctxs = task.evaluation_contexts(cfg.evaluation.contexts, np.random.default_rng(0))
     assert all(_in_ranges(c) and "pose" in c.info for c in ctxs)
 
