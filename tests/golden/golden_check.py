@@ -12,8 +12,8 @@ skipped and the script warns. Re-record on a new machine at a commit whose behav
 A case whose example config has changed since its recording runs a frozen copy of the recorded config
 (``tests/golden/configs/``), so that the check keeps measuring the code, not the example.
 
-Wall-clock fields (``time`` of every event, timings inside ``info``) and the provenance (commit, package versions) are
-dropped before comparing; everything else —
+Wall-clock fields (``time`` of every event, timings inside ``info``), the provenance (commit, package versions) and
+the config file's directory (``config_dir``) are dropped before comparing; everything else —
 contexts, omegas, outcomes, questions, answers, model and policy updates, evaluations — is compared exactly.
 """
 

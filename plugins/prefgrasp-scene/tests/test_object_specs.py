@@ -188,7 +188,7 @@ def test_nan_vertices_are_named_before_any_repair(tmp_path):
         "v 0 0 0\nv 0.05 0 0\nv 0 0.05 0\nv 0 0 nan\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\n"
     )
     msg = config_error(tmp_path, mesh=str(tmp_path / "nan.obj"))
-    assert "1 vertices are NaN or infinite (the first: vertex 3" in msg and "watertight" not in msg
+    assert "1 of its 4 vertices are NaN or infinite (the first: vertex 3" in msg and "watertight" not in msg
 
 
 def test_a_flat_mesh_is_named_zero_volume(tmp_path):

@@ -258,8 +258,8 @@ def _read_mesh(path: Path, what: str, scale: float = 1.0):
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         raise InvalidData(
-            f"{what}: {int(bad.sum())} vertices are NaN or infinite (the first: vertex {i} = {verts[i].tolist()}); "
-            "fix the export"
+            f"{what}: {int(bad.sum())} of its {len(verts)} vertices are NaN or infinite (the first: vertex {i} = "
+            f"{verts[i].tolist()}); fix the export"
         )
     centred = verts[np.unique(faces)] - verts[np.unique(faces)].mean(axis=0)
     sv = np.linalg.svd(centred, compute_uv=False)
