@@ -1,4 +1,4 @@
-"""Held-out test objects (``task.test_objects``) and the generated shape families they come from."""
+"""Held-out objects (``evaluation_objects``, ``evaluate_presented = false``) and the shape families they come from."""
 
 import numpy as np
 import pytest
@@ -25,7 +25,13 @@ def test_family_members_stay_out_of_the_familiar_objects():
 
 
 def test_evaluations_present_only_the_test_objects():
-    task = GraspingTask({"objects": ["can_power_0", "rod_wrap_0"], "test_objects": ["can_power_6", "rod_wrap_7"]})
+    task = GraspingTask(
+        {
+            "objects": ["can_power_0", "rod_wrap_0"],
+            "evaluation_objects": ["can_power_6", "rod_wrap_7"],
+            "evaluate_presented": False,
+        }
+    )
     rng = np.random.default_rng(0)
     assert {c.key for c in task.evaluation_contexts(8, rng)} == {"can_power_6", "rod_wrap_7"}
     assert [c.key for c in task.global_contexts()] == ["can_power_0", "rod_wrap_0", "can_power_6", "rod_wrap_7"]
@@ -33,16 +39,21 @@ def test_evaluations_present_only_the_test_objects():
     assert task.correct_options(task.global_contexts()[3]) == {2}
 
 
-def test_without_test_objects_evaluations_present_the_learning_objects():
-    task = GraspingTask({"objects": ["can", "rod"]})
-    assert {c.key for c in task.evaluation_contexts(4, np.random.default_rng(0))} == {"can", "rod"}
+def test_by_default_evaluations_present_the_learning_objects_as_well():
+    task = GraspingTask({"objects": ["can", "rod"], "evaluation_objects": ["bar"]})
+    assert {c.key for c in task.evaluation_contexts(6, np.random.default_rng(0))} == {"can", "rod", "bar"}
 
 
-def test_a_test_object_that_is_also_learnt_on_is_refused_by_name():
-    with pytest.raises(ConfigError, match="can_power_0.*never be presented"):
-        GraspingTask({"objects": ["can_power_0"], "test_objects": ["can_power_0"]})
+def test_a_held_out_object_that_is_also_learnt_on_is_refused_by_name():
+    with pytest.raises(ConfigError, match="can_power_0.*twice"):
+        GraspingTask({"objects": ["can_power_0"], "evaluation_objects": ["can_power_0"]})
 
 
-def test_an_unknown_test_object_is_refused_with_the_nearest_names():
+def test_evaluating_only_held_out_objects_needs_some():
+    with pytest.raises(ConfigError, match="evaluation_objects"):
+        GraspingTask({"objects": ["can"], "evaluate_presented": False})
+
+
+def test_an_unknown_held_out_object_is_refused_with_the_nearest_names():
     with pytest.raises(ConfigError, match="can_power_1"):
-        GraspingTask({"objects": ["can"], "test_objects": ["can_power_l"]})
+        GraspingTask({"objects": ["can"], "evaluation_objects": ["can_power_l"]})
