@@ -88,3 +88,22 @@ def test_grasp_frame_needs_the_local_context():
     assert task.world_omega(
         LocalContext(s=_s([0, -0.02, 0.05], [0, 0.02, 0.05])), _omega(np.random.default_rng(0))
     ).shape == (10,)
+
+
+@pytest.mark.parametrize("name", ["can", "small_box", "rod"])
+def test_in_the_grasp_frame_the_initial_policy_follows_a_moved_and_turned_object(name):
+    """The initial policy's mean, learnt from demonstrations at the nominal pose only, lifts the object at another
+    pose in the grasp frame; in the world frame the same demonstrations miss it there."""
+    results = {}
+    for frame in ("world", "grasp"):
+        task = GraspingTask({"objects": [name], "simulator": "mujoco", "omega_frame": frame})
+        obj = task.library.get(name)
+        k = task.option_names.index(obj.grasp_type)
+        ctx = task.context_for(obj)
+        ctx = type(ctx)(key=ctx.key, features=ctx.features.copy(), info=dict(ctx.info))
+        ctx.features[[0, 1, 3]] = [0.05, -0.04, 0.6]
+        local = task.candidates(ctx, k, 1, np.random.default_rng(0))[0]
+        mean, _ = task.initial_policy(k)
+        r = task.execute(0, ctx, local, k, mean)
+        results[frame] = bool(r.valid and r.success)
+    assert results == {"world": False, "grasp": True}
