@@ -19,15 +19,31 @@ PANELS = (
 
 
 def load_curves(run_dir: Path) -> dict[str, dict]:
-    """{variant: aggregated summary} of an experiment directory, or {"default": summary} of a flat one."""
+    """{variant: aggregated summary} of an experiment directory, or {"default": summary} of a flat one. An
+    experiment stopped before its end (no top-level ``summary.json``) gives its finished trials, aggregated per
+    variant and marked ``"partial": True``."""
     run_dir = Path(run_dir)
     top = run_dir / "summary.json"
     if not top.exists():
-        return {}
+        return _finished_trials(run_dir)
     data = json.loads(top.read_text())
     if "variants" in data:
         return data["variants"]
     return {"default": data}
+
+
+def _trial_summaries(run_dir: Path) -> dict[str, list[dict]]:
+    """{variant: summaries of its finished trials} (``variants/NAME/trial-*/summary.json``), in trial order."""
+    out: dict[str, list[dict]] = {}
+    for path in sorted(run_dir.glob("variants/*/trial-*/summary.json"), key=lambda p: (p.parts[-3], p.parts[-2])):
+        out.setdefault(path.parts[-3], []).append(json.loads(path.read_text()))
+    return out
+
+
+def _finished_trials(run_dir: Path) -> dict[str, dict]:
+    from .experiment import aggregate
+
+    return {name: aggregate(s) | {"partial": True} for name, s in _trial_summaries(run_dir).items()}
 
 
 def plot_run(run_dir: Path) -> list[Path]:
@@ -120,7 +136,8 @@ def write_table(run_dir: Path) -> Path | None:
             if f"{k}@{m}" in ref:
                 cell += f" ({report.reference_name}: {_fmt(ref[f'{k}@{m}'])})"
             cells.append(cell)
-        lines.append(f"| {name} | {c.get('trials', 1)} | " + " | ".join(cells) + " |")
+        trials = f"{c.get('trials', 1)}" + (" (finished so far)" if c.get("partial") else "")
+        lines.append(f"| {name} | {trials} | " + " | ".join(cells) + " |")
     lines += _per_context_table(curves)
     lines += _provenance_lines(run_dir)
     out = run_dir / "figures" / "table.md"
@@ -151,7 +168,11 @@ def _per_context_table(curves: dict[str, dict]) -> list[str]:
 
 def _provenance_lines(run_dir: Path) -> list[str]:
     """Where the figures come from: the commit and the package versions recorded in ``summary.json``."""
-    prov = json.loads((run_dir / "summary.json").read_text()).get("provenance")
+    top = run_dir / "summary.json"
+    if top.exists():
+        prov = json.loads(top.read_text()).get("provenance")
+    else:  # a stopped experiment: its finished trials record theirs
+        prov = next((s.get("provenance") for ss in _trial_summaries(run_dir).values() for s in ss), None)
     if not prov:
         return []
     commit = (prov.get("git_commit") or "an installed package (no git checkout)")[:12]

@@ -174,3 +174,26 @@ def test_summary_records_the_commit_and_the_package_versions(short, run, tmp_pat
     head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo, capture_output=True, text=True)
     if head.returncode == 0:  # a checkout (CI's clean clone is one); an unpacked sdist has no commit to record
         assert prov["git_commit"] == head.stdout.strip()
+
+
+def test_a_stopped_experiment_is_plotted_from_its_finished_trials(tmp_path, short, run):
+    """Without the top-level summary (the experiment was stopped), `prefgrasp plot` aggregates the finished trials,
+    the same figures as the full experiment's, and the table says that they are the finished ones."""
+    from prefgrasp_core.plots import plot_run
+
+    cfg = dict(short, rollouts=10, trials=2, evaluation={"every": 10, "contexts": 4}, variants={"a": {}, "b": {}})
+    run(cfg, tmp_path / "full", workers=1)
+    full_table = (tmp_path / "full" / "figures" / "table.md").read_text()
+    stopped = tmp_path / "stopped"
+    shutil.copytree(tmp_path / "full", stopped)
+    for p in [stopped / "summary.json", *stopped.glob("variants/*/summary.json"), *stopped.glob("figures/*")]:
+        p.unlink()
+    shutil.rmtree(stopped / "variants" / "b" / "trial-1")
+    assert {p.name for p in plot_run(stopped)} == {"learning_curves.png", "table.md"}
+    table = (stopped / "figures" / "table.md").read_text()
+    assert "| a | 2 (finished so far) |" in table and "| b | 1 (finished so far) |" in table
+    row_a = next(line for line in full_table.splitlines() if line.startswith("| a |"))
+    assert next(line for line in table.splitlines() if line.startswith("| a |")) == row_a.replace(
+        "| a | 2 |", "| a | 2 (finished so far) |"
+    )
+    assert "Measured at commit" in table
