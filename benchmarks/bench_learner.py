@@ -1,11 +1,15 @@
-"""Wall time of an experiment and the learner's own cost per rollout (planning + updates) as rollouts grow.
+"""The learner's own cost per rollout, every part of a step timed, at 100, 500 and 2000 rollouts on one core.
 
-    python benchmarks/bench_learner.py [CONFIG] [--rollouts N] [--set key=value ...]
+    python benchmarks/bench_learner.py [CONFIG] [--at 100 500 2000] [--window W] [--set key=value ...]
 
-Runs one trial of CONFIG (default: examples/ball_throw.toml) with one BLAS thread and prints the total wall time and,
-per bucket of 50 rollouts, the mean time the learner spent choosing a rollout (upper- and lower-level policy) and
-updating after it (queries' information gain, preference refits, policy and reward-model updates) — the oracle's
-answer time excluded. The ball-throwing simulator itself costs ~0.1 ms a throw, so this is the computer's share.
+Runs one trial of CONFIG (default: examples/ball_throw.toml) for max(--at) learning rollouts with one BLAS thread,
+every part of each step timed by :func:`prefgrasp_core.learner.profile.profile_steps`: planning (context, upper-level
+choice, omega sampling), the rollout's execution, storing it, the query scheme's choice, the gate, the oracle's
+answer (its waiting time, reported apart), the refit after the answer, the policy and reward-model updates, event-log
+writes, the scheduled evaluation and the rest. At each size N of --at it prints the mean milliseconds per rollout
+of each part over the W rollouts up to N (W defaults to the model-update period m, so that one hyperparameter
+refit is shared out, as in a long run) and the learner's full cost: every part but the simulator, the oracle and the
+evaluation. Checkpoints and metrics files are not written (the experiment's I/O, not the learner's).
 """
 
 from __future__ import annotations
@@ -16,43 +20,76 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse
-import json
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-from prefgrasp_core.experiment import run_experiment
+from prefgrasp_core.config import apply_overrides, load_config, parse_config, resolve_components
+from prefgrasp_core.learner import HierarchicalLearner
+from prefgrasp_core.learner.profile import LEARNER_PARTS, PARTS, profile_steps
+from prefgrasp_core.plugins import get_registry
+from prefgrasp_core.runs.events import EventLog
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def run(raw: dict, out: Path, rollouts: int, trial: int = 0):
+    """(profile, learner, seconds of initialisation) of one trial of ``raw`` run for ``rollouts`` learning rollouts."""
+    from threadpoolctl import threadpool_limits
+
+    cfg = parse_config(raw)
+    registry = get_registry()
+    log = EventLog(out / "events.jsonl")
+    learner = HierarchicalLearner(
+        cfg, resolve_components(cfg, registry), registry, log, np.random.SeedSequence([cfg.seed, trial]), run_dir=out
+    )
+    profile = profile_steps(learner)
+    with threadpool_limits(limits=1):
+        t0 = time.perf_counter()
+        learner.initialise()
+        learner.evaluate()
+        t_init = time.perf_counter() - t0
+        for _ in range(rollouts):
+            learner.step()
+    log.close()
+    return profile, learner, t_init
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("config", nargs="?", default=str(ROOT / "examples" / "ball_throw.toml"))
-    ap.add_argument("--rollouts", type=int)
+    ap.add_argument("--at", type=int, nargs="+", default=[100, 500, 2000], help="rollout counts to report")
+    ap.add_argument("--window", type=int, help="rollouts averaged at each size (default: model_update_every)")
     ap.add_argument("--set", action="append", default=[])
-    ap.add_argument("--bucket", type=int, default=50)
     args = ap.parse_args()
-    overrides = list(args.set) + ([f"rollouts={args.rollouts}"] if args.rollouts else []) + ["trials=1"]
+    sizes = sorted(set(args.at))
+    if sizes[0] < 1:
+        ap.error("--at: rollout counts must be positive")
+    _, raw = load_config(args.config, args.set)
+    raw = apply_overrides({k: v for k, v in raw.items() if k != "variants"}, [f"rollouts={sizes[-1]}", "trials=1"])
+    window = args.window or parse_config(raw).schedule.model_update_every
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        agg = run_experiment(args.config, out=Path(tmp) / "run", overrides=overrides, progress=False)
+        profile, learner, t_init = run(raw, Path(tmp), sizes[-1])
         wall = time.perf_counter() - t0
-        timing = json.loads((Path(tmp) / "run" / "timing.json").read_text())
-    rows = timing["per_rollout"]
-    final = next(iter(agg.values()))["final"]
-    print(f"config: {args.config}  overrides: {overrides}")
-    print(f"threads: OMP_NUM_THREADS={os.environ['OMP_NUM_THREADS']}")
-    print(f"wall time of the whole run (init, {len(rows)} rollouts, evaluations, files): {wall:.1f} s")
-    print(f"final: {json.dumps(final)}")
-    print(f"{'rollouts':>12} {'plan ms':>9} {'update ms':>10} {'total ms':>9}")
-    for start in range(0, len(rows), args.bucket):
-        chunk = rows[start : start + args.bucket]
-        plan = 1000 * np.mean([r["plan_s"] for r in chunk])
-        upd = 1000 * np.mean([r["update_s"] for r in chunk])
-        print(f"{chunk[0]['rollout']:>5}-{chunk[-1]['rollout']:<6} {plan:9.1f} {upd:10.1f} {plan + upd:9.1f}")
+    print(f"config: {args.config}  overrides: {args.set}  rollouts: {sizes[-1]}  window: {window}")
+    print(f"threads: OMP_NUM_THREADS={os.environ['OMP_NUM_THREADS']}, BLAS limited to 1")
+    print(f"wall time: {wall:.1f} s ({t_init:.1f} s initialisation, {len(learner.rollouts)} rollouts in all)")
+    print(f"questions answered: {learner.n_queries - learner.n_skipped}  (ms per rollout, mean over the window)")
+    parts = [p for p in PARTS if p != "other"] + ["other"]
+    print(f"{'rollouts':>11} " + " ".join(f"{p:>8}" for p in parts) + f" {'learner':>8} {'step':>8}")
+    for n in sizes:
+        chunk = profile.steps[max(n - window, 0) : n]
+        mean = {p: 1000 * float(np.mean([s[p] for s in chunk])) for p in [*parts, "total"]}
+        learner_ms = sum(mean[p] for p in LEARNER_PARTS)
+        print(
+            f"{max(n - window, 0) + 1:>5}-{n:<5} "
+            + " ".join(f"{mean[p]:8.2f}" for p in parts)
+            + f" {learner_ms:8.2f} {mean['total']:8.2f}"
+        )
+    print("learner = " + " + ".join(LEARNER_PARTS) + " (not rollout, oracle, evaluate)")
 
 
 if __name__ == "__main__":

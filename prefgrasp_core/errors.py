@@ -12,6 +12,7 @@ __all__ = [
     "DependencyNotInstalled",
     "ConfigError",
     "BackendError",
+    "ExecutorUnavailable",
     "ModelFittingError",
     "InvalidPreference",
     "InvalidData",
@@ -45,6 +46,10 @@ class ConfigError(PrefGraspError, ValueError):
 
 class BackendError(PrefGraspError, RuntimeError):
     """A simulator backend failed, diverged or was asked something it cannot do."""
+
+
+class ExecutorUnavailable(PrefGraspError, ConnectionError):
+    """An executor that cannot reach (or start) the cluster it is configured with, or whose workers were lost."""
 
 
 class ModelFittingError(PrefGraspError, RuntimeError):

@@ -201,20 +201,31 @@ class HierarchicalLearner:
         ctx = self.task.sample_global_context(rng)
         k, local = self.planner.choose(ctx, rng, explore=True)
         omega = self.planner.feasible_omega(k, ctx, local, rng)
-        t_plan = time.perf_counter() - t0
-        rollout = self._do_rollout(ctx, local, k, omega, phase="learn")
         t1 = time.perf_counter()
+        rollout = self._do_rollout(ctx, local, k, omega, phase="learn")
+        t2 = time.perf_counter()
         self.learning_rollouts += 1
         if self.valid_since_update[k] >= self.cfg.schedule.policy_update_every:
             self._update_policy(k)
         t = self.learning_rollouts
         if t % self.cfg.schedule.model_update_every == 0:
             self._update_models()
-        t_update = time.perf_counter() - t1 - rollout.info.get("query_wait_s", 0.0)
-        t2 = time.perf_counter()
+        t3 = time.perf_counter()
         if t % self.cfg.evaluation.every == 0 or t == self.cfg.rollouts:
             self.evaluate()
-        self.timing.append({"rollout": t, "plan_s": t_plan, "update_s": t_update, "eval_s": time.perf_counter() - t2})
+        wait = rollout.info.get("query_wait_s", 0.0)
+        # rollout_s: the execution, storing, the question, the gate and the refit after an answer (the oracle's
+        # wait excluded); the part-by-part split is prefgrasp_core.learner.profile's (benchmarks/bench_learner.py)
+        self.timing.append(
+            {
+                "rollout": t,
+                "plan_s": t1 - t0,
+                "rollout_s": t2 - t1 - wait,
+                "oracle_s": wait,
+                "update_s": t3 - t2,
+                "eval_s": time.perf_counter() - t3,
+            }
+        )
         return rollout
 
     # ---------------------------------------------------------------------------------------------- rollouts --
