@@ -4,7 +4,7 @@
 
 Runs CONFIG (default: examples/ball_throw_baselines.toml, its 3 variants, shortened to --trials trials of --rollouts
 rollouts) three times: with the local executor and one worker (in this process: the baseline), and on a local Ray
-cluster of --workers CPUs (loopback, no dashboard, started once, beforehand: its start is printed apart) with one
+cluster of --workers CPUs (no dashboard, started once, beforehand: its start is printed apart) with one
 task in flight and with --workers in flight. It checks that all three give the same summaries and prints wall times
 and speed-ups. The machine's load average is printed too: other processes on the cores lower the speed-up.
 """
@@ -52,7 +52,6 @@ def main() -> None:
             address="local",
             num_cpus=args.workers,
             include_dashboard=False,
-            _node_ip_address="127.0.0.1",
             object_store_memory=128 * 2**20,
             log_to_driver=False,
             logging_level="warning",

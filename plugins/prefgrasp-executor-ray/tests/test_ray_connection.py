@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import socket
 import time
 
@@ -80,3 +81,21 @@ def test_without_ray_the_executor_names_the_install(monkeypatch):
     monkeypatch.setitem(__import__("sys").modules, "ray", None)  # `import ray` now raises ImportError
     with pytest.raises(DependencyNotInstalled, match="pip install 'ray==2.60.0'"):
         RayExecutor().map(scaled_sum, [(1, 2)], 1)
+
+
+def test_without_an_address_a_local_cluster_is_started_for_the_run_and_stopped(monkeypatch):
+    """Token authentication on, no dashboard, this machine's CPUs as asked, nothing left running after the run."""
+    ray = pytest.importorskip("ray")
+    monkeypatch.delenv("RAY_AUTH_MODE", raising=False)  # unset: ray.init turns token authentication on
+    assert not ray.is_initialized()
+    seen = []
+
+    def inspect_cluster(result):  # runs in this process while the cluster is up
+        node = ray._private.worker._global_node  # Ray's own record of the cluster it started
+        seen.append((os.environ.get("RAY_AUTH_MODE"), node.webui_url, ray.cluster_resources()["CPU"]))
+
+    assert RayExecutor({"num_cpus": 1}).map(scaled_sum, [(1, 2), (3, 4)], 2, on_done=inspect_cluster) == [12, 34]
+    auth, dashboard_url, cpus = seen[0]
+    assert auth == "token" and cpus == 1
+    assert dashboard_url == ""  # no dashboard served (Ray keeps a minimal API process for its job and state APIs)
+    assert not ray.is_initialized()

@@ -20,7 +20,7 @@ class RayExecutorConfig(StrictModel):
         None,
         description='"auto": the cluster that `ray start` runs on this machine (a head node, or a worker node '
         "joined to one); \"ray://host:port\": a cluster's Ray Client server (the head's port 10001 by default); "
-        "unset: a local cluster started for the run and stopped after it, bound to 127.0.0.1, dashboard off",
+        "unset: a local cluster started for the run and stopped after it (token authentication, no dashboard)",
     )
     num_cpus: int | None = Field(
         None, ge=1, description="CPUs of the local cluster started when no address is set (default: this machine's)"

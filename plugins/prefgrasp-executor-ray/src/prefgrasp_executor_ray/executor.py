@@ -4,9 +4,12 @@ Results are those of the local executor: a trial is a pure function of its confi
 wherever it runs, and the results come back in job order. At most ``workers`` tasks are in flight (the experiment's
 ``workers``, or ``--workers``), so ``workers`` bounds how much of a shared cluster a run takes.
 
-Connection: no ``address`` starts a local cluster for this run (bound to 127.0.0.1, no dashboard, a small object
-store) and stops it afterwards; ``"auto"`` and ``"ray://host:port"`` connect to a running cluster and disconnect
-afterwards. If this process has already called ``ray.init`` itself, that connection is used as it is (and kept).
+Connection: no ``address`` starts a local cluster for this run (token authentication, which ``ray.init`` turns on
+for the clusters it starts; no dashboard; a small object store) and stops it afterwards. Ray 2.60 cannot bind a
+cluster to the loopback interface: its servers listen on every interface and a 127.0.0.1 node address is replaced
+by the machine's (``ray._private.services.resolve_ip_for_localhost``), so the token is what keeps others out.
+``"auto"`` and ``"ray://host:port"`` connect to a running cluster and disconnect afterwards. If this process has
+already called ``ray.init`` itself, that connection is used as it is (and kept).
 
 Jobs run in the calling process's working directory, so a relative run directory means the same files on every
 node: on a cluster of several machines the run directory must be on a file system the nodes share at the same path.
@@ -98,7 +101,6 @@ class RayExecutor(Executor):
                 num_cpus=cfg.num_cpus,
                 object_store_memory=cfg.object_store_mb * 2**20,
                 include_dashboard=False,
-                _node_ip_address="127.0.0.1",
                 **quiet,
             )
             return True
