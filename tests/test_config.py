@@ -263,3 +263,14 @@ def test_example_configs_validate_unchanged():
             if variant == "additive":
                 assert components["outcome_model"][1].kernel.type == "additive-se"
                 assert components["parameter_model"][1].kernel.entry.distribution == "prefgrasp-kernels-additive"
+
+
+def test_load_config_records_the_config_files_directory_and_keeps_a_recorded_one(tmp_path):
+    from prefgrasp_core.config import load_config
+
+    (tmp_path / "a").mkdir()
+    (tmp_path / "a" / "exp.toml").write_text('[task]\ntype = "ballthrow"\n')
+    cfg, raw = load_config(tmp_path / "a" / "exp.toml")
+    assert cfg.config_dir == raw["config_dir"] == str((tmp_path / "a").resolve())
+    (tmp_path / "copy.toml").write_text(f'config_dir = "{tmp_path / "a"}"\n[task]\ntype = "ballthrow"\n')
+    assert load_config(tmp_path / "copy.toml")[0].config_dir == str(tmp_path / "a")  # a run's copy, resumed

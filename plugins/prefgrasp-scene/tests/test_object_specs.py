@@ -241,3 +241,9 @@ def test_the_library_adds_objects_and_the_shared_one_is_copied_not_changed(tmp_p
     assert "mine" in lib and "mine" not in default_library(False)
     with pytest.raises(ConfigError, match="already in the library"):
         lib.add(lib.get("mine"))
+
+
+def test_a_table_without_a_file_is_refused_and_a_plain_name_is_a_library_object(tmp_path):
+    msg = config_error(tmp_path)  # grasp_type and mass, but no mesh or urdf
+    assert 'grasp_type, mass given without mesh = "path" or urdf = "path"' in msg
+    assert ObjectEntry.model_validate("can").is_library and ObjectEntry.model_validate("can").model_dump() == "can"

@@ -241,7 +241,7 @@ def _label(entry: ObjectEntry, path: Path | None = None) -> str:
     return f"object {entry.name!r} ({(path or entry.path).name})"
 
 
-def _read_mesh(path: Path, what: str, scale: float = 1.0):
+def _read_mesh(path: Path, what: str):
     """The file's mesh, checked before trimesh changes anything (``process=False``): finite vertices, not flat;
     then processed (duplicate vertices merged, which the watertightness test needs)."""
     import trimesh
@@ -268,8 +268,7 @@ def _read_mesh(path: Path, what: str, scale: float = 1.0):
             f"{what}: the mesh has zero volume (all its vertices lie in a plane or on a line: a flat mesh, not a "
             "solid); export the closed solid"
         )
-    mesh = trimesh.Trimesh(verts * scale, faces, process=True)
-    return mesh
+    return trimesh.Trimesh(verts, faces, process=True)
 
 
 def _closed(mesh, what: str, collision: str):

@@ -6,7 +6,9 @@ primitives where the object is one (box, cylinder, sphere), otherwise convex mes
 profile is a stack of frustums, a mug wall a ring of boxes, a bowl a grid of convex shell sectors, a superquadric the
 convex hull of its surface samples). Convex pieces collide the same way in MuJoCo, PyBullet and SAPIEN (all three
 treat a dynamic mesh by its convex hull), so no backend has to decompose anything. ``pybullet_data`` collision meshes
-(V-HACD output) are split into their connected components and each replaced by its convex hull.
+(V-HACD output) are split into their connected components and each replaced by its convex hull. Objects from a
+user's mesh or URDF files (``task.objects`` tables, object sets) are made in :mod:`.object_specs`; a non-convex mesh
+among them is decomposed by CoACD (:mod:`.decomposition`).
 
 Mass is distributed over the pieces in proportion to their volume (uniform density). Friction is the coefficient of
 the object's contacts with the hand and the table (see :mod:`.hand`). Defaults: friction 1.0 for every generated
