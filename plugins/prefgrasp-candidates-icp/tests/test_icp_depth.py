@@ -122,11 +122,53 @@ def test_depth_candidates_match_like_surface_ones(task, power_db):
     surface, depth = found["surface"], found["depth"]
     width = np.linalg.norm(depth.s[0:3] - depth.s[6:9])
     print(
-        f"can: best d {surface.matching_error * 1000:.3f} mm (surface cloud), {depth.matching_error * 1000:.3f} mm "
+        f"can: best d {surface.info['matching_error_m'] * 1000:.3f} mm (surface cloud), "
+        f"{depth.info['matching_error_m'] * 1000:.3f} mm "
         f"(depth camera, 2 views), overlap {depth.info['overlap']:.2f}, width {width * 1000:.1f} mm"
     )
-    assert depth.matching_error < max(1.5 * surface.matching_error, 0.5 / np.sqrt(power_db.density))
+    d_depth, d_surface = depth.info["matching_error_m"], surface.info["matching_error_m"]
+    assert d_depth < max(1.5 * d_surface, 0.5 / np.sqrt(power_db.density))
     assert abs(width - 0.066) < 0.004 and depth.s[3:6] @ depth.s[9:12] < -0.9
     points, _ = depth_cloud(can, CAMERA)  # the cloud the patches came from: the contacts are its points
     for x in (depth.s[0:3], depth.s[6:9]):
         assert np.min(np.linalg.norm(points - x, axis=1)) < 1e-9
+
+
+def test_depth_clouds_of_random_poses_are_kept_in_a_bounded_lru(task, power_db, monkeypatch):
+    """Each object pose renders its own depth cloud; only the ``cache`` most recently used poses (and their pools)
+    are kept, so random object poses do not grow the generator's memory without bound."""
+    import dataclasses
+
+    import prefgrasp_candidates_icp.generator as generator_module
+
+    rendered = []
+
+    def fake_source(camera):
+        def source(obj, pos, yaw):
+            rendered.append((obj.name, float(yaw)))
+            P, N = power_db.object_cloud(obj)
+            return ObjectCloud(obj.name, P, N, partial=True)
+
+        return source
+
+    monkeypatch.setattr(generator_module, "depth_cloud_source", fake_source)
+    gen = ICPCandidates(
+        ICPConfig(n_patches=1, pool_size=2, cloud={"type": "depth", "cache": 2}), databases={"power": power_db}
+    )
+    can = task.context_for(task.library.get("can"))
+
+    def at(yaw):
+        features = np.array(can.features, float)
+        features[3] = yaw
+        return dataclasses.replace(can, features=features)
+
+    for yaw in (0.1, 0.2, 0.1, 0.3):  # 0.1 is used again before 0.3 arrives: 0.2 is the least recently used
+        gen.generate(task, at(yaw), POWER, 1, np.random.default_rng(0))
+    state = gen._state(task)
+    assert [key[2][3] for key in state.clouds] == [0.1, 0.3]
+    assert sorted(key[-1][3] for key in state.pools) == [0.1, 0.3]  # the evicted pose's pool went with it
+    assert rendered == [("can", 0.1), ("can", 0.2), ("can", 0.3)]
+    gen.generate(task, at(0.2), POWER, 1, np.random.default_rng(0))  # evicted: rendered again
+    assert rendered[-1] == ("can", 0.2) and len(state.clouds) == 2
+    with pytest.raises(ValidationError, match="cache"):
+        ICPConfig(cloud={"type": "depth", "cache": 0})

@@ -78,12 +78,12 @@ def test_matching_the_demonstration_object_recovers_the_template(task, power_db)
     best = cands[0]
     width = np.linalg.norm(best.s[0:3] - best.s[6:9])
     print(
-        f"can: best d = {best.matching_error * 1000:.3f} mm, overlap {best.info['overlap']:.2f}, "
+        f"can: best d = {best.info['matching_error_m'] * 1000:.3f} mm, overlap {best.info['overlap']:.2f}, "
         f"thumb-index width {width * 1000:.1f} mm (diameter 66 mm)"
     )
     # the can is symmetric: the template may slide around and along it, onto other samples of the same cloud, so d
     # is at the level of the mean nearest-neighbour distance of a uniform sample, 0.5 / sqrt(density)
-    assert best.matching_error < 0.5 / np.sqrt(power_db.density) and best.info["overlap"] > 0.9
+    assert best.info["matching_error_m"] < 0.5 / np.sqrt(power_db.density) and best.info["overlap"] > 0.9
     assert abs(width - 0.066) < 0.004
     assert best.s[3:6] @ best.s[9:12] < -0.9  # opposing normals
 
@@ -93,7 +93,7 @@ def test_wrong_object_matches_worse_than_right_one(task, power_db):
     can, box = task.library.get("can"), task.library.get("matchbox")
     d_can = gen.generate(task, task.context_for(can), POWER, 1, np.random.default_rng(4))[0].matching_error
     d_box = gen.generate(task, task.context_for(box), POWER, 1, np.random.default_rng(4))[0].matching_error
-    print(f"best d: can {d_can * 1000:.3f} mm, matchbox {d_box * 1000:.3f} mm")
+    print(f"best normalised d: can {d_can:.3f}, matchbox {d_box:.3f}")
     assert d_can < d_box
 
 
@@ -215,5 +215,15 @@ def test_trimesh_engine_by_config_gives_candidates_like_kiss_icp(task, power_db)
     assert isinstance(gen.registrar, TrimeshRegistrar)
     a = gen.generate(task, can, POWER, 2, np.random.default_rng(0))
     b = _generator(power_db).generate(task, can, POWER, 2, np.random.default_rng(0))
-    assert all(c.matching_error < 0.004 for c in a + b)
+    assert all(c.info["matching_error_m"] < 0.004 for c in a + b)
     assert np.allclose(np.linalg.norm(a[0].s[0:3] - a[0].s[6:9]), np.linalg.norm(b[0].s[0:3] - b[0].s[6:9]), atol=0.01)
+
+
+def test_matching_error_is_normalised_to_the_0_1_scale(task, power_db):
+    """LocalContext.matching_error = d / (2 r): metres divided by the largest d, so one gamma serves all generators."""
+    gen = _generator(power_db)
+    r = gen.registrar.inlier_radius
+    for name in ("can", "matchbox"):
+        for c in gen.generate(task, task.context_for(task.library.get(name)), POWER, 3, np.random.default_rng(0)):
+            assert 0.0 <= c.matching_error <= 1.0
+            assert c.matching_error == pytest.approx(c.info["matching_error_m"] / (2 * r), rel=1e-12)

@@ -47,12 +47,13 @@ def test_learning_a_new_object_improves_its_matching(task, power_db):
     gen.observe(task, rollout(task, box, side_grasp(box, 0.01), index=40))
     after = gen.generate(task, ctx, POWER, 1, np.random.default_rng(3))[0]
     print(
-        f"matchbox: best d {before.matching_error * 1000:.3f} mm before, {after.matching_error * 1000:.3f} mm "
+        f"matchbox: best d {before.info['matching_error_m'] * 1000:.3f} mm before, "
+        f"{after.info['matching_error_m'] * 1000:.3f} mm "
         f"after learning a grasp of it (template {after.info['template']})"
     )
     assert after.info["template_object"] == "matchbox" and after.info["template_rollout"] == 40
     assert after.matching_error < 0.5 * before.matching_error
-    assert after.matching_error < 0.5 / np.sqrt(power_db.density)
+    assert after.info["matching_error_m"] < 0.5 / np.sqrt(power_db.density)
 
 
 def test_cap_keeps_the_base_and_the_most_recent_successes(task, power_db):

@@ -32,6 +32,12 @@ class DepthCloud(StrictModel):
     camera: Annotated[ComponentSpec, ComponentOf("depth_cameras")] = component_field(
         "mujoco", description="depth camera: name or {type = name, ...its params}"
     )
+    cache: int = Field(
+        16,
+        ge=1,
+        description="object poses whose depth clouds (and candidate pools) are kept; the least recently used "
+        "is dropped first",
+    )
 
 
 Cloud = Annotated[SurfaceCloud | DepthCloud, Field(discriminator="type"), BeforeValidator(shorthand)]

@@ -23,12 +23,25 @@ and each at most once; a call draws from it with the rng passed in. Equal in dis
 for one call (see :mod:`.pool`); a template refresh of a type drops that type's pools.
 
 Registration (``engine``, :mod:`.engines`): "kiss-icp" or "trimesh", or a table with the engine's own settings, e.g.
-``engine = {type = "kiss-icp", levels = 2}``.
+``engine = {type = "kiss-icp", levels = 2}``. Search over templates and starting poses (``search``, :mod:`.search`):
+"coarse" (default: one batched coarse alignment of all templates and starts, then the engine refines the best few
+templates) or "exhaustive" (the engine from every start for every template, the earlier default). The matcher and
+its prepared template structures are built once per (grasp type, template version) and reused for every object.
+
+Matching error (``LocalContext.matching_error``): the registration's d (metres, d ∈ [0, 2r], :mod:`.registration`)
+divided by its largest value,
+
+    d̄ = d / (2 r)  ∈ [0, 1]      (0: every template point on the cloud; 1: no template point within r of it)
+
+the 0-1 scale of the task's and the antipodal generator's d, so that one γ of the upper-level policy (Eq. 3.17)
+serves every generator. ``info["matching_error_m"]`` keeps d in metres.
 
 Point clouds (``cloud``, :mod:`.clouds`): "surface" -- P is the contact database's cloud of the object (uniform on its
 outer surface, the cloud the templates were cut from); ``{type = "depth", camera = {type = "mujoco", ...}}`` -- P is
 the partial cloud a simulated depth camera of the component registry sees of the object standing on the table (the
-MuJoCo plugin's camera by default), rendered once per object and pose; patch centres are then uniform over the
+MuJoCo plugin's camera by default), rendered once per object and pose and kept for the last ``cache`` poses (least
+recently used dropped first, with their candidate pools: random object poses would otherwise grow the cache without
+bound); patch centres are then uniform over the
 seen points, and the grasp part and s come from the seen points too (a finger on an unseen side keeps its mapped
 template contact, see :mod:`.matching`). The templates stay cut from the surface clouds, so their matching error
 includes the template's unseen share.
@@ -38,6 +51,7 @@ from __future__ import annotations
 
 import weakref
 import zlib
+from collections import OrderedDict
 from collections.abc import Mapping
 
 import numpy as np
@@ -54,6 +68,8 @@ from .engines import Engine, KissICPEngine
 from .library import TemplateLibrary
 from .matching import ObjectCloud, match_patch, patch_geometry
 from .pool import CandidatePool, to_world
+from .registration import normalised_error
+from .search import CoarseSearch, Search
 from .templates import FINGERS_OF_S, Template, templates_from_database
 
 __all__ = ["ICPConfig", "ICPCandidates", "Template", "templates_from_database", "FINGERS_OF_S"]
@@ -89,6 +105,12 @@ class ICPConfig(StrictModel):
     )
     inlier_radius: float | None = Field(
         None, gt=0, description="m, r of the matching error (default 2 kiss-icp voxels; 4 mm with trimesh)"
+    )
+    search: Search = Field(
+        default_factory=CoarseSearch,
+        description='how templates and starting poses are searched: "coarse" (a batched coarse alignment of all '
+        "templates and starts, then the engine refines the best ones; settings points, iterations, refine) or "
+        '"exhaustive" (the engine from every start for every template: seconds per patch), or {type = ..., ...}',
     )
     n_yaw_starts: int = Field(4, ge=1, description="starting poses rotated about the vertical")
     principal_starts: bool = Field(True, description="also start from the 4 principal-axis alignments")
@@ -145,8 +167,9 @@ class _TaskState:
     def __init__(self, dbs: Mapping[str, ContactDatabase]):
         self.dbs = dbs
         self.libraries: dict[str, TemplateLibrary] = {}
-        self.pools: dict[tuple[str, str], tuple[int, CandidatePool]] = {}
-        self.clouds: dict[tuple, ObjectCloud] = {}
+        self.pools: dict[tuple, tuple[int, CandidatePool]] = {}
+        self.clouds: OrderedDict[tuple, ObjectCloud] = OrderedDict()
+        self.matchers: dict[str, tuple[int, object]] = {}
         self.demos: dict[int, list[tuple[str, np.ndarray]]] = {}
 
 
@@ -277,7 +300,8 @@ class ICPCandidates(CandidateGenerator):
             )
         best = sorted(range(len(drawn)), key=lambda r: (drawn[r][1].error, r))[:n]
         R_w, t_w = _world(context.features)
-        return [to_world(drawn[r][1], drawn[r][0], R_w, t_w) for r in best]
+        r = self.registrar.inlier_radius
+        return [to_world(drawn[i][1], drawn[i][0], R_w, t_w, normalised_error(drawn[i][1].error, r)) for i in best]
 
     def _patch_geometry(self, lib: TemplateLibrary) -> tuple[float, float]:
         return patch_geometry(
@@ -295,21 +319,45 @@ class ICPCandidates(CandidateGenerator):
             if self._depth is not None:
                 pose = key[2]
                 state.clouds[key] = self._depth(obj, pose[:3], pose[3])
+                self._evict_depth_clouds(state)
             else:
                 state.clouds[key] = surface_cloud(lib.base if lib.base is not None else lib.learned, obj)
+        state.clouds.move_to_end(key)
         return state.clouds[key]
+
+    def _evict_depth_clouds(self, state: _TaskState) -> None:
+        """Drop the least recently used depth clouds beyond ``cloud.cache``, and the pools matched on them."""
+        cloud = self.config.cloud
+        assert isinstance(cloud, DepthCloud)
+        while len(state.clouds) > cloud.cache:
+            old, _ = state.clouds.popitem(last=False)
+            for key in [k for k in state.pools if k[1:] == old]:
+                del state.pools[key]
+
+    def _matcher(self, state: _TaskState, gtype: str, lib: TemplateLibrary):
+        """The search's matcher of the type's current templates (built once per template version)."""
+        cached = state.matchers.get(gtype)
+        if cached is None or cached[0] != lib.version:
+            cached = (lib.version, self.config.search.matcher(self.registrar, list(lib.templates)))
+            state.matchers[gtype] = cached
+        return cached[1]
 
     def _pool(self, state: _TaskState, option: int, gtype: str, lib: TemplateLibrary, obj, context) -> CandidatePool:
         cloud_key = self._cloud_key(lib, obj, context)
         key = (gtype,) + cloud_key
         cached = state.pools.get(key)
         if cached is not None and cached[0] == lib.version:
+            if cloud_key in state.clouds:
+                state.clouds.move_to_end(cloud_key)
             return cached[1]
         cloud = self._cloud(state, cloud_key, lib, obj)
         templates = list(lib.templates)
+        matcher = self._matcher(state, gtype, lib)
         radius, inset = self._patch_geometry(lib)
         stream = np.random.default_rng([self.config.seed, zlib.crc32(obj.name.encode()), option, lib.version])
         centres = stream.integers(len(cloud.points), size=self.config.pool_size)
-        pool = CandidatePool(centres, lambda c: match_patch(cloud, c, templates, self.registrar, radius, inset))
+        pool = CandidatePool(
+            centres, lambda c: match_patch(cloud, c, templates, self.registrar, radius, inset, matcher)
+        )
         state.pools[key] = (lib.version, pool)
         return pool

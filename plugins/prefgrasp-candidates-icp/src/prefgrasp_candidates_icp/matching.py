@@ -6,7 +6,8 @@ With P the object's cloud (object frame) and C_1..C_M the templates:
 1. p_i: a surface point c with outward normal n is moved ``inset`` into the object (c − h·n) and p_i holds the
    points of P within ``radius`` of it (a two-finger template's centroid lies inside the object);
 2. [d_ij, H_ij] = ICP(p_i, C_j) for every template (:class:`~.registration.Registrar`); j* = argmin_j d_ij
-   (ties: the first);
+   (ties: the first); :mod:`.search` says how (by default a batched coarse alignment of all templates, then the
+   engine's refinement of the best few);
 3. grasp part p̂_i = the points of P within the inlier radius r of H_ij* C_j*, split by finger (each template point
    is labelled with its nearest finger contact);
 4. s_i = [x_thumb, n_thumb, x_index, n_index]: the template's finger contact mapped by H_ij*, moved onto the
@@ -31,6 +32,7 @@ from scipy.spatial import cKDTree
 from prefgrasp_core.errors import InvalidData
 
 from .registration import MIN_POINTS, Registrar, transform
+from .search import ExhaustiveMatcher
 from .templates import FINGERS_OF_S, Template
 
 __all__ = ["ObjectCloud", "PatchMatch", "match_patch", "patch_geometry"]
@@ -89,9 +91,11 @@ def match_patch(
     registrar: Registrar,
     radius: float,
     inset: float,
+    matcher=None,
 ) -> PatchMatch | None:
     """Steps 1-4 for the partial cloud around point ``centre_index`` of ``cloud``; None if it is too small or
-    degenerate to register, or the result is not finite."""
+    degenerate to register, or the result is not finite. ``matcher``: how step 2 searches (:mod:`.search`; built for
+    these ``templates`` and ``registrar``), default every template from every start."""
     P, N, tree = cloud.points, cloud.normals, cloud.tree
     centre = P[centre_index] - inset * N[centre_index]
     idx = tree.query_ball_point(centre, radius)
@@ -101,9 +105,8 @@ def match_patch(
         target = registrar.target(P[np.sort(idx)], f"patch around point {centre_index} of {cloud.name!r}")
     except InvalidData:
         return None
-    matches = [registrar.register(t.points, target) for t in templates]
-    j = int(np.argmin([m.error for m in matches]))
-    tpl, match = templates[j], matches[j]
+    j, match = (matcher or ExhaustiveMatcher(registrar, templates)).best(target)
+    tpl = templates[j]
     r = registrar.inlier_radius
     H = match.pose
     moved = transform(H, tpl.points)

@@ -65,13 +65,15 @@ class CandidatePool:
         return out
 
 
-def to_world(match: PatchMatch, index: int, R: np.ndarray, t: np.ndarray) -> LocalContext:
-    """The object-frame candidate as a LocalContext in the world frame (object at rotation R (3, 3), position t)."""
+def to_world(match: PatchMatch, index: int, R: np.ndarray, t: np.ndarray, error: float) -> LocalContext:
+    """The object-frame candidate as a LocalContext in the world frame (object at rotation R (3, 3), position t),
+    with matching error ``error`` (the generator's normalised d; ``info["matching_error_m"]`` keeps d in metres)."""
     s = match.s
     s_world = np.concatenate([R @ s[0:3] + t, R @ s[3:6], R @ s[6:9] + t, R @ s[9:12]])
     info = dict(match.info)
     info["patch"] = index
+    info["matching_error_m"] = match.error
     info["mapped_contacts"] = (np.asarray(info["mapped_contacts"]) @ R.T + t).tolist()
     info["mapped_normals"] = (np.asarray(info["mapped_normals"]) @ R.T).tolist()
     info["patch_centre"] = (R @ np.asarray(info["patch_centre"]) + t).tolist()
-    return LocalContext(s=s_world, matching_error=match.error, info=info)
+    return LocalContext(s=s_world, matching_error=float(error), info=info)

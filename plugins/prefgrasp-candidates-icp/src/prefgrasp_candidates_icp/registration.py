@@ -33,11 +33,15 @@ __all__ = [
     "best_over_starts",
     "check_cloud",
     "matching_error",
+    "normalised_error",
+    "refined_match",
     "starting_poses",
     "transform",
 ]
 
 MIN_POINTS = 10
+#: the 4 proper sign flips of a principal frame's axes (the principal-axis starting poses)
+PRINCIPAL_FLIPS = ((1, 1, 1), (-1, -1, 1), (-1, 1, -1), (1, -1, -1))
 _COLLINEAR_RATIO = 1e-3  # 2nd / 1st principal spread below this: a line (rotation about it is undetermined)
 
 
@@ -81,12 +85,18 @@ def matching_error(source_moved: np.ndarray, target_tree: cKDTree, inlier_radius
     return mean + inlier_radius * (1.0 - overlap), mean, overlap
 
 
-def _rot_z(angle: float) -> np.ndarray:
+def normalised_error(d: float, inlier_radius: float) -> float:
+    """d̄ = d / (2 r) ∈ [0, 1]: the matching error d (m, in [0, 2r]) on the 0-1 scale of the other candidate
+    generators (0: a perfect fit; 1: no source point within r of the target)."""
+    return float(d) / (2.0 * float(inlier_radius))
+
+
+def rot_z(angle: float) -> np.ndarray:
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def _principal_frame(points: np.ndarray) -> np.ndarray:
+def principal_frame(points: np.ndarray) -> np.ndarray:
     """(3, 3) right-handed principal axes (columns, largest spread first)."""
     _, _, vt = np.linalg.svd(points - points.mean(axis=0), full_matrices=False)
     R = vt.T.copy()
@@ -100,10 +110,10 @@ def starting_poses(source: np.ndarray, target: np.ndarray, n_yaw: int = 4, princ
     through it by k·2π/n_yaw (k = 0: the template's own orientation, which upright objects make a good prior)
     and, if ``principal``, the 4 proper rotations that align the source's principal axes with the target's."""
     cs, ct = source.mean(axis=0), target.mean(axis=0)
-    rotations = [_rot_z(2 * np.pi * k / n_yaw) for k in range(max(n_yaw, 1))]
+    rotations = [rot_z(2 * np.pi * k / n_yaw) for k in range(max(n_yaw, 1))]
     if principal:
-        Ps, Pt = _principal_frame(source), _principal_frame(target)
-        for flip in ((1, 1, 1), (-1, -1, 1), (-1, 1, -1), (1, -1, -1)):
+        Ps, Pt = principal_frame(source), principal_frame(target)
+        for flip in PRINCIPAL_FLIPS:
             rotations.append(Pt @ np.diag(flip) @ Ps.T)
     poses = []
     for R in rotations:
@@ -190,9 +200,28 @@ class Registrar:
             T = np.asarray(self._icp.align_points_to_map(source, vmap, T, max_corr, v), float)
         return T
 
+    def refine(self, source: np.ndarray, target: RegistrationTarget, initial: np.ndarray) -> np.ndarray:
+        """kiss-icp at the finest level only from a pose (4, 4) already within a few voxels (a coarse alignment's);
+        the refined pose (4, 4)."""
+        T = np.asarray(initial, float)
+        v, vmap = self.voxel_sizes[-1], target.maps[-1]
+        return np.asarray(self._icp.align_points_to_map(source, vmap, T, self.max_correspondence_distance, v), float)
+
     def register(self, source, target: RegistrationTarget | np.ndarray, initial_poses=None) -> Match:
         """The best Match of ``source`` (n, 3) onto ``target`` over the starting poses (lowest error; ties: first)."""
         return best_over_starts(self, source, target, initial_poses)
+
+
+def refined_match(engine, source: np.ndarray, target, initial: np.ndarray) -> Match:
+    """``engine.refine`` of a checked ``source`` (n, 3) from ``initial`` (4, 4) on a prepared target, scored by the
+    matching error; the initial pose is kept if the refinement is not finite or scores worse."""
+    moved = transform(initial, source)
+    start = Match(initial, *matching_error(moved, target.tree, engine.inlier_radius))
+    T = engine.refine(source, target, initial)
+    if not np.all(np.isfinite(T)):
+        return start
+    refined = Match(T, *matching_error(transform(T, source), target.tree, engine.inlier_radius))
+    return refined if refined.error <= start.error else start
 
 
 def best_over_starts(engine, source, target, initial_poses=None) -> Match:

@@ -87,6 +87,10 @@ class TrimeshRegistrar:
         )
         return np.asarray(T, float)
 
+    def refine(self, source: np.ndarray, target: PointTarget, initial: np.ndarray) -> np.ndarray:
+        """trimesh ICP from a pose (4, 4) near the optimum (a coarse alignment's): the same as :meth:`align`."""
+        return self.align(source, target, initial)
+
     def register(self, source, target: PointTarget | np.ndarray, initial_poses=None) -> Match:
         """The best Match of ``source`` (m, 3) onto ``target`` over the starting poses (lowest error; ties: first)."""
         return best_over_starts(self, source, target, initial_poses)
