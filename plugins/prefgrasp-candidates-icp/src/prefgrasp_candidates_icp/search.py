@@ -91,9 +91,9 @@ class CoarseSearch(StrictModel):
 
     type: Literal["coarse"] = "coarse"
     points: int = Field(
-        48, ge=3, le=1000, description="template points (farthest-point subsample) the coarse stage uses"
+        32, ge=3, le=1000, description="template points (farthest-point subsample) the coarse stage uses"
     )
-    iterations: int = Field(15, ge=1, le=200, description="trimmed-ICP iterations of the coarse stage")
+    iterations: int = Field(10, ge=1, le=200, description="trimmed-ICP iterations of the coarse stage")
     refine: int = Field(2, ge=1, description="templates of lowest coarse d that the engine refines")
 
     def matcher(self, registrar, templates: Sequence[Template]) -> CoarseMatcher:
