@@ -1,5 +1,5 @@
-"""Benchmark: the ICP candidate generator's two registration engines, and candidates per second of every installed
-candidate generator on the grasping task.
+"""Benchmark: the ICP candidate generator's registration (two engines, exhaustive and coarse search), candidates per
+second of every installed candidate generator on the grasping task, and cold ICP candidates per (type, object).
 
 1. Registration ([d_ij, H_ij] = ICP(p_i, C_j) of Algorithm 2, thesis §3.3.1): kiss-icp (``Registrar``) against
    trimesh (``TrimeshRegistrar``), both with their defaults (inlier radius r = 4 mm, the same 8 starting poses,
@@ -14,17 +14,30 @@ candidate generator on the grasping task.
    one: rotation = angle of R_est R_true^T (deg), translation = distance (mm) between where the two poses put the
    source's centroid. For the revolved objects (category cylinder or bottle) rotation about the object's axis maps
    its surface onto itself, so the best such rotation is factored out first (a symmetry-aware error, as in the BOP
-   benchmark). success = rotation < 2 deg and translation < 2 mm; ms/match includes preparing the target.
+   benchmark). success = rotation < 2 deg and translation < 2 mm; ms/match includes preparing the target. Rows:
+   "kiss-icp" and "trimesh" register from the 8 starting poses (the exhaustive search); "coarse" is the ICP
+   generator's default search -- the batched coarse alignment from the same 8 starts, then kiss-icp's refinement at
+   its finest level (:mod:`prefgrasp_candidates_icp.search`).
 2. Candidates per second on the grasping task (the 6 known objects, MuJoCo backend) for each candidate generator
    in the component registry ("task", "icp", "antipodal", ...; a missing one is named and skipped), n = 5 per
    call, per grasp type: the generator's first call (for "icp" the first call of all also seeds the contact
    databases from the 36 demonstrations), first calls on the other objects, then a repeat call on every object
    (what a cache of the generator's serves). A generator whose config offers an ``engine`` choice is measured
    once per engine. ``--density`` sets the clouds of part 1 only.
+3. Cold ICP candidates per (grasp type, object): the contact databases are seeded once from the demonstrations (not
+   timed); then per (type, object) a NEW generator (nothing prepared, nothing cached) makes one call for n = 5
+   candidates, with the default search ("coarse") and, in the same process on the same patches (same pool centres,
+   same draw), the exhaustive search of earlier versions ("exhaustive", ``--old``). Printed: candidates per second
+   (wall clock and process CPU time), the best candidate's d (mm) for both, and the new best's normalised d = d / (2r).
+   Below the table, the paired difference of d (new - old) over every patch both returned: its registration accuracy
+   on the generator's own patches.
 
-    python benchmarks/bench_candidates.py            # 10 matches per object and condition, all 6 objects (3-4 min)
-    python benchmarks/bench_candidates.py --quick    # smoke test (< 30 s): 2 matches per object; candidates on one
-                                                     # object, "icp" on one grasp type with 2 templates only
+    python benchmarks/bench_candidates.py            # 10 matches per object and condition, all 6 objects; cold ICP
+                                                     # on all 18 (type, object), old search too (5-15 min)
+    python benchmarks/bench_candidates.py --old none # the cold table without the (slow) exhaustive search
+    python benchmarks/bench_candidates.py --quick    # smoke test (< 1 min): 2 matches per object; candidates on one
+                                                     # object, "icp" on one grasp type with 2 templates only; cold
+                                                     # ICP on one object, the old search on one type
     python benchmarks/bench_candidates.py --seed 3 --matches 20 --max-angle 45 --density 5e5 --no-candidates
 
 Reading the tables: medians say how precisely each engine converges, the 90th percentile and the success rate how
@@ -49,6 +62,8 @@ from importlib import metadata  # noqa: E402
 import numpy as np  # noqa: E402
 
 from prefgrasp_candidates_icp.registration import Registrar, transform  # noqa: E402
+from prefgrasp_candidates_icp.search import CoarseSearch  # noqa: E402
+from prefgrasp_candidates_icp.templates import Template  # noqa: E402
 from prefgrasp_candidates_icp.trimesh_engine import TrimeshRegistrar  # noqa: E402
 from prefgrasp_core.errors import InvalidData  # noqa: E402
 from prefgrasp_scene.contact_db import DEFAULT_DENSITY, ContactDatabase  # noqa: E402
@@ -156,6 +171,21 @@ def make_matches(
                     }
                 )
     return matches
+
+
+class CoarseThenKiss:
+    """The ICP generator's default search on one source (a one-template set): the batched coarse alignment from the
+    starting poses, then kiss-icp at its finest level (``register`` like the engines')."""
+
+    def __init__(self):
+        self.registrar = Registrar()
+        self.search = CoarseSearch()
+
+    def register(self, source, target):
+        source = np.asarray(source, float)
+        template = Template(source, np.zeros(len(source), int), source[:2].copy(), np.eye(3)[:2].copy(), "bench")
+        _, match = self.search.matcher(self.registrar, [template]).best(self.registrar.target(target))
+        return match
 
 
 def run_engine(engine, matches) -> list[dict]:
@@ -300,12 +330,91 @@ def candidates_table(quick: bool, seed: int) -> None:
         )
 
 
+# ---- cold ICP candidates -----------------------------------------------------------------------------------
+def _cold_call(registry, dbs, task, obj, k: int, seed: int, search: str) -> tuple[float, float, list]:
+    """(wall s, CPU s, candidates) of the first call of a new ICP generator with ``search`` for type k on ``obj``."""
+    from prefgrasp_candidates_icp.generator import ICPCandidates, ICPConfig
+
+    gen = ICPCandidates(ICPConfig(search=search), databases=dbs)
+    rng = np.random.default_rng([seed, k])
+    t0, c0 = time.perf_counter(), time.process_time()
+    cands = gen.generate(task, task.context_for(obj), k, N_CANDIDATES, rng)
+    return time.perf_counter() - t0, time.process_time() - c0, cands
+
+
+def cold_icp_table(quick: bool, seed: int, old: str) -> None:
+    from prefgrasp_core.plugins import get_registry
+    from prefgrasp_scene import contact_db
+
+    registry = get_registry()
+    if "icp" not in registry["candidate_generators"].names():
+        print("candidate generator 'icp' is not installed: skipped")
+        return
+    entry = registry["tasks"].get("grasping")
+    task = entry.load()(entry.config_model()(include_extras=False), registry)
+    t0 = time.perf_counter()
+    dbs = contact_db.seed_from_demonstrations(task, seed=0)
+    print(
+        f"contact databases seeded from the demonstrations in {time.perf_counter() - t0:.1f} s (not timed below): "
+        + ", ".join(f"{g} {len(db)} entries" for g, db in dbs.items())
+        + f"; n = {N_CANDIDATES} per call, a new generator per call"
+    )
+    objects = task.objects[:1] if quick else task.objects
+    head = (
+        f"{'grasp type':12} {'object':15} | {'coarse cand/s':>13} {'(CPU)':>7} {'best d':>7} {'d/2r':>5} | "
+        f"{'exhaustive cand/s':>17} {'(CPU)':>7} {'best d':>7} | {'speed-up':>8}"
+    )
+    print(head)
+    print(
+        f"{'':12} {'':15} | {'wall':>13} {'':>7} {'(mm)':>7} {'':>5} | {'wall':>17} {'':>7} {'(mm)':>7} | {'(CPU)':>8}"
+    )
+    print("-" * len(head))
+    new_rates, new_cpu, pairs = [], [], []
+    for k, gtype in enumerate(GRASP_TYPES):
+        for i, obj in enumerate(objects):
+            wall, cpu, cands = _cold_call(registry, dbs, task, obj, k, seed, "coarse")
+            new_rates.append(len(cands) / wall)
+            new_cpu.append(len(cands) / cpu)
+            best = cands[0]
+            cells = (
+                f"{gtype:12} {obj.name:15} | {len(cands) / wall:13.1f} {len(cands) / cpu:7.1f} "
+                f"{1e3 * best.info['matching_error_m']:7.3f} {best.matching_error:5.3f} | "
+            )
+            run_old = old == "all" or (old == "first" and i == 0 and (not quick or k == 0))
+            if run_old:
+                o_wall, o_cpu, o_cands = _cold_call(registry, dbs, task, obj, k, seed, "exhaustive")
+                old_d = {c.info["patch"]: c.info["matching_error_m"] for c in o_cands}
+                pairs += [
+                    (c.info["matching_error_m"], old_d[c.info["patch"]]) for c in cands if c.info["patch"] in old_d
+                ]
+                cells += (
+                    f"{len(o_cands) / o_wall:17.2f} {len(o_cands) / o_cpu:7.2f} "
+                    f"{1e3 * o_cands[0].info['matching_error_m']:7.3f} | {o_cpu / cpu:7.1f}x"
+                )
+            else:
+                cells += f"{'-':>17} {'-':>7} {'-':>7} | {'-':>8}"
+            print(cells, flush=True)
+    print(
+        f"coarse search: {min(new_rates):.1f}-{max(new_rates):.1f} cold candidates/s wall clock (median "
+        f"{np.median(new_rates):.1f}), {min(new_cpu):.1f}-{max(new_cpu):.1f} per CPU second (median "
+        f"{np.median(new_cpu):.1f}); target >= 5"
+    )
+    if pairs:
+        diff = 1e3 * np.array([a - b for a, b in pairs])
+        print(
+            f"d of the same patches, coarse - exhaustive ({len(diff)} patches): median {np.median(diff):+.3f} mm, "
+            f"90th percentile {np.percentile(diff, 90):+.3f} mm, max {diff.max():+.3f} mm; coarse within 0.25 mm of "
+            f"exhaustive or better on {np.mean(diff <= 0.25):.0%}, better on {np.mean(diff < 0):.0%}"
+        )
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument(
         "--quick",
         action="store_true",
-        help="2 matches per object; in the candidates table one object and, for icp, one grasp type and 2 templates",
+        help="2 matches per object; in the candidates table one object and, for icp, one grasp type and 2 templates; "
+        "in the cold table one object",
     )
     ap.add_argument("--seed", type=int, default=0, help="seed of the patches, transforms, noise and candidates")
     ap.add_argument(
@@ -319,7 +428,15 @@ def main(argv=None) -> int:
         default=DEFAULT_DENSITY,
         help=f"points per m^2 of the object clouds (default {DEFAULT_DENSITY:g}, the contact databases')",
     )
-    ap.add_argument("--no-candidates", action="store_true", help="registration table only")
+    ap.add_argument("--no-candidates", action="store_true", help="no table of every generator's candidates per second")
+    ap.add_argument("--no-cold", action="store_true", help="no table of cold ICP candidates per (type, object)")
+    ap.add_argument(
+        "--old",
+        choices=("all", "first", "none"),
+        default=None,
+        help="cold table: run the exhaustive search (earlier versions) on every (type, object), on the first object "
+        "of each type (--quick: of the first type only), or not at all (default: all; --quick: first)",
+    )
     args = ap.parse_args(argv)
     per_object = args.matches or (2 if args.quick else 10)
 
@@ -341,10 +458,15 @@ def main(argv=None) -> int:
         f"{args.density:g} points/m^2; "
         f"success = rot < {SUCCESS_DEG:g} deg and trans < {SUCCESS_MM:g} mm"
     )
-    registration_table(matches, {"kiss-icp": Registrar(), "trimesh": TrimeshRegistrar()}, objects)
+    registration_table(
+        matches, {"kiss-icp": Registrar(), "trimesh": TrimeshRegistrar(), "coarse": CoarseThenKiss()}, objects
+    )
     if not args.no_candidates:
         print("\ncandidates per second")
         candidates_table(args.quick, args.seed)
+    if not args.no_cold:
+        print("\ncold ICP candidates per (grasp type, object)")
+        cold_icp_table(args.quick, args.seed, args.old or ("first" if args.quick else "all"))
     return 0
 
 
