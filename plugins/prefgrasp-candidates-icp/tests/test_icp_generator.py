@@ -164,8 +164,10 @@ def test_engine_is_a_discriminated_union_with_a_name_shorthand():
         ICPConfig(engine="kiss_icp")
 
 
-def test_the_example_icp_variant_validates(prefgrasp_plugin_registry):
-    """examples/grasp_known.toml's icp variant: its engine table and shared keys validate through the registry."""
+@pytest.mark.parametrize("example_name", ["grasp_known", "grasp_familiar"])
+def test_the_example_icp_variant_validates(prefgrasp_plugin_registry, example_name):
+    """The examples' icp variants: their tables validate through the registry, and they keep the examples' gamma
+    (d is on the 0-1 scale of the other generators, so no gamma of its own)."""
     import tomllib
     from pathlib import Path
 
@@ -174,11 +176,13 @@ def test_the_example_icp_variant_validates(prefgrasp_plugin_registry):
     from prefgrasp_core.config import parse_config, resolve_components
     from prefgrasp_core.experiment import expand_variants
 
-    example = Path(__file__).resolve().parents[3] / "examples" / "grasp_known.toml"
-    raw = expand_variants(tomllib.loads(example.read_text()))["icp"]
+    example = Path(__file__).resolve().parents[3] / "examples" / f"{example_name}.toml"
+    variants = expand_variants(tomllib.loads(example.read_text()))
+    raw = variants["icp"]
     reg = prefgrasp_plugin_registry(icp_plugin, grasping_plugin, mujoco_plugin)
     config = resolve_components(parse_config(raw), reg)["candidates"][1]
-    assert config.engine.levels == 2 and config.max_iterations == 30 and config.cloud.type == "surface"
+    assert config.template_update_every == 36 and config.search.type == "coarse" and config.cloud.type == "surface"
+    assert raw["upper_policy"]["gamma"] == variants["antipodal"]["upper_policy"]["gamma"] == 20.0
 
 
 def test_plugin_registers_icp():

@@ -17,8 +17,12 @@ Each hypothesis is then scored on its subsample by the matching error d of :mod:
 distance + r × unmatched share); the best start of each template is kept and scored on the template's full points.
 A hypothesis with fewer than 3 correspondences, or collinear ones, keeps its pose for that iteration.
 
-Cost: ``iterations`` k-d tree queries of B·m points and B 3×3 SVDs per patch, instead of H full engine runs per
-template; the engine then refines only the few templates of lowest coarse d (:mod:`.search`).
+After a third of the iterations only the 2 starts of each template with the lowest trimmed distance
+(1/m) Σ_l min(|y - z|, tau) / tau go on (successive halving: a start that is far off by then rarely wins).
+
+Cost: ``iterations`` k-d tree queries of at most B·m points and B 3×3 SVDs per patch, instead of H full engine runs
+per template; the engine then refines only the few templates of lowest coarse d (:mod:`.search`). Shapes: J
+templates, H starts each (``n_yaw`` + 4 principal), B = J·H hypotheses, m subsample points.
 """
 
 from __future__ import annotations

@@ -6,11 +6,15 @@
   search of earlier versions: seconds per patch).
 * ``coarse``: one batched, vectorised trimmed ICP of all templates from all starting poses at once on a
   farthest-point subsample of each template (:mod:`.coarse`), then the engine refines the ``refine`` templates of
-  lowest coarse d from their coarse pose only; j* is the argmin over the refined d's (a refinement that scores worse
-  than its coarse pose keeps the coarse pose) and, for the templates not refined, their coarse d's. The refinement
-  gives the engine's accuracy; the coarse stage only has to land in the right basin.
+  lowest coarse d from their coarse pose only (kiss-icp: its finest level, :meth:`~.registration.Registrar.refine`);
+  j* is the argmin over the refined d's (a refinement that scores worse than its coarse pose keeps the coarse pose)
+  and, for the templates not refined, their coarse d's. The refinement gives the engine's accuracy; the coarse stage
+  only has to land in the right basin. What it gives up: the exhaustive search keeps the best of H full runs per
+  template, a lottery over the many shallow minima of d on a 3 mm sampled cloud, so its d is lower by a fraction of
+  a millimetre on most patches (``benchmarks/bench_candidates.py`` prints the paired difference).
 
-A matcher is built once per template set (:meth:`Search.matcher`) and reused for every patch of every object.
+A matcher is built once per template set (``matcher(registrar, templates)`` of the search config) and reused for
+every patch of every object.
 """
 
 from __future__ import annotations
