@@ -74,8 +74,9 @@ def test_grasp_example_runs_shortened(name, tmp_path, prefgrasp_use_registry):
 
 
 @pytest.mark.slow
-def test_grasp_known_icp_variant_runs_shortened(tmp_path, prefgrasp_use_registry):
-    _smoke("grasp_known.toml", tmp_path, prefgrasp_use_registry, lambda v: v in SLOW_VARIANTS)
+@pytest.mark.parametrize("name", ["grasp_known.toml", "grasp_familiar.toml"])
+def test_grasp_icp_variant_runs_shortened(name, tmp_path, prefgrasp_use_registry):
+    _smoke(name, tmp_path, prefgrasp_use_registry, lambda v: v in SLOW_VARIANTS)
 
 
 @pytest.mark.slow
