@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 from pathlib import Path
 
@@ -204,8 +205,10 @@ def main(argv: list[str] | None = None) -> int:
     except PrefGraspError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("\ninterrupted; continue with `prefgrasp resume RUN_DIR`", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        run_dir = getattr(exc, "run_dir", None)
+        where = shlex.quote(str(run_dir)) if run_dir is not None else "RUN_DIR"
+        print(f"\ninterrupted; continue with `prefgrasp resume {where}`", file=sys.stderr)
         return 130
 
 

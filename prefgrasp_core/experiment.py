@@ -26,7 +26,15 @@ from .runs.directory import summary, trial_dir, write_checkpoint, write_json, wr
 from .runs.events import EventLog
 from .runs.provenance import provenance
 
-__all__ = ["run_experiment", "resume_experiment", "run_trial", "expand_variants", "LocalExecutor", "aggregate"]
+__all__ = [
+    "run_experiment",
+    "resume_experiment",
+    "RunInterrupted",
+    "run_trial",
+    "expand_variants",
+    "LocalExecutor",
+    "aggregate",
+]
 
 
 def _deep_merge(base: dict, update: Mapping[str, Any]) -> dict:
@@ -145,6 +153,7 @@ def _learn(learner, cfg: ExperimentConfig, out_dir: Path, bar) -> None:
                 correct="-" if e.correct_option_rate is None else f"{e.correct_option_rate:.0%}",
             )
             bar.update(1)
+    learner.apply_retractions()  # an answer withdrawn after the last question is asked again, not lost
 
 
 def _trial_summary(learner, cfg: ExperimentConfig, trial: int) -> dict:
@@ -163,7 +172,7 @@ def _trial_summary(learner, cfg: ExperimentConfig, trial: int) -> dict:
         learner.task.name,
         learner.evaluations,
         learner.learning_rollouts,
-        learner.n_queries - learner.n_skipped,
+        learner.n_queries - learner.n_skipped - learner.n_withdrawn,
         extra=extra,
     )
 
@@ -269,6 +278,13 @@ def run_experiment(
         raw = select_variants(raw, variants)
     cfg = parse_config(raw)
     out = Path(out) if out is not None else Path("runs") / f"{cfg.name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    try:
+        return _run_in(out, raw, cfg, resume, workers, progress, plugins)
+    except KeyboardInterrupt as exc:  # the caller learns which directory to resume
+        raise RunInterrupted(out) from exc
+
+
+def _run_in(out: Path, raw, cfg, resume: bool, workers, progress: bool, plugins) -> dict:
     plugin_names = tuple(p if isinstance(p, str) else p.__name__ for p in plugins)
     registry = _registry(plugin_names)
     expanded, cfg0, flat, jobs = _prepare(raw, out, resume)
@@ -299,6 +315,14 @@ def run_experiment(
     except Exception as exc:  # a figure must never lose a finished run
         print(f"warning: could not draw figures: {exc}")
     return agg
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a run; ``run_dir`` is the directory that ``prefgrasp resume`` continues."""
+
+    def __init__(self, run_dir: Path):
+        super().__init__(str(run_dir))
+        self.run_dir = Path(run_dir)
 
 
 def _run_jobs(executor, jobs: list[tuple], workers: int, progress: bool, plugins: tuple[str, ...]) -> list[dict]:

@@ -279,6 +279,8 @@ class PreferenceOracle(ABC):
     """
 
     durable_answers: bool = True
+    #: the learner fills ``Query.learned`` (its ranking of the stored rollouts) for an oracle that shows it
+    wants_learner_view: bool = False
 
     def ask(self, query: Query) -> Answer:
         """The answer to ``query``: for a pairwise question (``query.k == 2``) one of ``first``, ``second``,
@@ -289,6 +291,17 @@ class PreferenceOracle(ABC):
 
     @abstractmethod
     def _ask(self, query: Query) -> Answer: ...
+
+    def retractions(self) -> list[int]:
+        """Ids of earlier questions whose answers the person withdrew (undo) since the last call; the learner logs a
+        ``retraction`` for each before its next question, drops that answer, refits and asks the same rollouts
+        again. Default: none (a synthetic oracle never withdraws)."""
+        return []
+
+    def answer_details(self, query_id: int) -> dict[str, Any]:
+        """Extra fields for the ``answer`` event of question ``query_id`` (e.g. the side each rollout was shown on);
+        called once right after :meth:`ask` returned. Default: none."""
+        return {}
 
     def close(self) -> None:  # noqa: B027  (an optional hook: empty by default)
         """Release resources (servers, terminals)."""

@@ -135,7 +135,10 @@ class Query:
 
     ``first`` and ``second`` are ``items[0]`` and ``items[1]``; a pairwise question (k = 2, the thesis's) is "is
     ``first`` better than ``second``?" and ``items`` may be left out. ``info_gain`` is the value the query gate
-    compared with its threshold (None when every question is asked).
+    compared with its threshold (None when every question is asked). ``learned``: for an oracle that shows what the
+    learner believes (``PreferenceOracle.wants_learner_view``), its stored rollouts ranked by its own reward estimate,
+    best first, as (rollout, estimated reward) pairs — never the task's true reward; empty otherwise.
+    ``reask_of``: the id of the question whose answer was withdrawn and that is asked again here, or None.
     """
 
     id: int
@@ -143,6 +146,8 @@ class Query:
     second: Rollout
     info_gain: float | None = None
     items: tuple[Rollout, ...] = ()
+    learned: tuple[tuple[Rollout, float], ...] = ()
+    reask_of: int | None = None
 
     def __post_init__(self) -> None:
         if not self.items:
@@ -156,12 +161,27 @@ class Query:
         object.__setattr__(self, "items", items)
 
     @classmethod
-    def of(cls, id: int, items: Sequence[Rollout], info_gain: float | None = None) -> Query:
+    def of(
+        cls,
+        id: int,
+        items: Sequence[Rollout],
+        info_gain: float | None = None,
+        learned: Sequence[tuple[Rollout, float]] = (),
+        reask_of: int | None = None,
+    ) -> Query:
         """The question about ``items`` (k >= 2 rollouts, shown in this order)."""
         items = tuple(items)
         if len(items) < 2:
             raise InvalidPreference(f"query {id}: a question needs at least 2 items (k >= 2), got {len(items)}")
-        return cls(id=id, first=items[0], second=items[1], info_gain=info_gain, items=items)
+        return cls(
+            id=id,
+            first=items[0],
+            second=items[1],
+            info_gain=info_gain,
+            items=items,
+            learned=tuple(learned),
+            reask_of=reask_of,
+        )
 
     @property
     def k(self) -> int:

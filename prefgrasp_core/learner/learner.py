@@ -11,6 +11,11 @@ rewards are estimated from preferences — with an outcome reward model (the the
 baseline) — is the :mod:`.estimation` strategy.
 
 On resume, rollouts and answers already in the event log are taken from it (:mod:`prefgrasp_core.runs.replay`).
+
+Undo: an oracle may report answers the person withdrew (``PreferenceOracle.retractions``). Before its next question
+the learner logs a ``retraction`` event for each, drops that answer's pairs or ties (and its count), refits the
+preference model and asks about the same rollouts again (a new question, logged with ``reask_of``). On resume the
+``retraction`` events are replayed from the log at the same point, so the continuation is the same.
 This module imports no backend: everything task-specific comes through the interfaces.
 """
 
@@ -101,6 +106,9 @@ class HierarchicalLearner:
         self.rollouts: list[Rollout] = []
         self.n_queries = 0  # questions asked (answered or skipped)
         self.n_skipped = 0
+        self.n_withdrawn = 0  # answered questions whose answer the person withdrew (undo)
+        self._answer_effects: dict[int, tuple[tuple[int, ...], Any, Phase, list, list]] = {}
+        self._pending_retractions: list[int] = []
         self.answered = {"init": 0, "learn": 0}  # answered questions by the phase of the newer rollout
         self.counts = {k: 0 for k in self.options}
         self.valid_since_update = {k: 0 for k in self.options}
@@ -300,7 +308,7 @@ class HierarchicalLearner:
             self.log.append("no_query", item=items[0], partner=items[1], info_gain=decision.info_gain, **more, **why)
             return
         answer = self._ask(items, decision.info_gain, rollout, why)
-        self._record_answer(items, answer, rollout.phase)
+        self._record_answer(items, answer, rollout.phase, self.n_queries - 1)
 
     def _checked_question(self, question, new: int) -> tuple[int, ...]:
         """The scheme's items as ints: k >= 2 distinct stored items (indices 0 .. new)."""
@@ -315,13 +323,23 @@ class HierarchicalLearner:
             )
         return items
 
-    def _ask(self, items: tuple[int, ...], gain: float | None, rollout: Rollout, why: dict[str, Any]):
+    def _ask(
+        self,
+        items: tuple[int, ...],
+        gain: float | None,
+        rollout: Rollout,
+        why: dict[str, Any],
+        reask_of: int | None = None,
+    ):
         """Ask the oracle (or take the logged answer) which of ``items`` is best (k = 2: is ``items[0]`` better
-        than ``items[1]``?)."""
+        than ``items[1]``?); withdrawn answers are dealt with first (:meth:`apply_retractions`)."""
+        self.apply_retractions(rollout)
         qid = self.n_queries
         shown = [self.rollouts[self.data.items[i].rollout] for i in items]
         durable = getattr(self.oracle, "durable_answers", True)
         more: dict[str, Any] = {"items": [r.index for r in shown]} if len(shown) > 2 else {}
+        if reask_of is not None:
+            more["reask_of"] = reask_of
         event = self.log.append(
             "query", query=qid, first=shown[0].index, second=shown[1].index, info_gain=gain, **more, **why, sync=durable
         )
@@ -329,31 +347,84 @@ class HierarchicalLearner:
         self.gate.asked(rollout.phase)
         t0 = time.perf_counter()
         answer = logged_answer(self.log, qid, len(shown))
+        details: dict[str, Any] = {}
         if answer is None:
-            answer = self.oracle.ask(Query.of(qid, shown, info_gain=gain))
-        rollout.info["query_wait_s"] = time.perf_counter() - t0
-        self.log.append("answer", query=qid, answer=answer, sync=durable)
+            query = Query.of(qid, shown, info_gain=gain, learned=self._learned_view(), reask_of=reask_of)
+            answer = self.oracle.ask(query)
+            extra: dict[str, Any] = getattr(self.oracle, "answer_details", lambda _: {})(qid)
+            details = {k: v for k, v in dict(extra).items() if k not in ("query", "answer", "seq", "type", "time")}
+        rollout.info["query_wait_s"] = rollout.info.get("query_wait_s", 0.0) + time.perf_counter() - t0
+        self.log.append("answer", query=qid, answer=answer, **details, sync=durable)
         self.n_queries += 1
         return answer
 
-    def _record_answer(self, items: tuple[int, ...], answer, phase: Phase) -> None:
+    def _learned_view(self) -> tuple[tuple[Rollout, float], ...]:
+        """The stored rollouts ranked by the learner's reward estimate, best first (only for an oracle that shows
+        it: ``wants_learner_view``)."""
+        if not getattr(self.oracle, "wants_learner_view", False) or not self.data.items:
+            return ()
+        estimate = np.asarray(self.estimation.outcome_reward(list(range(len(self.data.items)))), float)
+        order = np.argsort(-estimate, kind="stable")
+        return tuple((self.rollouts[self.data.items[i].rollout], float(estimate[i])) for i in order)
+
+    def _record_answer(self, items: tuple[int, ...], answer, phase: Phase, qid: int) -> None:
         """A best answer becomes the k - 1 pairs best > each other item; "equal" the k - 1 ties of ``items[0]``
-        with the others; a skip nothing."""
+        with the others; a skip nothing. What was added is kept per question, for an undo."""
+        pairs: list[tuple[int, int]] = []
+        ties: list[tuple[int, int]] = []
+        self._answer_effects[qid] = (items, answer, phase, pairs, ties)
         if answer == "skip":
             self.n_skipped += 1
             return
         self.answered[phase] += 1
         if answer == "equal":
-            self.data.ties.extend((items[0], other) for other in items[1:])
+            ties.extend((items[0], other) for other in items[1:])
+            self.data.ties.extend(ties)
             if self.estimation.models_ties:  # outcome_model.ties = "model": an "equal" is data
                 self.estimation.refit_preferences(optimize=False)
             return
         winner = winner_index(answer)
         assert winner is not None  # the oracle's and the log's answers are checked for k
         best = items[winner]
-        self.data.pairs.extend((best, other) for other in items if other != best)
+        pairs.extend((best, other) for other in items if other != best)
+        self.data.pairs.extend(pairs)
         self.estimation.refit_preferences(optimize=False)
         self.gate.model_changed(phase)
+
+    def _next_retraction(self) -> int | None:
+        """The next withdrawn question id: from the log while replaying it (at the same point), else the oracle's."""
+        if self.log.replaying:
+            event = self.log.logged[self.log.seq]
+            return int(event["query"]) if event.get("type") == "retraction" else None
+        if not self._pending_retractions:
+            self._pending_retractions.extend(int(q) for q in self.oracle.retractions())
+        return self._pending_retractions.pop(0) if self._pending_retractions else None
+
+    def apply_retractions(self, rollout: Rollout | None = None) -> None:
+        """Withdrawn answers (see the module docstring): each is logged, its pairs or ties leave the data, the
+        preference model is refitted, and its rollouts are asked about again (``rollout``: the newest one, whose
+        wait the question adds to; None at the end of a run)."""
+        while (qid := self._next_retraction()) is not None:
+            effect = self._answer_effects.pop(qid, None)
+            if effect is None:
+                raise InvalidData(f"the oracle withdrew the answer to question {qid}, which has no answer to withdraw")
+            items, answer, phase, pairs, ties = effect
+            self.log.append("retraction", query=qid, answer=answer, sync=getattr(self.oracle, "durable_answers", True))
+            self.n_withdrawn += 1
+            if answer == "skip":
+                self.n_skipped -= 1
+            else:
+                self.answered[phase] -= 1
+            for pair in pairs:
+                self.data.pairs.remove(pair)
+            for tie in ties:
+                self.data.ties.remove(tie)
+            if pairs or (ties and self.estimation.models_ties):
+                self.estimation.refit_preferences(optimize=False)
+                self.gate.model_changed(phase)
+            newest = rollout if rollout is not None else self.rollouts[self.data.items[items[0]].rollout]
+            again = self._ask(items, None, newest, {}, reask_of=qid)
+            self._record_answer(items, again, phase, self.n_queries - 1)
 
     # ----------------------------------------------------------------------------------------------- updates --
     def _update_models(self) -> None:
@@ -375,7 +446,10 @@ class HierarchicalLearner:
     def evaluate(self) -> EvaluationResult:
         """Learning-free evaluation on the fixed test contexts (:mod:`prefgrasp_core.evaluation`)."""
         res = self.evaluator.evaluate(
-            len(self.evaluations), self.learning_rollouts, self.n_queries - self.n_skipped, self.answered["learn"]
+            len(self.evaluations),
+            self.learning_rollouts,
+            self.n_queries - self.n_skipped - self.n_withdrawn,
+            self.answered["learn"],
         )
         overall, recent = self._reward_model_concordance()
         res = dataclasses.replace(res, reward_model_concordance=overall, recent_reward_model_concordance=recent)

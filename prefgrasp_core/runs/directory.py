@@ -37,6 +37,7 @@ __all__ = [
     "summary",
     "write_checkpoint",
     "trial_dir",
+    "run_root",
     "METRIC_FIELDS",
     "PER_CONTEXT_FILE",
 ]
@@ -110,3 +111,11 @@ def write_checkpoint(directory: Path, rollouts: int, meta: dict, arrays: dict[st
 
 def trial_dir(root: Path, variant: str, trial: int, flat: bool) -> Path:
     return root if flat else root / "variants" / variant / f"trial-{trial}"
+
+
+def run_root(directory: Path) -> Path:
+    """The run directory that holds ``directory``: ``root`` for ``root/variants/<variant>/trial-<i>``, else itself."""
+    directory = Path(directory)
+    if directory.name.startswith("trial-") and directory.parent.parent.name == "variants":
+        return directory.parents[2]
+    return directory

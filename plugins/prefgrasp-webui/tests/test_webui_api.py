@@ -65,7 +65,10 @@ class Asker:
 
 @pytest.fixture
 def oracle(task, tmp_path):
-    o = WebOracle(task, WebOracleConfig(), seed=1, run_dir=tmp_path, stream=io.StringIO())
+    # no minimum viewing time and no shuffling here: the tests below check other rules (both have their own tests)
+    o = WebOracle(
+        task, WebOracleConfig(min_view_s=0, shuffle_sides=False), seed=1, run_dir=tmp_path, stream=io.StringIO()
+    )
     yield o
     o.close()
 
@@ -179,7 +182,9 @@ def test_question_payload_and_progress(oracle, task, tmp_path):
     assert q["scene"]["ground"] and q["sides"][0]["frames"]["ball"]
     p = data["progress"]
     assert (p["init_rollouts"], p["learning_rollouts"], p["questions"], p["skipped"]) == (1, 1, 2, 1)
-    assert p["curve"] == [[0, 1.5], [5, None]]
+    assert p["curve"] is None  # the true reward is hidden from a person by default
+    oracle.config = oracle.config.model_copy(update={"show_true_reward": True})
+    assert client.question()[1]["progress"]["curve"] == [[0, 1.5], [5, None]]
     client.answer(3, "first")
     asker.result()
 
@@ -228,7 +233,8 @@ def test_shuffled_sides_are_reproducible_and_answers_keep_their_roles(task, tmp_
     payload = o.question_payload(make_query(task, q))
     assert [s["role"] for s in payload["sides"]] == ["second", "first"]
     assert payload["sides"][1]["rollout"] == q + 1  # Query.first shown on the right
-    assert not WebOracle(task, WebOracleConfig(), seed=11).swapped(q)
+    assert WebOracleConfig().shuffle_sides  # on by default
+    assert not WebOracle(task, WebOracleConfig(shuffle_sides=False), seed=11).swapped(q)
 
 
 def test_board_rules_without_http():
@@ -332,7 +338,7 @@ def test_shuffled_best_of_3_keeps_each_items_index(task, tmp_path):
     payload = o.question_payload(query)
     assert [s["role"] for s in payload["sides"]] == orders[4]
     assert [s["rollout"] for s in payload["sides"]] == [query.items[i].index for i in orders[4]]
-    assert WebOracle(task, WebOracleConfig(), seed=11).order(query) == [0, 1, 2]
+    assert WebOracle(task, WebOracleConfig(shuffle_sides=False), seed=11).order(query) == [0, 1, 2]
 
 
 def test_progress_counts_a_question_by_the_newest_rollout(tmp_path):

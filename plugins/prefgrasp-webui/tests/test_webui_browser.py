@@ -34,20 +34,23 @@ def test_a_person_answers_by_click_and_key(tmp_path, webui_registry, live_oracle
 
     keys = {"ArrowLeft": Keys.ARROW_LEFT, "2": "2", "e": "e", "r": "r"}
     out = tmp_path / "run"
-    run = in_background(lambda: run_experiment(make_config(rollouts=3), out=out, progress=False))  # 6 questions
+    cfg = make_config(rollouts=3, shuffle_sides=False)  # left is Query.first: the expected answers below
+    run = in_background(lambda: run_experiment(cfg, out=out, progress=False))  # 6 questions
     url = wait_for_url(out, stop=lambda: run.done)
     driver = chromium_driver(tmp_path / "profile")
     try:
         wait = WebDriverWait(driver, 30, poll_frequency=0.05)
         driver.get(url)
         for i, (how, what, expected) in enumerate(ACTIONS):
-            wait.until(lambda d, i=i: body(d, "question-id") == str(i) and body(d, "state") == "question")
+            wait.until(lambda d, i=i: body(d, "question-id") == str(i) and body(d, "ready") == "1")
             if i == 1:
+                driver.find_element("id", "loop").click()  # loop off: the replay stops at its end
                 wait.until(lambda d: body(d, "playing") == "0")  # the animation has run to its end
                 driver.save_screenshot(str(tmp_path / "question.png"))
                 ActionChains(driver).send_keys(keys["r"]).perform()
                 assert body(driver, "playing") == "1"  # replay restarted it
-                assert driver.find_element("id", "p-questions").text == "2 + 0"  # initial + while learning
+                assert driver.find_element("id", "p-questions").text == "2 (2 initial, 0 while learning)"
+                assert driver.find_element("id", "p-rollouts").text == "3 of 4 initial + 0 of 3 learning"
                 caption = driver.find_element("id", "caption-0").text
                 assert "arm" in caption and "goal at x" in caption
             if how == "click":
@@ -84,7 +87,7 @@ def test_a_person_picks_the_best_of_3(tmp_path, webui_registry, live_oracles, ma
     from selenium.webdriver.support.ui import WebDriverWait
 
     out = tmp_path / "run"
-    cfg = dict(make_config(rollouts=3), query={"type": "best-of-k", "k": 3})
+    cfg = dict(make_config(rollouts=3, shuffle_sides=False), query={"type": "best-of-k", "k": 3})
     run = in_background(lambda: run_experiment(cfg, out=out, progress=False))  # 6 questions
     url = wait_for_url(out, stop=lambda: run.done)
     driver = chromium_driver(tmp_path / "profile")
@@ -92,10 +95,11 @@ def test_a_person_picks_the_best_of_3(tmp_path, webui_registry, live_oracles, ma
         wait = WebDriverWait(driver, 30, poll_frequency=0.05)
         driver.get(url)
         for i, (how, what, expected) in enumerate(BEST_OF_3):
-            wait.until(lambda d, i=i: body(d, "question-id") == str(i) and body(d, "state") == "question")
+            wait.until(lambda d, i=i: body(d, "question-id") == str(i) and body(d, "ready") == "1")
             panels = driver.find_elements("css selector", ".compare .side")
             assert len(panels) == (2 if i == 0 else 3)
             if i == 2:
+                driver.find_element("id", "loop").click()
                 wait.until(lambda d: body(d, "playing") == "0")
                 driver.save_screenshot(str(tmp_path / "best_of_3.png"))
                 ActionChains(driver).send_keys("4").perform()  # no fourth panel: nothing happens

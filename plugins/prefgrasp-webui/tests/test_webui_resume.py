@@ -18,6 +18,11 @@ def answer_run(run, run_dir):
     return answer_all(client, by_rule, stop=lambda: run.done)
 
 
+def asked(question):
+    """(first, second) rollouts of a question as the page got it (sides may be shown in either order)."""
+    return tuple(s["rollout"] for s in sorted(question["sides"], key=lambda s: s["role"]))
+
+
 def qa(events):
     return [
         (e["type"], e.get("query"), e.get("answer"), e.get("first"), e.get("second"))
@@ -37,7 +42,7 @@ def test_scripted_person_answers_reach_the_event_log(
     answers = [(e["query"], e["answer"]) for e in events if e["type"] == "answer"]
     assert answers == [(q["id"], by_rule(q)) for q in seen] and len(answers) == 5
     queries = {e["query"]: (e["first"], e["second"]) for e in events if e["type"] == "query"}
-    assert all(queries[q["id"]] == tuple(s["rollout"] for s in q["sides"]) for q in seen)
+    assert all(queries[q["id"]] == asked(q) for q in seen)
     assert agg["default"]["queries"] == 5 - 1  # the skipped one does not count
     assert not (out / URL_FILE).exists()  # the server is gone with the run
 
@@ -67,7 +72,7 @@ def test_resume_asks_the_unanswered_question_again_and_logs_one_answer(
     seen = answer_run(run, stopped)
     run.join()
     assert seen[0]["id"] == 2  # the same question again, the earlier answers were reused
-    assert tuple(s["rollout"] for s in seen[0]["sides"]) == (logged_q2["first"], logged_q2["second"])
+    assert asked(seen[0]) == (logged_q2["first"], logged_q2["second"])
     events = read_events(stopped / "events.jsonl")
     assert [e["query"] for e in events if e["type"] == "answer"] == [0, 1, 2, 3, 4]  # each answer logged once
     assert qa(events) == qa(read_events(full / "events.jsonl"))

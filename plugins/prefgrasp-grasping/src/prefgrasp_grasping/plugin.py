@@ -1,4 +1,5 @@
-"""Entry point: registers the ``grasping`` task (imports nothing heavy)."""
+"""Entry point: registers the ``grasping`` task and, for the web UI when it is installed, its 3-D renderer (imports
+nothing heavy)."""
 
 from prefgrasp_core import hookimpl
 
@@ -14,3 +15,8 @@ def prefgrasp_register_tasks(register):
         summary="grasp and lift library objects with a five-fingered hand: pinch, power, medium wrap "
         "(thesis §4.2); runs on a grasp simulator backend, default mujoco",
     )
+
+
+@hookimpl(optionalhook=True)  # a hook of the web UI (prefgrasp_webui.hookspecs): optional where it is not installed
+def prefgrasp_webui_register_renderers(register):
+    register("grasping", "prefgrasp_grasping.webui:GraspRenderer")

@@ -25,6 +25,9 @@ change] is what preferences are about.
 * contacts: ``info["contacts"]`` of a rollout holds the hand-object contacts at the end of closing in the object's
   frame, thumb and index identified (:mod:`prefgrasp_scene.contacts`); successful rollouts seed the
   per-type contact databases (:mod:`prefgrasp_scene.contact_db`).
+* frames: with ``record_frames`` set (the web oracle's renderer sets it, :mod:`.webui`) every rollout keeps its
+  recorded body poses at about 25 Hz (:func:`prefgrasp_scene.replay.compact_frames`, ~30 kB) for a 3-D replay; off
+  by default, so runs nobody watches keep no frames. Recording does not change the outcome.
 * true reward: Eq. 4.6 (:func:`prefgrasp_scene.outcome.true_reward`); success = lifted and held;
   correct options: the object's intended grasp type (the thesis's "policy initialised with the presented object").
 """
@@ -54,6 +57,7 @@ from prefgrasp_scene.grasp import (
 from prefgrasp_scene.hand import default_hand
 from prefgrasp_scene.objects import ObjectSpec, Table, default_library
 from prefgrasp_scene.outcome import C1, C2, OUTCOME_NAMES, GraspSummary, contact_term, lift_flag, outcome_features
+from prefgrasp_scene.replay import compact_frames
 from prefgrasp_scene.shapes import quat_angle, quat_to_matrix
 
 from .geometry import PlacedObject, hand_sample_points
@@ -162,6 +166,7 @@ class GraspingTask(Task):
     param_dim = 10
     outcome_dim = 3
     outcome_names = OUTCOME_NAMES
+    record_frames = False  # keep compact recorded frames with every rollout (a viewer sets it; see the docstring)
 
     def __init__(self, config: GraspingConfig | dict | None = None, registry=None, simulator=None):
         if isinstance(config, dict):  # the simulator is looked up in ``registry`` (default: the installed plugins')
@@ -430,6 +435,7 @@ class GraspingTask(Task):
                 object=context.key,
                 lifted=False,
             )
+        record = record or self.record_frames
         traj = self.simulator.execute(self.setup_for(context, option), omega, record=record, seed=seed)
         summary = GraspSummary.from_trajectory(traj)
         lifted = lift_flag(summary)
@@ -454,7 +460,7 @@ class GraspingTask(Task):
             phase=phase,
             success=lifted,
             info=info,
-            frames=traj.frames,
+            frames=compact_frames(traj.frames) if record and traj.frames is not None else None,
         )
 
     def true_reward(self, rollout) -> float:

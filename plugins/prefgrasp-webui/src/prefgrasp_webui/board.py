@@ -10,12 +10,20 @@ answer. Rules for answers (the HTTP status the server sends):
 * to a question id that is not open and was never answered — unknown, or from a page left open across a
   resume — refused (409 ``stale``): reload the page;
 * to the open question, but not a valid answer to a question of its k rollouts (400 ``invalid``; see
-  :func:`prefgrasp_core.interfaces.checked_answer`): nothing is recorded.
+  :func:`prefgrasp_core.interfaces.checked_answer`): nothing is recorded;
+* to the open question less than ``min_view_s`` after it was first served to a page (409 ``too early``): a key
+  pressed for the previous question cannot answer this one.
+
+Undo (:meth:`QuestionBoard.retract`): the last answer, once, can be withdrawn (200 ``withdrawn``); the oracle hands
+the withdrawn question ids to the learner (:meth:`QuestionBoard.take_retractions`), which logs a ``retraction``,
+drops the answer, refits its model and asks the same rollouts again before its next question. Withdrawing any other
+answer is refused (409 ``not last``).
 """
 
 from __future__ import annotations
 
 import threading
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -32,7 +40,7 @@ class OracleClosed(PrefGraspError):
 @dataclass(frozen=True)
 class AnswerResult:
     http_status: int
-    status: str  # "recorded" | "already answered" | "conflict" | "stale" | "invalid"
+    status: str  # "recorded" | "already answered" | "conflict" | "stale" | "invalid" | "too early" | "withdrawn" ...
     message: str
 
 
@@ -46,6 +54,10 @@ class QuestionBoard:
         self._open_k = 2
         self._answers: dict[int, Any] = {}
         self._closed = False
+        self._served_at: dict[int, float] = {}  # question id -> when a page first received it (monotonic s)
+        self._retractions: list[int] = []  # withdrawn, not yet taken by the learner
+        self._withdrawn: set[int] = set()
+        self.last_answered: int | None = None  # the answer that undo would withdraw
         self.asked = 0
 
     @property
@@ -59,6 +71,7 @@ class QuestionBoard:
             if self._closed:
                 raise OracleClosed("the web oracle is closed; it cannot ask another question")
             self._answers.pop(qid, None)
+            self._served_at.pop(qid, None)
             self._open_id, self._payload, self._open_k = qid, payload, int(k)
             self.asked += 1
             self._cond.notify_all()
@@ -95,9 +108,10 @@ class QuestionBoard:
                 return "closed", None
             if self._open_id is None:
                 return "waiting", None
+            self._served_at.setdefault(self._open_id, time.monotonic())
             return "question", self._payload
 
-    def answer(self, qid: int, answer: Any) -> AnswerResult:
+    def answer(self, qid: int, answer: Any, min_view_s: float = 0.0) -> AnswerResult:
         with self._cond:
             if qid in self._answers:
                 first = self._answers[qid]
@@ -112,13 +126,48 @@ class QuestionBoard:
                     "stale",
                     f"question {qid} is not open (unknown, or from an earlier session of the run); reload the page",
                 )
+            now = time.monotonic()
+            shown = now - self._served_at.setdefault(qid, now)  # never served to a page: not seen at all
+            if shown < min_view_s:
+                return AnswerResult(
+                    409,
+                    "too early",
+                    f"question {qid} was shown {1000 * shown:.0f} ms ago; answers within {1000 * min_view_s:.0f} ms "
+                    "are ignored (a key meant for the previous question)",
+                )
             try:
                 answer = checked_answer(answer, self._open_k, "the page")
             except InvalidPreference as exc:
                 return AnswerResult(400, "invalid", str(exc))
             self._answers[qid] = answer
+            self.last_answered = qid
             self._cond.notify_all()
             return AnswerResult(200, "recorded", f"question {qid}: {answer!r} recorded")
+
+    def retract(self, qid: int) -> AnswerResult:
+        """Withdraw the answer to ``qid`` if it is the last answer given (see the module docstring)."""
+        with self._cond:
+            if self._closed:
+                return AnswerResult(409, "closed", "the run has stopped; its answers can no longer be withdrawn")
+            if qid in self._withdrawn:
+                return AnswerResult(200, "already withdrawn", f"the answer to question {qid} was already withdrawn")
+            if qid != self.last_answered:
+                return AnswerResult(
+                    409, "not last", f"only the last answer can be withdrawn (question {self.last_answered}), not {qid}"
+                )
+            self._withdrawn.add(qid)
+            self._retractions.append(qid)
+            self.last_answered = None
+            self._cond.notify_all()
+            return AnswerResult(
+                200, "withdrawn", f"the answer to question {qid} is withdrawn; its rollouts will be shown again"
+            )
+
+    def take_retractions(self) -> list[int]:
+        """The question ids withdrawn since the last call (the learner applies them)."""
+        with self._cond:
+            out, self._retractions = self._retractions, []
+            return out
 
     def close(self) -> None:
         with self._cond:

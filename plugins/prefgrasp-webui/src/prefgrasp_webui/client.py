@@ -1,7 +1,8 @@
 """A small client of the web oracle's HTTP API (standard library only), for scripts and tests.
 
 ``WebOracleClient.from_run_dir(run_dir)`` waits for ``run_dir/webui.url`` and talks to that server;
-``answer_all(client, choose)`` plays a scripted person who answers every question with ``choose(question)``.
+``answer_all(client, choose)`` plays a scripted person who answers every question with ``choose(question)``, each
+after the page's minimum viewing time.
 """
 
 from __future__ import annotations
@@ -75,11 +76,14 @@ class WebOracleClient:
             q += f"&after={after}"
         return self.request("GET", q)
 
-    def answer(self, qid: Any, answer: str, token: str | None = None) -> tuple[int, Any]:
-        body = {"id": qid, "answer": answer}
-        if token is not False:
-            body["token"] = self.token if token is None else token
-        return self.request("POST", "/api/answer", body)
+    def answer(self, qid: Any, answer: Any, token: str | None = None) -> tuple[int, Any]:
+        """POST an answer; the token goes in the ``X-PrefGrasp-Token`` header (``token=False``: none)."""
+        headers = {} if token is False else {"X-PrefGrasp-Token": self.token if token is None else token}
+        return self.request("POST", "/api/answer", {"id": qid, "answer": answer}, headers=headers)
+
+    def undo(self, qid: int) -> tuple[int, Any]:
+        """Withdraw the answer to question ``qid`` (the last one given)."""
+        return self.request("POST", "/api/undo", {"id": qid}, headers={"X-PrefGrasp-Token": self.token})
 
 
 def answer_all(
@@ -101,6 +105,7 @@ def answer_all(
         if data["status"] == "question" and data["question"]["id"] != last:
             q = data["question"]
             seen.append(q)
+            time.sleep(float(data.get("min_view_s") or 0.0))  # as a person would: answers come after the question
             client.answer(q["id"], choose(q))
             last = q["id"]
     return seen

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import threading
+import time
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +23,9 @@ def _finite(x: Any) -> float | None:
 
 
 class RunProgress:
-    """Counts rollouts, questions (answered, skipped, equal) and the evaluation curve of one trial directory."""
+    """Counts rollouts, questions (answered, skipped, equal, withdrawn) and the evaluation curve of one trial
+    directory; ``totals`` (set by the oracle) are the planned initial and learning rollouts and the name of the
+    initial phase ("demonstrations" or "initial rollouts")."""
 
     def __init__(self, run_dir: str | Path | None):
         self.path = Path(run_dir) / "events.jsonl" if run_dir is not None else None
@@ -37,6 +41,9 @@ class RunProgress:
         self._asked_about: dict[int, str] = {}  # question id -> phase of the newest rollout when it was asked
         self.answered_by_phase = {"init": 0, "learn": 0}
         self._latest_phase = "init"  # of the newest question (the open one, if any)
+        self.withdrawn = 0
+        self.logged_answers: set[int] = set()
+        self.totals: dict[str, Any] = {}
 
     def _consume(self, event: dict[str, Any]) -> None:
         kind = event.get("type")
@@ -50,7 +57,15 @@ class RunProgress:
             # the learner asks right after storing the newest rollout; a question may show older ones only
             self._latest_phase = self._newest_phase
             self._asked_about[int(event.get("query", -1))] = self._latest_phase
+        elif kind == "retraction":
+            phase = self._asked_about.get(int(event.get("query", -1)), "init")
+            self.answered_by_phase[phase if phase in self.answered_by_phase else "init"] -= 1
+            self.answered -= 1
+            self.withdrawn += 1
+            self.skipped -= event.get("answer") == "skip"
+            self.equal -= event.get("answer") == "equal"
         elif kind == "answer":
+            self.logged_answers.add(int(event.get("query", -1)))
             phase = self._asked_about.get(int(event.get("query", -1)), "init")
             self.answered_by_phase[phase if phase in self.answered_by_phase else "init"] += 1
             self.answered += 1
@@ -74,6 +89,27 @@ class RunProgress:
                     continue
         self._offset += end
 
+    def wait_logged(self, qid: int, timeout_s: float) -> bool:
+        """Block until the run's log holds the answer to question ``qid``, then fsync the log (so the answer is on
+        disk whatever the writer does next); True when done, False after ``timeout_s``. Without a log file: True."""
+        if self.path is None or not self.path.exists():  # no run writes a log here: nothing to wait for
+            return True
+        deadline = time.monotonic() + timeout_s
+        while True:
+            with self._lock:
+                self._read_new()
+                found = qid in self.logged_answers
+            if found:
+                fd = os.open(self.path, os.O_RDONLY)
+                try:
+                    os.fsync(fd)
+                finally:
+                    os.close(fd)
+                return True
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.005)
+
     def note_answer(self, answer: Any) -> None:
         """Count an answer when there is no event log to read it from (an oracle used outside a run)."""
         if self.path is None:
@@ -83,7 +119,8 @@ class RunProgress:
     def snapshot(self, open_question: bool = False) -> dict[str, Any]:
         """JSON for the page: ``questions`` counts the open one too, and so do ``init_questions`` (about the initial
         rollouts, asked every time) and ``learning_questions`` (the ones the query gate chose to ask);
-        ``curve`` is [[rollouts, mean reward], ...]."""
+        ``curve`` is [[rollouts, mean reward], ...]; ``phase`` is "demonstrations", "initial rollouts" or
+        "learning"; ``*_total`` are the planned counts (None when unknown)."""
         with self._lock:
             self._read_new()
             by_phase = dict(self.answered_by_phase)
@@ -94,10 +131,16 @@ class RunProgress:
                 "learning_questions": by_phase["learn"],
                 "init_rollouts": self.init_rollouts,
                 "learning_rollouts": self.learning_rollouts,
-                "questions": self.answered + int(open_question),
+                "questions": self.answered + self.withdrawn + int(open_question),
                 "answered": self.answered - self.skipped,
                 "skipped": self.skipped,
                 "equal": self.equal,
                 "curve": [list(p) for p in self.curve],
+                "withdrawn": self.withdrawn,
+                "phase": self.totals.get("init_name", "initial rollouts")
+                if self._newest_phase == "init"
+                else "learning",
+                "init_total": self.totals.get("init"),
+                "learning_total": self.totals.get("learn"),
                 "source": "events" if self.path is not None else "none",
             }
