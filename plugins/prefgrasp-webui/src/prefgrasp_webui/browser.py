@@ -11,11 +11,15 @@ from pathlib import Path
 
 __all__ = ["CHROMIUM_FLAGS", "find_chromium", "missing_reason", "chromium_driver"]
 
-#: as root Chromium needs --no-sandbox; the rest keep a test browser quiet and off the network
+#: as root Chromium needs --no-sandbox; WebGL (the grasp replays) runs on SwiftShader, Chromium's CPU renderer, which
+#: recent versions enable only when asked (--enable-unsafe-swiftshader: fine for a local page of our own); the rest
+#: keep a test browser quiet and off the network
 CHROMIUM_FLAGS = (
     "--headless",
     "--no-sandbox",
     "--disable-gpu",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
     "--disable-background-networking",
     "--disable-component-update",
     "--disable-sync",

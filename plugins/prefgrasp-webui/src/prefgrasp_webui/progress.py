@@ -44,6 +44,7 @@ class RunProgress:
         self.withdrawn = 0
         self.logged_answers: set[int] = set()
         self.totals: dict[str, Any] = {}
+        self.finished = False  # the log has the run's "end" event
 
     def _consume(self, event: dict[str, Any]) -> None:
         kind = event.get("type")
@@ -71,6 +72,8 @@ class RunProgress:
             self.answered += 1
             self.skipped += event.get("answer") == "skip"
             self.equal += event.get("answer") == "equal"
+        elif kind == "end":
+            self.finished = True
         elif kind == "evaluation":
             self.curve.append((int(event.get("rollouts", 0)), _finite(event.get("mean_reward"))))
 
@@ -137,6 +140,7 @@ class RunProgress:
                 "equal": self.equal,
                 "curve": [list(p) for p in self.curve],
                 "withdrawn": self.withdrawn,
+                "finished": self.finished or self.path is None,
                 "phase": self.totals.get("init_name", "initial rollouts")
                 if self._newest_phase == "init"
                 else "learning",

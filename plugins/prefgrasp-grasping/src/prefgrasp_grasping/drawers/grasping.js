@@ -34,11 +34,12 @@ function mesh(name, url, material) {
 
 function label(text) {
   const c = document.createElement("canvas");
-  c.width = 256; c.height = 64;
+  c.width = 512; c.height = 64;
   const g = c.getContext("2d");
-  g.font = "bold 26px system-ui, sans-serif"; g.fillStyle = "#1d6a3a"; g.fillText(text, 6, 40);
+  g.font = "bold 34px system-ui, sans-serif"; g.fillStyle = "#1d6a3a"; g.fillText(text, 6, 44);
   const sprite = new THREE.Sprite(new THREE.SpriteMaterial({ map: new THREE.CanvasTexture(c), depthTest: false }));
-  sprite.scale.set(0.12, 0.03, 1);
+  sprite.center.set(0, 0.5);
+  sprite.scale.set(0.2, 0.025, 1);
   return sprite;
 }
 

@@ -4,7 +4,7 @@
 // One clock drives every panel (synchronised): play/pause, scrub, slow motion, loop.
 // State for tests and styling: <body data-state="loading|question|answered|waiting|closed|error|offline"
 // data-question-id data-answered-id data-last-answer data-playing="0|1" data-ready="0|1" data-ignored-keys
-// data-undone-id>; data-draw-error / data-js-error name a failure.
+// data-undone-id data-answer-to-next-ms>; data-draw-error / data-js-error name a failure.
 (function () {
   "use strict";
 
@@ -23,6 +23,7 @@
   let minViewMs = 300;   // answers earlier than this after showing are ignored (the server says how long)
   let ignored = 0;       // keys ignored because they came too early
   let lastAnswered = null; // the id whose answer undo would withdraw
+  let sentAt = null;     // performance.now() when the last answer was sent (for data-answer-to-next-ms)
   let progress = null;
   let pairMarkup = "";   // the page's own two panels, restored for a pairwise question
   let shownK = 2;        // panels on the page
@@ -203,9 +204,10 @@
     if (!p) return;
     progress = p;
     const init = p.phase !== "learning";
+    const learnTotal = p.learning_total === null || p.learning_total === undefined ? "" : ` (${p.learning_total} rollouts)`;
     $("p-phase").textContent = init
-      ? `Phase: ${p.phase} — questions about the ${p.phase} come first; learning starts after ${of(p.init_rollouts, p.init_total)}.`
-      : `Phase: learning — ${of(p.learning_rollouts, p.learning_total)} learning rollouts done.`;
+      ? `Phase: ${p.phase}, ${of(p.init_rollouts, p.init_total)} — the learner asks about these first; learning${learnTotal} starts after them.`
+      : `Phase: learning, ${of(p.learning_rollouts, p.learning_total)} rollouts — the learner chooses what to try and what to ask.`;
     $("p-rollouts").textContent =
       `${of(p.init_rollouts, p.init_total)} ${p.init_total === undefined ? "" : "initial"} + ${of(p.learning_rollouts, p.learning_total)} learning`;
     $("p-questions").textContent = `${p.questions} (${p.init_questions} initial, ${p.learning_questions} while learning)`;
@@ -255,6 +257,8 @@
     question = q;
     answered = false;
     shownAt = performance.now();
+    if (sentAt !== null) document.body.dataset.answerToNextMs = String(Math.round(shownAt - sentAt));
+    sentAt = null;
     document.body.dataset.questionId = String(q.id);
     document.body.dataset.ready = "0";
     $("question-text").textContent = q.question || "Which rollout is better?";
@@ -275,6 +279,7 @@
 
   function offline(text) {
     setState("offline");
+    document.body.dataset.ready = "0";
     setButtons(false);
     say(text, "warn");
   }
@@ -306,10 +311,16 @@
       lastAnswered = data.last_answered === undefined ? null : data.last_answered;
       showProgress(data.progress);
       showLearned(data.learned);
-      if (data.status === "closed") {
+      if (data.status === "closed" && data.progress && data.progress.finished) {
         setState("closed"); lastAnswered = null; setButtons(false);
-        say("The run has finished or stopped; this page can be closed.", "ok");
+        say("The run has finished; this page can be closed.", "ok");
         return;
+      }
+      if (data.status === "closed") { // stopped (Ctrl-C): a resumed run serves here again, with the same token
+        failures += 1;
+        offline("The run has stopped. `prefgrasp resume RUN_DIR` continues it; this page reconnects by itself.");
+        await new Promise((r) => setTimeout(r, 2000));
+        continue;
       }
       if (data.status === "question" && (!question || data.question.id !== question.id || wasOffline)) {
         show(data.question);
@@ -348,6 +359,7 @@
     const value = pos === null ? choice : question.sides[pos].role;
     const q = question;
     answered = true;
+    sentAt = performance.now();
     setButtons(false);
     let res, data;
     try {
@@ -430,6 +442,7 @@
     $("btn-undo").addEventListener("click", undo);
     $("btn-play").addEventListener("click", () => (clock.playing ? pause() : play(false)));
     $("scrub").addEventListener("input", (ev) => scrubTo(Number(ev.target.value) / 1000));
+    for (const id of ["speed", "loop", "scrub"]) $(id).addEventListener("change", (ev) => ev.target.blur()); // keys answer again
     document.addEventListener("keydown", onKey);
     window.addEventListener("resize", () => { drawCurve(); if (question) drawSides(clock.t); });
     if (!token) { setState("error"); say("This URL has no access token: open the URL the run printed.", "warn"); return; }
