@@ -352,3 +352,79 @@ def test_progress_counts_a_question_by_the_newest_rollout(tmp_path):
     (tmp_path / "events.jsonl").write_text("".join(json.dumps(e) + "\n" for e in events))
     snap = RunProgress(tmp_path).snapshot()
     assert (snap["init_questions"], snap["learning_questions"]) == (0, 1)
+
+
+def test_host_and_origin_must_name_this_server(oracle, task):
+    asker, client = open_question(oracle, task, 0)
+    host = client.base.removeprefix("http://")
+    port = host.rsplit(":", 1)[1]
+    question = f"/api/question?token={client.token}"
+    assert client.request("GET", question)[0] == 200
+    assert client.request("GET", question, headers={"Host": f"localhost:{port}"})[0] == 200
+    for bad in ("evil.example", f"evil.example:{port}", "127.0.0.1:1", f"192.168.1.5:{port}"):
+        assert client.request("GET", question, headers={"Host": bad})[0] == 403, bad  # DNS rebinding
+    head = {"X-PrefGrasp-Token": client.token}
+    for origin in ("http://evil.example", f"http://evil.example:{port}", "null", f"https://{host}"):
+        status, _ = client.request("POST", "/api/answer", {"id": 0, "answer": "first"}, {**head, "Origin": origin})
+        assert status == 403, origin
+    assert asker.thread.is_alive()  # nothing was applied
+    status, res = client.request("POST", "/api/answer", {"id": 0, "answer": "first"}, {**head, "Origin": client.base})
+    assert status == 200 and asker.result() == "first"
+
+
+def test_an_answer_before_the_minimum_viewing_time_is_refused(task, tmp_path):
+    o = WebOracle(task, WebOracleConfig(min_view_s=0.3), run_dir=tmp_path, stream=io.StringIO())
+    try:
+        asker, client = open_question(o, task, 0)
+        status, res = client.answer(0, "first")
+        assert status == 409 and res["status"] == "too early" and asker.thread.is_alive()
+        import time
+
+        time.sleep(0.3)
+        assert client.answer(0, "second")[1]["status"] == "recorded" and asker.result() == "second"
+    finally:
+        o.close()
+
+
+def test_undo_withdraws_the_last_answer_only(oracle, task):
+    asker, client = open_question(oracle, task, 0)
+    assert client.undo(0)[0] == 409  # nothing answered yet
+    client.answer(0, "first")
+    asker.result()
+    asker, client = open_question(oracle, task, 1)
+    client.answer(1, "equal")
+    asker.result()
+    status, res = client.undo(0)
+    assert status == 409 and res["status"] == "not last"
+    assert client.question()[1]["last_answered"] == 1
+    assert client.undo(1)[1]["status"] == "withdrawn"
+    assert client.undo(1)[1]["status"] == "already withdrawn"
+    assert oracle.retractions() == [1] and oracle.retractions() == []
+    assert client.question()[1]["last_answered"] is None
+
+
+def test_recorded_is_sent_only_once_the_answer_is_in_the_log(oracle, task, tmp_path, monkeypatch):
+    import time
+
+    import prefgrasp_webui.server as server
+
+    log = EventLog(tmp_path / "events.jsonl")
+    log.append("start")
+    asker, client = open_question(oracle, task, 0)
+    t0 = time.monotonic()
+
+    def learner_logs_the_answer():
+        asker.result()
+        time.sleep(0.3)
+        log.append("answer", query=0, answer=asker.answer, sync=True)
+
+    writer = threading.Thread(target=learner_logs_the_answer)
+    writer.start()
+    status, res = client.answer(0, "first")
+    assert status == 200 and res["status"] == "recorded" and time.monotonic() - t0 >= 0.3
+    writer.join()
+    monkeypatch.setattr(server, "PERSIST_WAIT_S", 0.2)
+    asker, client = open_question(oracle, task, 1)
+    status, res = client.answer(1, "second")  # the run never logs it: not claimed as recorded
+    assert status == 202 and res["status"] == "accepted"
+    log.close()
