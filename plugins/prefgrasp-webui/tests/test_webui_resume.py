@@ -76,3 +76,17 @@ def test_resume_asks_the_unanswered_question_again_and_logs_one_answer(
     events = read_events(stopped / "events.jsonl")
     assert [e["query"] for e in events if e["type"] == "answer"] == [0, 1, 2, 3, 4]  # each answer logged once
     assert qa(events) == qa(read_events(full / "events.jsonl"))
+
+
+def test_the_url_file_is_in_the_run_directory_also_with_a_variant(
+    tmp_path, webui_registry, live_oracles, make_config, in_background
+):
+    cfg = dict(make_config(rollouts=1), variants={"a": {"seed": 6}, "b": {"seed": 7}})
+    out = tmp_path / "run"
+    run = in_background(lambda: run_experiment(cfg, out=out, progress=False, variants=["a"]))
+    client = WebOracleClient.from_run_dir(out, stop=lambda: run.done)  # RUN_DIR/webui.url, as the README says
+    trial = out / "variants" / "a" / "trial-0"
+    assert (trial / URL_FILE).read_text() == (out / URL_FILE).read_text()
+    answer_all(client, by_rule, stop=lambda: run.done)
+    run.join()
+    assert not (out / URL_FILE).exists() and not (trial / URL_FILE).exists()

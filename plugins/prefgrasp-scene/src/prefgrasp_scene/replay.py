@@ -42,7 +42,7 @@ def compact_frames(frames: Any, hz: float = REPLAY_HZ) -> dict[str, Any]:
         raise InvalidData("grasp frames contain NaN or inf")
     keep, last = [0], times[0]
     for i in range(1, times.size):
-        if times[i] - last >= 1.0 / hz - 1e-9:
+        if times[i] - last >= 1.0 / hz - 1e-4:  # float32 times of frames compacted before
             keep.append(i)
             last = times[i]
     if keep[-1] != times.size - 1:
