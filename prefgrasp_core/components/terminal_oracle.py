@@ -1,6 +1,8 @@
 """Preference oracle ``terminal``: a person answers each question with one key in the terminal.
 
-The question is printed as text, the two rollouts side by side (option, context, outcome features), and one key
+The question is printed as text, the two rollouts side by side (option, the context in words, outcome features with
+their units, what happened in words — the task's ``context_words`` and ``rollout_summary`` — and the path of a
+picture of each rollout where the task draws one, e.g. a grasp rendered off-screen on the CPU), and one key
 answers it: ``1`` (or ←) the left rollout — ``Query.first`` — is better, ``2`` (or →) the right one — ``Query.second``
 — is better, ``e`` equal, ``s`` skip, ``r`` prints the question again. While a question is open the terminal is in
 cbreak mode: keys arrive without Enter and are not echoed, and keys typed before the question was shown are discarded
@@ -19,8 +21,10 @@ from __future__ import annotations
 
 import os
 import sys
+import tempfile
 from collections.abc import Callable
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any, TextIO
 
 import numpy as np
@@ -59,6 +63,11 @@ def _prompt(k: int) -> str:
 class TerminalOracleConfig(StrictModel):
     precision: int = Field(3, ge=0, le=12, description="digits after the point for outcome features")
     bell: bool = Field(False, description="ring the terminal bell when a question is asked")
+    pictures: bool = Field(
+        True,
+        description="show the path of a picture of each rollout where the task draws one (written to "
+        "RUN_DIR/pictures; grasping: MuJoCo's off-screen CPU renderer, needs libOSMesa)",
+    )
 
 
 def _fmt(x: float, precision: int) -> str:
@@ -69,11 +78,17 @@ def _vector(v: np.ndarray, precision: int) -> str:
     return ", ".join(_fmt(float(x), precision) for x in np.ravel(v))
 
 
-def format_question(query: Query, task, precision: int = 3, width: int = 26) -> str:
+def format_question(
+    query: Query, task, precision: int = 3, width: int = 26, pictures: dict[int, str] | None = None
+) -> str:
     """The question as a text table: one row per property, one column per rollout of ``query.items`` (for a pairwise
-    question the left (first) and right (second) rollout)."""
+    question the left (first) and right (second) rollout), then each rollout in words and its picture
+    (``pictures``: rollout index -> path or the reason there is none)."""
     names = tuple(getattr(task, "option_names", ()) or ())
     outcome_names = tuple(getattr(task, "outcome_names", ()) or ())
+    units = tuple(getattr(task, "outcome_units", ()) or ())
+    words = getattr(task, "context_words", None)
+    summary = getattr(task, "rollout_summary", None)
     items = query.items
 
     def option(r: Rollout) -> str:
@@ -84,12 +99,14 @@ def format_question(query: Query, task, precision: int = 3, width: int = 26) -> 
         ("", *heads),
         ("rollout", *(str(r.index) for r in items)),
         ("option", *(option(r) for r in items)),
-        ("context", *(r.context.key for r in items)),
+        ("context", *(words(r.context) if words is not None else str(r.context.key) for r in items)),
     ]
     if any(not np.array_equal(r.local.s, r.context.features) for r in items):
         rows.append(("local context", *(_vector(r.local.s, precision) for r in items)))
     for j in range(max(r.outcome.size for r in items)):
         label = outcome_names[j] if j < len(outcome_names) else f"outcome[{j}]"
+        if j < len(units) and units[j]:
+            label += f" ({units[j]})"
         rows.append((label, *(_fmt(float(r.outcome[j]), precision) if j < r.outcome.size else "" for r in items)))
     label_w = max(len(r[0]) for r in rows) + 2
     col_w = max(width, max(len(c) for r in rows for c in r[1:]) + 2)
@@ -98,7 +115,14 @@ def format_question(query: Query, task, precision: int = 3, width: int = 26) -> 
     if query.info_gain is not None:
         title += f"  (expected information gain {query.info_gain:.3g} nats)"
     body = [r[0].ljust(label_w) + "".join(c.ljust(col_w) for c in r[1:-1]) + r[-1] for r in rows]
-    lines = [rule, title] + body + [rule, _prompt(query.k)]
+    said = []
+    for head, r in zip(heads, items):
+        lines_r = list(summary(r)) if summary is not None else []
+        if pictures is not None and r.index in pictures:
+            lines_r.append(f"picture: {pictures[r.index]}")
+        if lines_r:
+            said.append(f"{head}  " + "\n      ".join(lines_r))
+    lines = [rule, title] + body + ([""] + said if said else []) + [rule, _prompt(query.k)]
     return "\n".join(lines) + "\n"
 
 
@@ -137,6 +161,8 @@ class TerminalOracle(PreferenceOracle):
         self._out = stdout if stdout is not None else sys.stdout
         self._read_key_fn = read_key
         self._pending: list[str] = []
+        self.run_dir = Path(run_dir) if run_dir is not None else None
+        self._pictures: dict[int, str] = {}
 
     def _check_interactive(self) -> None:
         stream = self._in
@@ -156,15 +182,30 @@ class TerminalOracle(PreferenceOracle):
         if self._read_key_fn is not None:
             return self._dialogue(query)
         self._check_interactive()
+        self.pictures_of(query)  # drawn before the keys count: a key typed while drawing is discarded
         with self._cbreak():
             return self._dialogue(query)
+
+    def pictures_of(self, query: Query) -> dict[int, str] | None:
+        """Rollout index -> the path of its picture (drawn once, under RUN_DIR/pictures) or why there is none."""
+        if not self.config.pictures or getattr(self.task, "picture", None) is None:
+            return None
+        directory = (self.run_dir if self.run_dir is not None else Path(tempfile.gettempdir())) / "pictures"
+        for r in query.items:
+            if r.index not in self._pictures:
+                path, why = self.task.picture(r, directory)
+                self._pictures[r.index] = str(path) if path is not None else f"none ({why})"
+        return {r.index: self._pictures[r.index] for r in query.items}
+
+    def _show(self, query: Query) -> str:
+        return format_question(query, self.task, self.config.precision, pictures=self.pictures_of(query))
 
     def _dialogue(self, query: Query):
         keys = keys_for(query.k)
         self._pending.clear()
         # the leading newline keeps the question off the line of a progress bar
         bell = "\a" if self.config.bell else ""
-        self._write(bell + "\n" + format_question(query, self.task, self.config.precision))
+        self._write(bell + "\n" + self._show(query))
         while True:
             key = self._next_key()
             if key in _END_OF_INPUT:
@@ -178,7 +219,7 @@ class TerminalOracle(PreferenceOracle):
                 self._write(f"→ {answer if isinstance(answer, str) else f'{answer + 1} is best'}\n")
                 return answer
             if key == "r":
-                self._write(format_question(query, self.task, self.config.precision))
+                self._write(self._show(query))
             elif key.strip():
                 self._write(f"unknown key {key!r}. {_prompt(query.k)}\n")
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
@@ -61,7 +62,11 @@ class Task(ABC):
     """A learning task: contexts, options, motion parameters, outcomes, and the synthetic true reward.
 
     Class attributes describe dimensions: ``option_names`` (K,), ``context_dim`` d_s (local context), ``param_dim``
-    d_omega, ``outcome_dim`` d_o with ``outcome_names``.
+    d_omega, ``outcome_dim`` d_o with ``outcome_names`` and their ``outcome_units`` (e.g. "m", "rad"; "" unitless).
+
+    For a person (the terminal and web oracles) a task may also say what a rollout was in words —
+    :meth:`context_words`, :meth:`rollout_summary` — and draw it, :meth:`picture`; the defaults say nothing more
+    than the numbers.
     """
 
     name: ClassVar[str] = "task"
@@ -70,10 +75,24 @@ class Task(ABC):
     param_dim: int = 0
     outcome_dim: int = 0
     outcome_names: tuple[str, ...] = ()
+    outcome_units: tuple[str, ...] = ()
 
     @property
     def n_options(self) -> int:
         return len(self.option_names)
+
+    # -- for a person --------------------------------------------------------------------------------------------
+    def context_words(self, context: GlobalContext) -> str:
+        """The global context in words with units (default: its key)."""
+        return str(context.key)
+
+    def rollout_summary(self, rollout: Rollout) -> list[str]:
+        """A few lines saying what happened in ``rollout``, with units (default: none)."""
+        return []
+
+    def picture(self, rollout: Rollout, directory: Path) -> tuple[Path | None, str]:
+        """(path of a picture of ``rollout`` written under ``directory``, or None; why there is none, or "")."""
+        return None, "this task draws no pictures"
 
     # -- contexts --------------------------------------------------------------------------------------------
     @abstractmethod

@@ -74,6 +74,7 @@ class BallThrowTask(Task):
     param_dim = 6
     outcome_dim = 2
     outcome_names = ("distance", "speed")
+    outcome_units = ("m", "m/s")
 
     def __init__(self, config: BallThrowConfig | None = None, registry=None):
         self.config = config or BallThrowConfig()
@@ -129,6 +130,17 @@ class BallThrowTask(Task):
             info={"hit": np.asarray(traj["hit"]).tolist()},
             frames=traj.frames,
         )
+
+    def context_words(self, context) -> str:
+        return f"goal at x = {float(context.features[0]):.2f} m"
+
+    def rollout_summary(self, rollout) -> list[str]:
+        if not rollout.valid:
+            return ["not executed"]
+        return [
+            f"the ball lands {float(rollout.outcome[0]):.2f} m from the goal",
+            f"released at {float(rollout.outcome[1]):.1f} m/s",
+        ]
 
     def true_reward(self, rollout) -> float:
         return float(physics.true_reward(rollout.outcome[0], rollout.outcome[1]))

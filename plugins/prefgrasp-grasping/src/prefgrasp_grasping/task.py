@@ -36,6 +36,7 @@ from __future__ import annotations
 
 from collections import OrderedDict
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
@@ -62,6 +63,7 @@ from prefgrasp_scene.shapes import quat_angle, quat_to_matrix
 
 from .geometry import PlacedObject, hand_sample_points
 from .scripted import CANDIDATE_HEIGHTS, DEMO_VARIANTS, SideGrasp, TopGrasp, approach_kind, scripted_grasp
+from .words import context_words, grasp_summary
 
 __all__ = ["GraspingConfig", "GraspingTask", "KNOWN_OBJECTS"]
 
@@ -166,6 +168,7 @@ class GraspingTask(Task):
     param_dim = 10
     outcome_dim = 3
     outcome_names = OUTCOME_NAMES
+    outcome_units = ("m", "m", "rad")
     record_frames = False  # keep compact recorded frames with every rollout (a viewer sets it; see the docstring)
 
     def __init__(self, config: GraspingConfig | dict | None = None, registry=None, simulator=None):
@@ -462,6 +465,19 @@ class GraspingTask(Task):
             info=info,
             frames=compact_frames(traj.frames) if record and traj.frames is not None else None,
         )
+
+    # -- for a person ------------------------------------------------------------------------------------------------
+    def context_words(self, context) -> str:
+        return context_words(self, context)
+
+    def rollout_summary(self, rollout) -> list[str]:
+        return grasp_summary(self, rollout)[1:]  # the first line repeats the option and the rollout
+
+    def picture(self, rollout, directory) -> tuple[Any, str]:
+        """Three views of the rollout drawn off-screen on the CPU (:mod:`.picture`), ``directory/rollout-<i>.png``."""
+        from .picture import render_picture
+
+        return render_picture(self, rollout, Path(directory) / f"rollout-{rollout.index}.png")
 
     def true_reward(self, rollout) -> float:
         """Eq. 4.6 from the rollout's contact counts, lift flag and orientation change grasp -> lift."""

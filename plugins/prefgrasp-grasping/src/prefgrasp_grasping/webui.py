@@ -25,31 +25,12 @@ import numpy as np
 from prefgrasp_scene.grasp import FINGER_TARGETS, GRASP_TYPES, parse_omega
 from prefgrasp_scene.replay import compact_frames, link_glb, object_glb, still_frames, table_glb
 
+from .words import grasp_summary
+
 __all__ = ["GraspRenderer", "grasp_summary"]
 
 _ASSET = re.compile(r"^(link|object)-([A-Za-z0-9_.-]+)$|^table$")
 FRAME_CACHE = 128  # rollouts whose (re-simulated) frames are kept
-
-
-def grasp_summary(task, rollout) -> list[str]:
-    """A rollout in words with units: grasp type, object, lifted or not, displacement (mm) and turn (degrees)."""
-    gtype = GRASP_TYPES[rollout.option].replace("_", " ")
-    obj = str(rollout.context.key).replace("_", " ")
-    lines = [f"{gtype} grasp of the {obj} · rollout {rollout.index}"]
-    if not rollout.valid:
-        why = (rollout.info or {}).get("error", "not simulated")
-        return [*lines, f"not executed: {why}"]
-    o = np.ravel(rollout.outcome)
-    info = rollout.info or {}
-    lifted = info.get("lifted", rollout.success)
-    lines.append(
-        f"{'lifted and held' if lifted else 'not lifted'} · object rose {1000 * o[1]:.0f} mm "
-        f"of the hand's {1000 * task.timings.lift_height:.0f} mm"
-    )
-    lines.append(f"slid {1000 * o[0]:.0f} mm sideways · turned {np.degrees(o[2]):.0f}°")
-    if "contacts_grasp" in info:
-        lines.append(f"hand links touching: {info['contacts_grasp']} after closing, {info['contacts_lift']} lifted")
-    return lines
 
 
 class GraspRenderer:
