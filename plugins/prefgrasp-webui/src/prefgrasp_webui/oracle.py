@@ -323,8 +323,9 @@ class WebOracle(PreferenceOracle):
             return {"rollout": int(r.index), "estimate": float(est), "caption": self.renderer.describe(self.task, r)}
 
         best: dict[str, Any] = {}
-        for r, est in query.learned:
-            best.setdefault(str(r.context.key), row(r, est))
+        if getattr(self.task, "global_contexts", lambda: None)() is not None:  # a finite set (objects), not a continuum
+            for r, est in query.learned:
+                best.setdefault(str(r.context.key), row(r, est))
         return to_json_frames(
             {
                 "ranking": [row(r, e) for r, e in query.learned[:LEARNED_ROWS]],

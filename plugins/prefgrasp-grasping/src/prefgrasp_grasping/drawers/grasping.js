@@ -93,10 +93,10 @@ function panel(canvas, view) {
   if (framedFor !== view.questionId) { // aim at the object, from the front-left, when a new question comes
     framedFor = view.questionId;
     const [x, y, z] = f.object_start;
-    target.set(x, y, z + 0.08);
-    camera.position.set(x - 0.42, y - 0.55, z + 0.38);
-    controls.update();
+    target.set(x, y, z + 0.15);
+    camera.position.set(x - 0.4, y - 0.52, z + 0.38);
   }
+  controls.update(); // the constructor aimed the camera at its own default target; aim it at the shared one
   return st;
 }
 

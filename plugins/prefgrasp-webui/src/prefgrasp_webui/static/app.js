@@ -227,7 +227,7 @@
     }
     for (const row of l.ranking) {
       const li = document.createElement("li");
-      li.textContent = `${(row.caption || [])[0] || "rollout " + row.rollout} — learned reward ${row.estimate.toFixed(2)}`;
+      li.textContent = `${(row.caption || [])[0] || "rollout " + row.rollout} — learned reward ${row.estimate.toPrecision(2)}`;
       list.appendChild(li);
     }
     const best = Object.entries(l.best_by_context || {});
