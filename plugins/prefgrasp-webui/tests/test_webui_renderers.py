@@ -106,3 +106,25 @@ def test_to_json_frames_rounds_and_drops_non_finite():
         "b": 3,
         "c": [2.5],
     }
+
+
+def test_the_wheel_ships_every_static_file_the_page_loads():
+    """pyproject's package-data patterns cover every file under static/ (three.js and its licence included)."""
+    import fnmatch
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    patterns = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
+    package = root / "src" / "prefgrasp_webui"
+    files = [p.relative_to(package).as_posix() for p in (package / "static").rglob("*") if p.is_file()]
+    assert {"static/vendor/three/LICENSE", "static/vendor/three/build/three.module.js"} <= set(files)
+
+    def matches(path: str, pattern: str) -> bool:  # setuptools' glob: "*" stays within one directory
+        a, b = path.split("/"), pattern.split("/")
+        return len(a) == len(b) and all(fnmatch.fnmatchcase(x, y) for x, y in zip(a, b))
+
+    missed = [f for f in files if not any(matches(f, pat) for pat in patterns["prefgrasp_webui"])]
+    assert not missed, f"not in the wheel: {missed}"
+    version = (package / "static" / "vendor" / "three" / "VERSION").read_text()
+    assert "three 0.187.0" in version and "MIT" in version
