@@ -11,12 +11,12 @@ rewards are estimated from preferences — with an outcome reward model (the the
 baseline) — is the :mod:`.estimation` strategy.
 
 On resume, rollouts and answers already in the event log are taken from it (:mod:`prefgrasp_core.runs.replay`).
+This module imports no backend: everything task-specific comes through the interfaces.
 
 Undo: an oracle may report answers the person withdrew (``PreferenceOracle.retractions``). Before its next question
 the learner logs a ``retraction`` event for each, drops that answer's pairs or ties (and its count), refits the
 preference model and asks about the same rollouts again (a new question, logged with ``reask_of``). On resume the
 ``retraction`` events are replayed from the log at the same point, so the continuation is the same.
-This module imports no backend: everything task-specific comes through the interfaces.
 """
 
 from __future__ import annotations
@@ -397,7 +397,7 @@ class HierarchicalLearner:
             event = self.log.logged[self.log.seq]
             return int(event["query"]) if event.get("type") == "retraction" else None
         if not self._pending_retractions:
-            self._pending_retractions.extend(int(q) for q in self.oracle.retractions())
+            self._pending_retractions.extend(int(q) for q in getattr(self.oracle, "retractions", list)())
         return self._pending_retractions.pop(0) if self._pending_retractions else None
 
     def apply_retractions(self, rollout: Rollout | None = None) -> None:
