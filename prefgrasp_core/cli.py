@@ -1,13 +1,54 @@
-"""``prefgrasp`` command line: run | resume | plot | plugins | check | schema."""
+"""``prefgrasp`` command line: run | resume | status | plot | plugins | check | schema.
+
+Every error ends the command with one line saying what went wrong and what to do, and an exit status that tells
+the kinds apart (:data:`EXIT_CODES`, listed in the README); only an error that is a bug in prefgrasp or a plugin
+shows its traceback.
+"""
 
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import sys
 from pathlib import Path
 
 from .errors import DependencyNotInstalled, PrefGraspError
+
+#: exit status -> meaning (the README's table)
+EXIT_CODES = {
+    0: "success",
+    1: "an unexpected error (a bug: the traceback is shown) or a failed check",
+    2: "invalid config or input (also wrong command-line arguments)",
+    3: "the run directory is in use by another live process",
+    4: "the run directory cannot be used as asked (missing, not empty, or its log does not fit the config)",
+    5: "the event log was changed after it was written, or the config changed since the run started",
+    6: "disk full (or quota exceeded)",
+    7: "permission denied or read-only file system",
+    8: "a path is a file where a directory is needed, or a directory where a file is",
+    9: "another operating-system error",
+    130: "interrupted (Ctrl-C)",
+}
+
+_OS_ERRORS = {
+    errno.ENOSPC: (6, "disk full", "free some space"),
+    errno.EDQUOT: (6, "disk quota exceeded", "free some space"),
+    errno.EACCES: (7, "permission denied", "choose a directory you may write to, or fix its permissions"),
+    errno.EPERM: (7, "operation not permitted", "choose a directory you may write to, or fix its permissions"),
+    errno.EROFS: (7, "read-only file system", "choose a directory on a writable file system"),
+    errno.ENOTDIR: (8, "a path is a file, not a directory", "give a directory path (--out or RUN_DIR)"),
+    errno.EEXIST: (8, "a file is in the way of a directory", "give a directory path (--out or RUN_DIR)"),
+    errno.EISDIR: (8, "a path is a directory, not a file", "give the path of a file"),
+}
+
+
+def os_error_line(exc: OSError, resume_hint: str | None = None) -> tuple[int, str]:
+    """(exit status, one-line message) of an operating-system error."""
+    code, what, todo = _OS_ERRORS.get(exc.errno or 0, (9, exc.strerror or type(exc).__name__, "check the path"))
+    where = f" ({exc.filename})" if exc.filename else ""
+    then = f"; then `{resume_hint}`" if resume_hint else ""
+    return code, f"error: {what}{where}: {exc.strerror or exc}; {todo}{then}"
+
 
 __all__ = ["main"]
 
@@ -30,7 +71,19 @@ def _cmd_run(args) -> int:
 def _cmd_resume(args) -> int:
     from .experiment import resume_experiment
 
-    _print_result(resume_experiment(args.run_dir, workers=args.workers, progress=not args.quiet))
+    agg = resume_experiment(args.run_dir, workers=args.workers, progress=not args.quiet, allow_change=args.allow_change)
+    _print_result(agg)
+    return 0
+
+
+def _cmd_status(args) -> int:
+    from .runs.status import describe_run, read_status
+
+    if args.json:
+        print(json.dumps(read_status(args.run_dir), indent=2))
+        return 0
+    _state, lines = describe_run(args.run_dir)
+    print("\n".join(lines))
     return 0
 
 
@@ -176,7 +229,19 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("run_dir")
     s.add_argument("--workers", type=int)
     s.add_argument("--quiet", action="store_true")
+    s.add_argument(
+        "--allow-change",
+        action="append",
+        default=[],
+        metavar="FIELD",
+        help="accept a config field that differs from the one the run started with (a safe extension, e.g. "
+        "rollouts); repeatable",
+    )
     s.set_defaults(func=_cmd_resume)
+    st = sub.add_parser("status", help="whether a run is running, finished, failed or was killed")
+    st.add_argument("run_dir")
+    st.add_argument("--json", action="store_true")
+    st.set_defaults(func=_cmd_status)
     pl = sub.add_parser("plot", help="draw the figures of a run directory")
     pl.add_argument("run_dir")
     pl.set_defaults(func=_cmd_plot)
@@ -197,13 +262,27 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _is_file(path: Path) -> bool:
+    try:
+        return path.is_file()
+    except OSError:
+        return False
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
     except PrefGraspError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return exc.exit_code
+    except OSError as exc:
+        run_dir = getattr(args, "run_dir", None) or getattr(args, "out", None)
+        started = args.command in ("run", "resume") and run_dir and _is_file(Path(run_dir) / "config.toml")
+        hint = f"prefgrasp resume {run_dir}" if started else None
+        code, line = os_error_line(exc, hint)
+        print(line, file=sys.stderr)
+        return code
     except KeyboardInterrupt:
         print("\ninterrupted; continue with `prefgrasp resume RUN_DIR`", file=sys.stderr)
         return 130

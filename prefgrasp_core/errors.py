@@ -18,12 +18,18 @@ __all__ = [
     "InvalidRollout",
     "NoCandidates",
     "RunDirectoryError",
+    "RunLocked",
+    "RunLogDamaged",
     "ConformanceUnavailable",
 ]
 
 
 class PrefGraspError(Exception):
-    """Base class of every error raised deliberately by prefgrasp."""
+    """Base class of every error raised deliberately by prefgrasp.
+
+    ``exit_code``: the status ``prefgrasp`` exits with when the error ends a command (table in the README)."""
+
+    exit_code = 2
 
 
 class PluginNotFound(PrefGraspError, LookupError):
@@ -71,6 +77,21 @@ class NoCandidates(InvalidData):
 
 class RunDirectoryError(PrefGraspError, OSError):
     """A run directory that is missing, foreign, or inconsistent with its event log."""
+
+    exit_code = 4
+
+
+class RunLocked(RunDirectoryError):
+    """A run directory that another live process is writing (it holds the directory's lock)."""
+
+    exit_code = 3
+
+
+class RunLogDamaged(RunDirectoryError):
+    """An event log whose lines were edited, deleted, duplicated or reordered after they were written, or whose
+    recorded config differs from the config the run is resumed with."""
+
+    exit_code = 5
 
 
 class ConformanceUnavailable(PrefGraspError, LookupError):

@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import json
 import math
+import os
 import time
 from collections.abc import Mapping, Sequence
 from functools import partial
@@ -21,10 +22,15 @@ import numpy as np
 
 from .components.executors import LocalExecutor  # re-export: its old import path
 from .config import ExperimentConfig, apply_overrides, dump_toml, load_config, parse_config, resolve_components
-from .errors import ConfigError, RunDirectoryError
-from .runs.directory import summary, trial_dir, write_checkpoint, write_json, write_metrics
-from .runs.events import EventLog
+from .errors import ConfigError, RunDirectoryError, RunLogDamaged
+from .runs.checksums import scan_log
+from .runs.config_check import check_resume_config, resolved_config
+from .runs.directory import fsync_directory, summary, trial_dir, write_checkpoint, write_json, write_metrics
+from .runs.events import EventLog, read_events
+from .runs.lock import RUN_LOCK, TRIAL_LOCK, DirectoryLock
 from .runs.provenance import provenance
+from .runs.sizes import check_run_size
+from .runs.status import write_status
 
 __all__ = ["run_experiment", "resume_experiment", "run_trial", "expand_variants", "LocalExecutor", "aggregate"]
 
@@ -94,32 +100,56 @@ def _registry(plugins: tuple[str, ...] = ()):
 def _run_trial(
     raw: dict[str, Any], trial: int, out: str, resume: bool, progress: bool, plugins: tuple[str, ...] = ()
 ) -> dict:
+    out_dir = Path(out)
+    with DirectoryLock(out_dir, TRIAL_LOCK, what="trial"):  # one writer per trial, whichever process runs it
+        if resume and (out_dir / "summary.json").exists():
+            return _finished_summary(out_dir)
+        return _run_locked_trial(raw, trial, out_dir, resume, progress, plugins)
+
+
+def _finished_summary(out_dir: Path) -> dict:
+    """The summary of a finished trial, after checking that its log is whole and ends with the ``end`` event."""
+    events = read_events(out_dir / "events.jsonl")
+    if not events or events[-1].get("type") != "end":
+        raise RunLogDamaged(
+            f"{out_dir} has a summary.json but its event log does not end with the trial's 'end' event (it has "
+            f"{len(events)} events); the log was changed after the trial finished. Restore it from a backup, or "
+            f"delete {out_dir / 'summary.json'} to resume the trial from its log"
+        )
+    return json.loads((out_dir / "summary.json").read_text())
+
+
+def _run_locked_trial(
+    raw: dict[str, Any], trial: int, out_dir: Path, resume: bool, progress: bool, plugins: tuple[str, ...]
+) -> dict:
     from .learner import HierarchicalLearner
 
-    out_dir = Path(out)
     cfg = parse_config(raw)
     registry = _registry(plugins)
     components = resolve_components(cfg, registry)
-    if (out_dir / "summary.json").exists() and resume:
-        return json.loads((out_dir / "summary.json").read_text())
     log = EventLog(out_dir / "events.jsonl", resume=resume)
-    seed_seq = np.random.SeedSequence([cfg.seed, trial])
-    learner = HierarchicalLearner(cfg, components, registry, log, seed_seq, run_dir=out_dir)
-    log.append("start", trial=trial, seed=cfg.seed, config=raw)
-    bar = _bar(cfg.rollouts, f"trial {trial}", progress, unit="rollout")
-    t0 = time.perf_counter()
+    bar = None
+    learner = None
     try:
+        seed_seq = np.random.SeedSequence([cfg.seed, trial])
+        learner = HierarchicalLearner(cfg, components, registry, log, seed_seq, run_dir=out_dir)
+        log.append("start", trial=trial, seed=cfg.seed, config=raw, resolved=resolved_config(raw))
+        bar = _bar(cfg.rollouts, f"trial {trial}", progress, unit="rollout")
+        t0 = time.perf_counter()
         _learn(learner, cfg, out_dir, bar)
         summ = _trial_summary(learner, cfg, trial)
         log.append("end", summary=summ)
         write_json(out_dir / "summary.json", summ)
         write_json(out_dir / "timing.json", {"wall_s": time.perf_counter() - t0, "per_rollout": learner.timing})
         return summ
+    except Exception as exc:
+        log.record_failure(exc)
+        raise
     finally:
         log.close()
         if bar is not None:
             bar.close()
-        if hasattr(learner.oracle, "close"):
+        if learner is not None and hasattr(learner.oracle, "close"):
             learner.oracle.close()
 
 
@@ -255,43 +285,85 @@ def run_experiment(
     resume: bool = False,
     variants: list[str] | None = None,
     plugins: Sequence[str | ModuleType] = (),
+    allow_change: Sequence[str] = (),
 ) -> dict:
     """Run every variant (or the named ``variants``) and trial of a config; returns {variant: aggregated summary}.
 
     ``plugins``: modules with hookimpls (or their importable names) to register in-process on top of the installed
-    plugins, in this process and in every worker process.
+    plugins, in this process and in every worker process. ``resume``: continue the run in ``out`` (see
+    :func:`resume_experiment`; ``allow_change`` names the config fields that may differ from the recorded ones).
+
+    The run directory is locked (:mod:`prefgrasp_core.runs.lock`) for as long as this runs, and its
+    ``status.json`` says whether it is running, finished, failed or was killed (:mod:`prefgrasp_core.runs.status`).
     """
-    if isinstance(config, dict):
-        raw = apply_overrides(config, overrides or [])
-    else:
-        _, raw = load_config(config, overrides)
-    if variants:
-        raw = select_variants(raw, variants)
-    cfg = parse_config(raw)
-    out = Path(out) if out is not None else Path("runs") / f"{cfg.name}-{time.strftime('%Y%m%d-%H%M%S')}"
-    plugin_names = tuple(p if isinstance(p, str) else p.__name__ for p in plugins)
-    registry = _registry(plugin_names)
-    expanded, cfg0, flat, jobs = _prepare(raw, out, resume)
-    for vraw in expanded.values():  # fail before anything is written or any trial starts
-        resolve_components(parse_config(vraw), registry)
-    if not resume:
-        if out.exists() and any(out.iterdir()):
+    lock = None
+    if resume:  # refused at once while the run is live, before anything is loaded
+        lock = DirectoryLock(Path(out or "."), RUN_LOCK).acquire()
+    try:
+        if isinstance(config, dict):
+            raw = apply_overrides(config, overrides or [])
+        else:
+            _, raw = load_config(config, overrides)
+        if variants:
+            raw = select_variants(raw, variants)
+        cfg = parse_config(raw)
+        out = Path(out) if out is not None else Path("runs") / f"{cfg.name}-{time.strftime('%Y%m%d-%H%M%S')}"
+        plugin_names = tuple(p if isinstance(p, str) else p.__name__ for p in plugins)
+        registry = _registry(plugin_names)
+        expanded, cfg0, flat, jobs = _prepare(raw, out, resume)
+        for vraw in expanded.values():  # fail before anything is written or any trial starts
+            vcfg = parse_config(vraw)
+            resolve_components(vcfg, registry)
+            check_run_size(vcfg)
+        if resume:
+            for vraw, _i, directory, *_ in jobs:
+                prepare_resumed_trial(Path(directory), vraw, allow_change)
+        else:
+            lock = _start_new_run(out, raw)
+        return _execute(out, raw, registry, expanded, cfg0, flat, jobs, workers, progress, plugin_names)
+    finally:
+        if lock is not None:
+            lock.release()
+
+
+def _start_new_run(out: Path, raw: dict[str, Any]) -> DirectoryLock:
+    """Lock the new run's directory (created if need be), which must hold nothing but the lock, and write its
+    config. Locking first, then looking: two runs started into one directory at once cannot both find it empty."""
+    lock = DirectoryLock(out, RUN_LOCK).acquire()
+    try:
+        if any(p.name != RUN_LOCK for p in out.iterdir()):
             raise RunDirectoryError(
                 f"run directory {out} is not empty; choose another --out or `prefgrasp resume {out}`"
             )
-        out.mkdir(parents=True, exist_ok=True)
         (out / "config.toml").write_text(dump_toml(raw))
-    executor = registry["executors"].get(cfg0.executor.type).load()(cfg0.executor.params or None)
-    results = _run_jobs(executor, jobs, workers or cfg0.workers, progress, plugin_names)
-    by_variant: dict[str, list[dict]] = {}
-    for (vraw, _i, *_), summ in zip(jobs, results):
-        name = next(n for n, v in expanded.items() if v is vraw)
-        by_variant.setdefault(name, []).append(summ)
-    agg = {name: aggregate(s) for name, s in by_variant.items()}
-    if not flat:
-        for name, a in agg.items():
-            write_json(out / "variants" / name / "summary.json", a)
-        write_json(out / "summary.json", {"variants": agg, "provenance": provenance()})
+    except BaseException:
+        lock.release()
+        raise
+    return lock
+
+
+def _execute(out: Path, raw, registry, expanded, cfg0, flat, jobs, workers, progress, plugin_names) -> dict:
+    """Run the trial jobs with ``status.json`` kept up to date; aggregate, write summaries and figures."""
+    write_status(out, "running")
+    try:
+        executor = registry["executors"].get(cfg0.executor.type).load()(cfg0.executor.params or None)
+        results = _run_jobs(executor, jobs, workers or cfg0.workers, progress, plugin_names)
+        by_variant: dict[str, list[dict]] = {}
+        for (vraw, _i, *_), summ in zip(jobs, results):
+            name = next(n for n, v in expanded.items() if v is vraw)
+            by_variant.setdefault(name, []).append(summ)
+        agg = {name: aggregate(s) for name, s in by_variant.items()}
+        if not flat:
+            for name, a in agg.items():
+                write_json(out / "variants" / name / "summary.json", a)
+            write_json(out / "summary.json", {"variants": agg, "provenance": provenance()})
+    except KeyboardInterrupt:
+        write_status(out, "killed", how="interrupted (Ctrl-C or SIGINT)")
+        raise
+    except BaseException as exc:
+        write_status(out, "failed", error=type(exc).__name__, message=str(exc))
+        raise
+    write_status(out, "finished")
     try:
         from .plots import plot_run
 
@@ -299,6 +371,30 @@ def run_experiment(
     except Exception as exc:  # a figure must never lose a finished run
         print(f"warning: could not draw figures: {exc}")
     return agg
+
+
+def prepare_resumed_trial(directory: Path, raw: dict[str, Any], allow_change: Sequence[str] = ()) -> None:
+    """Before a trial is resumed: its whole log checked, its config compared with the recorded one (a changed
+    field refused by name unless allowed), and — when ``rollouts`` was allowed to grow — its ``end`` event and
+    summary cut off, so that the replay continues the finished trial."""
+    log = directory / "events.jsonl"
+    with DirectoryLock(directory, TRIAL_LOCK, what="trial"):  # a worker of a killed run may still be writing
+        scan = scan_log(log)
+        accepted = check_resume_config(directory, raw, allow_change, scan)
+        if "rollouts" not in accepted or not scan.events or scan.events[-1].get("type") != "end":
+            return
+        old, new = accepted["rollouts"]
+        every = parse_config(raw).evaluation.every
+        if new < old or old % every:
+            raise RunDirectoryError(
+                f"{directory}: rollouts can only grow from a multiple of evaluation.every ({every}): the finished "
+                f"trial of {old} rollouts evaluated at {old}, which a run of {new} does not; start a new run instead"
+            )
+        with log.open("r+b") as fh:
+            fh.truncate(scan.starts[-1])
+            os.fsync(fh.fileno())
+        (directory / "summary.json").unlink(missing_ok=True)
+        fsync_directory(directory)
 
 
 def _run_jobs(executor, jobs: list[tuple], workers: int, progress: bool, plugins: tuple[str, ...]) -> list[dict]:
@@ -316,12 +412,27 @@ def _run_jobs(executor, jobs: list[tuple], workers: int, progress: bool, plugins
 
 
 def resume_experiment(
-    run_dir: str | Path, workers: int | None = None, progress: bool = True, plugins: Sequence[str | ModuleType] = ()
+    run_dir: str | Path,
+    workers: int | None = None,
+    progress: bool = True,
+    plugins: Sequence[str | ModuleType] = (),
+    allow_change: Sequence[str] = (),
 ) -> dict:
     """Continue the run in ``run_dir`` (see :mod:`prefgrasp_core.runs.replay`); ``plugins`` as for
-    :func:`run_experiment`."""
+    :func:`run_experiment`; ``allow_change``: config fields allowed to differ from the ones the log recorded (a
+    safe extension such as ``rollouts``, see :mod:`prefgrasp_core.runs.config_check`)."""
     run_dir = Path(run_dir)
     cfg_path = run_dir / "config.toml"
+    if not run_dir.is_dir():
+        raise RunDirectoryError(f"{run_dir} is not a directory; give the directory of a run to resume")
     if not cfg_path.exists():
         raise RunDirectoryError(f"{run_dir} has no config.toml; it is not a prefgrasp run directory")
-    return run_experiment(cfg_path, out=run_dir, workers=workers, progress=progress, resume=True, plugins=plugins)
+    return run_experiment(
+        cfg_path,
+        out=run_dir,
+        workers=workers,
+        progress=progress,
+        resume=True,
+        plugins=plugins,
+        allow_change=allow_change,
+    )

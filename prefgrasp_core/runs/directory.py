@@ -33,6 +33,8 @@ from .serialize import to_jsonable
 
 __all__ = [
     "write_json",
+    "replace_durably",
+    "fsync_directory",
     "write_metrics",
     "summary",
     "write_checkpoint",
@@ -56,12 +58,30 @@ METRIC_FIELDS = (
 )
 
 
+def fsync_directory(directory: Path) -> None:
+    """Make a rename into ``directory`` durable: without it a power loss can undo the rename."""
+    fd = os.open(directory, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def replace_durably(tmp: str | Path, path: str | Path) -> None:
+    """Rename the written ``tmp`` (fsynced first) to ``path``, then fsync the directory: after a crash ``path`` is
+    the old file or the new one, whole."""
+    with open(tmp, "rb") as fh:
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+    fsync_directory(Path(path).parent)
+
+
 def write_json(path: Path, data: Any) -> None:
-    """Atomic JSON write (tmp file + rename)."""
+    """Atomic, durable JSON write (tmp file + fsync + rename + directory fsync)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(json.dumps(to_jsonable(data), indent=2, allow_nan=False) + "\n")
-    os.replace(tmp, path)
+    replace_durably(tmp, path)
 
 
 def _write_csv(path: Path, header: Sequence[str], rows) -> None:
@@ -71,7 +91,7 @@ def _write_csv(path: Path, header: Sequence[str], rows) -> None:
         w.writerow(header)
         for row in rows:
             w.writerow(["" if v is None else v for v in row])
-    os.replace(tmp, path)
+    replace_durably(tmp, path)
 
 
 def write_metrics(path: Path, evaluations: Sequence[EvaluationResult]) -> None:
@@ -103,7 +123,7 @@ def write_checkpoint(directory: Path, rollouts: int, meta: dict, arrays: dict[st
     directory.mkdir(parents=True, exist_ok=True)
     stem = directory / f"rollout-{rollouts:06d}"
     np.savez(str(stem) + ".npz.tmp.npz", **arrays)  # type: ignore[arg-type]  # numpy's stub: a key may be allow_pickle
-    os.replace(str(stem) + ".npz.tmp.npz", str(stem) + ".npz")
+    replace_durably(str(stem) + ".npz.tmp.npz", str(stem) + ".npz")
     write_json(Path(str(stem) + ".json"), meta)
     return stem
 

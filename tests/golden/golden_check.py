@@ -56,6 +56,12 @@ CASES = {
 
 # Wall-clock fields, and the provenance (git commit, package versions), which changes with every commit.
 _WALL_CLOCK = {"time", "query_wait_s", "wall_s", "elapsed_s", "seconds", "provenance"}
+# Keys of an event line that are not results: "chk", the line's checksum, covers the line's wall-clock "time" (so it
+# differs in every run, and comparing it would compare the clock); "resolved", the start event's config with every
+# default filled in, is a function of the compared "config" and of the code's defaults (comparing it would make
+# every new config option a difference, with the same events). Both are checked where they matter: by the tests
+# of the event log and of resume.
+_NOT_RESULTS = {"chk", "resolved"}
 
 
 def _canonical(obj):
@@ -79,6 +85,7 @@ def run_case(name: str, workdir: Path) -> list[dict]:
         trial_dir = next(p.parent for p in out.rglob("events.jsonl"))
     events = [json.loads(line) for line in (trial_dir / "events.jsonl").read_text().splitlines() if line.strip()]
     summary = json.loads((trial_dir / "summary.json").read_text())
+    events = [{k: v for k, v in e.items() if k not in _NOT_RESULTS} for e in events]
     return [_canonical(e) for e in events] + [{"type": "summary.json", "summary": _canonical(summary)}]
 
 
