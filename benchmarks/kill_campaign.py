@@ -324,8 +324,8 @@ def _campaign(args, rng: random.Random) -> int:
         c = Campaign(workdir, rng, args.resume_kill)
         t0 = time.perf_counter()
         plan = [(f"ball-{i}", KINDS[i % len(KINDS)]) for i in range(args.ball)]
-        if args.ball >= 2:
-            plan[1] = ("ball-1", "workers")
+        for i in range(len(KINDS), len(plan), 5):  # every fifth run from the fifth: two trials in two workers
+            plan[i] = (f"ball-{i}", "workers")
         for i, (name, kind) in enumerate(plan):
             sets = [*BALL, f"seed={100 + i}"]
             if kind == "workers":

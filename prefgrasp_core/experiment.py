@@ -383,7 +383,8 @@ def prepare_resumed_trial(directory: Path, raw: dict[str, Any], allow_change: Se
         accepted = check_resume_config(directory, raw, allow_change, scan)
         if "rollouts" not in accepted or not scan.events or scan.events[-1].get("type") != "end":
             return
-        old, new = accepted["rollouts"]
+        new = accepted["rollouts"][1]
+        old = int(scan.events[-1].get("summary", {}).get("rollouts", accepted["rollouts"][0]))  # where it ended
         every = parse_config(raw).evaluation.every
         if new < old or old % every:
             raise RunDirectoryError(
