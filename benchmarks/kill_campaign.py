@@ -278,6 +278,7 @@ class Campaign:
         proc, open_question = answered_run(cli(out), stop_at=self.rng.randint(3, 8))
         self.kills["question-open"] += 1
         self.killed_runs += 1
+        (out / "webui.url").unlink(missing_ok=True)  # the killed server's address: the resume writes its own
         resume = _prefgrasp(["resume", str(out), "--quiet"])
         seen = answer_all(
             WebOracleClient.from_run_dir(out, timeout_s=120, stop=lambda: resume.poll() is not None),

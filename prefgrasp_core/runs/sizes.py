@@ -7,7 +7,8 @@ MemoryError. The estimate is a lower bound of what the run must hold at once, so
   the configured subset, else at least 1, since the task is not built yet); each holds n x n float64 matrices (the
   kernel matrix and its Cholesky factor at least: 2 x 8 n^2 bytes) — counted once, though the outcome, parameter and
   upper-level models each hold their own;
-- the fixed evaluation contexts: at least one float64 feature per context and option, kept for the whole run.
+- the fixed evaluation contexts, kept for the whole run: each a context object with its feature array, at least
+  256 bytes (measured: 347 bytes per context of the toy and the ball-throwing tasks, with tracemalloc).
 
 Parallel trials (``workers``) hold theirs at the same time. The bound is the machine's physical memory.
 """
@@ -22,6 +23,7 @@ from ..errors import ConfigError
 __all__ = ["check_run_size", "estimated_bytes", "physical_memory"]
 
 _MATRICES = 2  # kernel matrix and Cholesky factor, float64
+_CONTEXT_BYTES = 256
 
 
 def physical_memory() -> int | None:
@@ -38,7 +40,7 @@ def estimated_bytes(cfg: ExperimentConfig) -> dict[str, int]:
     items = cfg.init.rollouts * options + cfg.rollouts
     return {
         "rollouts": _MATRICES * 8 * items**2,
-        "evaluation.contexts": 8 * cfg.evaluation.contexts * options,
+        "evaluation.contexts": _CONTEXT_BYTES * cfg.evaluation.contexts,
     }
 
 
