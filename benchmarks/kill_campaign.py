@@ -35,8 +35,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-BALL = ["rollouts=40", "evaluation.every=20", "evaluation.contexts=5", "init.rollouts=6", "checkpoint_every=10"]
-GRASP = ["rollouts=12", "trials=1", "workers=1", "evaluation.every=12", "checkpoint_every=4"]
+BALL = ["rollouts=24", "evaluation.every=12", "evaluation.contexts=4", "init.rollouts=5", "checkpoint_every=6"]
+GRASP = ["rollouts=8", "trials=1", "workers=1", "evaluation.every=8", "checkpoint_every=3"]
 KINDS = ("random", "checkpoint", "torn-line", "after-answer")
 _NOT_COMPARED = {"time", "query_wait_s", "wall_s", "elapsed_s", "seconds", "provenance", "chk"}
 
@@ -219,7 +219,7 @@ class Campaign:
                 killed = _kill_after(proc, wait)
             self.kills["run"] += killed
         else:
-            at = self.rng.randint(1, {"checkpoint": 3, "torn-line": 60, "after-answer": 25}[kind])
+            at = self.rng.randint(1, {"checkpoint": 2, "torn-line": 50, "after-answer": 12}[kind])
             proc = _prefgrasp(args, kind=kind, kill_at=at)
             proc.wait()
             killed = proc.returncode == -signal.SIGKILL
@@ -303,7 +303,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--grasp", type=int, default=3, help="grasping runs (default 3; need prefgrasp-grasping, mujoco)")
     p.add_argument("--human", type=int, default=1, help="web-oracle runs killed with a question open (default 1)")
     p.add_argument("--resume-kill", type=float, default=0.3, help="probability that a resume is killed too")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the kill times")
+    p.add_argument("--offset", type=int, default=0, help="number of the first run (to split a campaign in shards)")
     p.add_argument("--workdir", help="where the runs go (default: a temporary directory, removed)")
     p.add_argument("rest", nargs=argparse.REMAINDER)
     args = p.parse_args(argv)
@@ -324,21 +325,20 @@ def _campaign(args, rng: random.Random) -> int:
         workdir.mkdir(parents=True, exist_ok=True)
         c = Campaign(workdir, rng, args.resume_kill)
         t0 = time.perf_counter()
-        plan = [(f"ball-{i}", KINDS[i % len(KINDS)]) for i in range(args.ball)]
-        for i in range(len(KINDS), len(plan), 5):  # every fifth run from the fifth: two trials in two workers
-            plan[i] = (f"ball-{i}", "workers")
-        for i, (name, kind) in enumerate(plan):
+        for i in range(args.offset, args.offset + args.ball):
+            # every fifth run from the fifth: two trials in two workers; the others by turns of KINDS
+            kind = "workers" if i >= len(KINDS) and (i - len(KINDS)) % 5 == 0 else KINDS[i % len(KINDS)]
             sets = [*BALL, f"seed={100 + i}"]
             if kind == "workers":
                 sets += ["trials=2", "workers=2"]
-            c.run_one(name, "examples/ball_throw.toml", sets, kind, force_resume_kill=i < len(KINDS))
+            c.run_one(f"ball-{i}", "examples/ball_throw.toml", sets, kind, force_resume_kill=i % 3 == 0)
             print(c.lines[-1], flush=True)
-        for i in range(args.grasp):
+        for i in range(args.offset, args.offset + args.grasp):
             sets = [*GRASP, f"seed={i}", "--variant", "ours"]
             kind = ("random", "checkpoint", "after-answer")[i % 3]
             c.run_one(f"grasp-{i}", "tests/golden/configs/grasp_known.toml", sets, kind, force_resume_kill=i == 0)
             print(c.lines[-1], flush=True)
-        for i in range(args.human):
+        for i in range(args.offset, args.offset + args.human):
             c.human(
                 f"human-{i}", "examples/ball_throw.toml", [*BALL, "rollouts=10", "evaluation.every=10", f"seed={i}"]
             )

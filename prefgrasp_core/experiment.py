@@ -137,6 +137,7 @@ def _run_locked_trial(
         bar = _bar(cfg.rollouts, f"trial {trial}", progress, unit="rollout")
         t0 = time.perf_counter()
         _learn(learner, cfg, out_dir, bar)
+        learner.guards.check_answers(learner.answers)
         summ = _trial_summary(learner, cfg, trial)
         log.append("end", summary=summ)
         write_json(out_dir / "summary.json", summ)

@@ -33,6 +33,7 @@ from ..runs.serialize import plain_info
 from .data import Item, PreferenceData
 from .estimation import make_estimation
 from .gate import QueryGate
+from .guards import Guards
 from .planning import Planner
 from .streams import Streams
 
@@ -99,6 +100,8 @@ class HierarchicalLearner:
             cfg.active, self.estimation.information_gain, self.estimation.outcome_reward, lambda: len(self.data.items)
         )
         self.rollouts: list[Rollout] = []
+        self.guards = Guards(log, run_dir)
+        self.answers: list[Any] = []  # every answer, in order (for the guards)
         self.n_queries = 0  # questions asked (answered or skipped)
         self.n_skipped = 0
         self.answered = {"init": 0, "learn": 0}  # answered questions by the phase of the newer rollout
@@ -270,6 +273,7 @@ class HierarchicalLearner:
 
     def _store(self, rollout: Rollout) -> None:
         """A valid rollout: observed by the candidate generator, stored as an item, maybe compared."""
+        self.guards.check_outcomes(rollout.outcome[None], [rollout.index])  # an overflowing scale, before any fit
         self.generator.observe(self.task, rollout)
         self.valid_since_update[rollout.option] += 1
         self.data.items.append(Item.of(rollout, self.estimation.item_features(rollout)))
@@ -333,6 +337,7 @@ class HierarchicalLearner:
             answer = self.oracle.ask(Query.of(qid, shown, info_gain=gain))
         rollout.info["query_wait_s"] = time.perf_counter() - t0
         self.log.append("answer", query=qid, answer=answer, sync=durable)
+        self.answers.append(answer)
         self.n_queries += 1
         return answer
 
@@ -357,7 +362,12 @@ class HierarchicalLearner:
 
     # ----------------------------------------------------------------------------------------------- updates --
     def _update_models(self) -> None:
+        stored = [self.rollouts[it.rollout] for it in self.data.items]
+        if stored:
+            self.guards.check_outcomes(np.stack([r.outcome for r in stored]), [r.index for r in stored])
         self.log.append("model_update", **self.estimation.update_models())
+        self.guards.check_bounds(getattr(self.estimation, "preference_model", None), len(self.data.pairs))
+        self.guards.check_answers(self.answers)
 
     def _update_policy(self, k: int) -> None:
         items = self.data.option_items(k)[-self.cfg.schedule.policy_window :]
