@@ -69,6 +69,9 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_resume(args) -> int:
+    from .runs.lock import refuse_if_locked
+
+    refuse_if_locked(args.run_dir)  # at once, before the imports of a run
     from .experiment import resume_experiment
 
     agg = resume_experiment(args.run_dir, workers=args.workers, progress=not args.quiet, allow_change=args.allow_change)

@@ -23,7 +23,7 @@ from types import TracebackType
 
 from ..errors import RunLocked
 
-__all__ = ["DirectoryLock", "RUN_LOCK", "TRIAL_LOCK", "lock_holder", "is_locked"]
+__all__ = ["DirectoryLock", "RUN_LOCK", "TRIAL_LOCK", "lock_holder", "is_locked", "refuse_if_locked"]
 
 RUN_LOCK = "run.lock"
 TRIAL_LOCK = "trial.lock"
@@ -47,12 +47,7 @@ class DirectoryLock:
             os.close(fd)
             if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
                 raise
-            holder = lock_holder(self.path) or "another process"
-            directory = self.path.parent
-            raise RunLocked(
-                f"{directory} is in use: {holder} is writing this {self.what}; wait for it to finish "
-                f"(`prefgrasp status {directory}`), or stop it and then `prefgrasp resume {directory}`"
-            ) from None
+            raise _locked(self.path, self.what) from None
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()} {' '.join(sys.argv[:3])}\n".encode())
         self._fd = fd
@@ -104,3 +99,20 @@ def is_locked(directory: str | Path, name: str = RUN_LOCK) -> bool:
     finally:
         os.close(fd)
     return False
+
+
+def refuse_if_locked(directory: str | Path, name: str = RUN_LOCK, what: str = "run") -> None:
+    """Raise :class:`RunLocked` at once if a live process holds ``name`` in ``directory`` (creates nothing).
+
+    A fast path for ``prefgrasp resume`` before the heavy imports; the lock itself is taken later, atomically."""
+    if is_locked(directory, name):
+        raise _locked(Path(directory) / name, what)
+
+
+def _locked(path: Path, what: str) -> RunLocked:
+    holder = lock_holder(path) or "another process"
+    directory = path.parent
+    return RunLocked(
+        f"{directory} is in use: {holder} is writing this {what}; wait for it to finish "
+        f"(`prefgrasp status {directory}`), or stop it and then `prefgrasp resume {directory}`"
+    )
