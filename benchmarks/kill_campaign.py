@@ -155,10 +155,19 @@ def _workers_alive(pids: set[int]) -> set[int]:
 
 
 def _children(pid: int) -> set[int]:
+    """The pool's worker processes among ``pid``'s children (not its resource tracker or a git call)."""
     try:
-        return {int(p) for p in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()}
+        children = {int(p) for p in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()}
     except OSError:
         return set()
+    workers = set()
+    for child in children:
+        try:
+            if b"spawn_main" in Path(f"/proc/{child}/cmdline").read_bytes():
+                workers.add(child)
+        except OSError:
+            pass
+    return workers
 
 
 class Campaign:
@@ -212,8 +221,11 @@ class Campaign:
                     workers |= _children(proc.pid)
                     time.sleep(0.05)
                 killed = _kill_after(proc, max(0.0, deadline - time.perf_counter()))
-                time.sleep(1.0)
+                gone_by = time.perf_counter() + 5.0  # on a loaded machine even a killed process takes a moment
                 orphans = _workers_alive(workers)
+                while orphans and time.perf_counter() < gone_by:
+                    time.sleep(0.1)
+                    orphans = _workers_alive(workers)
                 self.orphans += len(orphans)
             else:
                 killed = _kill_after(proc, wait)
@@ -226,6 +238,9 @@ class Campaign:
             self.kills[kind] += killed
         if not killed:
             self.lines.append(f"{name}: {kind}: finished before the kill; not counted")
+            return
+        if not (out / "config.toml").exists():  # killed while starting: nothing to resume, a new run is the answer
+            self.lines.append(f"{name}: {kind}: killed before it wrote its config; not counted")
             return
         self.killed_runs += 1
         self.resume_until_done(out, duration, force_resume_kill)
