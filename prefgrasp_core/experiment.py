@@ -133,7 +133,7 @@ def _run_locked_trial(
     try:
         seed_seq = np.random.SeedSequence([cfg.seed, trial])
         learner = HierarchicalLearner(cfg, components, registry, log, seed_seq, run_dir=out_dir)
-        log.append("start", trial=trial, seed=cfg.seed, config=raw, resolved=resolved_config(raw))
+        log.append("start", trial=trial, seed=cfg.seed, config=raw, resolved=resolved_config(raw, registry))
         bar = _bar(cfg.rollouts, f"trial {trial}", progress, unit="rollout")
         t0 = time.perf_counter()
         _learn(learner, cfg, out_dir, bar)
@@ -318,7 +318,7 @@ def run_experiment(
             check_run_size(vcfg)
         if resume:
             for vraw, _i, directory, *_ in jobs:
-                prepare_resumed_trial(Path(directory), vraw, allow_change)
+                prepare_resumed_trial(Path(directory), vraw, allow_change, registry)
         else:
             lock = _start_new_run(out, raw)
         return _execute(out, raw, registry, expanded, cfg0, flat, jobs, workers, progress, plugin_names)
@@ -374,14 +374,16 @@ def _execute(out: Path, raw, registry, expanded, cfg0, flat, jobs, workers, prog
     return agg
 
 
-def prepare_resumed_trial(directory: Path, raw: dict[str, Any], allow_change: Sequence[str] = ()) -> None:
+def prepare_resumed_trial(
+    directory: Path, raw: dict[str, Any], allow_change: Sequence[str] = (), registry: Any = None
+) -> None:
     """Before a trial is resumed: its whole log checked, its config compared with the recorded one (a changed
     field refused by name unless allowed), and — when ``rollouts`` was allowed to grow — its ``end`` event and
     summary cut off, so that the replay continues the finished trial."""
     log = directory / "events.jsonl"
     with DirectoryLock(directory, TRIAL_LOCK, what="trial"):  # a worker of a killed run may still be writing
         scan = scan_log(log)
-        accepted = check_resume_config(directory, raw, allow_change, scan)
+        accepted = check_resume_config(directory, raw, allow_change, scan, registry)
         if "rollouts" not in accepted or not scan.events or scan.events[-1].get("type") != "end":
             return
         new = accepted["rollouts"][1]

@@ -20,7 +20,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from ..config import parse_config
+from ..config import parse_config, resolve_components
 from ..errors import RunLogDamaged
 from .checksums import LogScan, scan_log
 from .directory import write_json
@@ -31,9 +31,17 @@ CHANGES_FILE = "config-changes.json"
 NOT_COMPARED = ("trials", "workers", "executor", "report", "name", "variants")
 
 
-def resolved_config(raw: dict[str, Any]) -> dict[str, Any]:
-    """The validated config with its defaults, as JSON (what the ``start`` event stores)."""
-    return parse_config(raw).model_dump(mode="json")
+def resolved_config(raw: dict[str, Any], registry: Any = None) -> dict[str, Any]:
+    """The validated config with its defaults, as JSON (what the ``start`` event stores); with the ``registry``,
+    every component's params validated by its plugin's model, with the plugin's defaults too (so that setting a
+    component's parameter that was left at its default is a change)."""
+    cfg = parse_config(raw)
+    out = cfg.model_dump(mode="json")
+    if registry is not None:
+        for field, (_entry, params) in resolve_components(cfg, registry).items():
+            if hasattr(params, "model_dump"):
+                out[field] = {"type": out[field]["type"], **params.model_dump(mode="json")}
+    return out
 
 
 def _flatten(tree: Any, prefix: str = "") -> dict[str, Any]:
@@ -70,11 +78,16 @@ def _recorded_changes(trial_dir: Path) -> dict[str, Any]:
 
 
 def check_resume_config(
-    trial_dir: Path, raw: dict[str, Any], allow_change: Iterable[str] = (), scan: LogScan | None = None
+    trial_dir: Path,
+    raw: dict[str, Any],
+    allow_change: Iterable[str] = (),
+    scan: LogScan | None = None,
+    registry: Any = None,
 ) -> dict[str, tuple[Any, Any]]:
     """Refuse (:class:`~prefgrasp_core.errors.RunLogDamaged`) a resume of ``trial_dir`` with config ``raw`` whose
     resolved fields differ from the recorded ones, except those named in ``allow_change`` (or accepted before);
-    returns the accepted changes {field: (recorded, now)}. The whole log is checked on the way (``scan``)."""
+    returns the accepted changes {field: (recorded, now)}. The whole log is checked on the way (``scan``).
+    ``registry``: resolve the components' params with their plugins' models, as the ``start`` event did."""
     scan = scan if scan is not None else scan_log(trial_dir / "events.jsonl")
     if not scan.events:
         return {}
@@ -84,8 +97,8 @@ def check_resume_config(
         raise RunLogDamaged(f"{log}: the first event is {start.get('type')!r}, not 'start'; it is not a trial's log")
     recorded = start.get("resolved")
     if recorded is None:  # a log of an older prefgrasp: resolve its raw config with this code
-        recorded = resolved_config(start.get("config") or {})
-    changed, added = _differences(recorded, resolved_config(raw))
+        recorded = resolved_config(start.get("config") or {}, registry)
+    changed, added = _differences(recorded, resolved_config(raw, registry))
     allowed = list(allow_change)
     before = _recorded_changes(trial_dir)
     refused = {f: v for f, v in changed.items() if not _parent_covered(f, allowed) and before.get(f) != _jsonish(v[1])}

@@ -114,6 +114,7 @@ def test_a_finished_run_whose_log_was_damaged_is_not_reported_finished(copy_of):
         (("contexts = 4", "contexts = 5"), "evaluation.contexts"),
         (("rollouts = 12", "rollouts = 14"), "rollouts"),
         (('criterion = "always"', 'criterion = "laplace-kl"'), "active.criterion"),
+        (('[task]\ntype = "toy"', '[task]\ntype = "toy"\neffort_cost = 0.25'), "task.effort_cost"),  # was default
     ],
 )
 def test_a_changed_config_field_is_refused_by_name(finished, tmp_path, edit, field):
