@@ -171,7 +171,8 @@ def test_run_refuses_at_the_first_question_and_resume_asks_it_again(
     with pytest.raises(PrefGraspError, match="interactive terminal"):
         run_experiment(cfg, out=out, progress=False)
     events = read_events(out / "events.jsonl")
-    assert events[-1]["type"] == "query" and events[-1]["query"] == 0
+    assert events[-2]["type"] == "query" and events[-2]["query"] == 0
+    assert events[-1]["type"] == "failed" and "interactive terminal" in events[-1]["message"]  # on record
     assert not any(e["type"] == "answer" for e in events)
 
     master, stdin = terminal
