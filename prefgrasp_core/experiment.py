@@ -132,6 +132,7 @@ def _run_locked_trial(
 ) -> dict:
     from .learner import HierarchicalLearner
 
+    provenance()  # the commit this process's code was loaded from, taken now: a trial can end commits later
     cfg = parse_config(raw)
     registry = _registry(plugins)
     components = resolve_components(cfg, registry)

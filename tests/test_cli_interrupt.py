@@ -7,12 +7,12 @@ from prefgrasp_core.runs.directory import run_root
 
 def test_ctrl_c_prints_the_real_run_directory(tmp_path, monkeypatch, capsys):
     config = tmp_path / "exp.toml"
-    config.write_text('name = "interrupted"\nrollouts = 1\n[task]\ntype = "toy"\n')
+    config.write_text('name = "interrupted"\nrollouts = 1\n[task]\ntype = "ballthrow"\n')
 
     def interrupted(*args, **kw):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(experiment, "_run_in", interrupted)
+    monkeypatch.setattr(experiment, "_execute", interrupted)
     out = tmp_path / "my run"
     assert main(["run", str(config), "--out", str(out)]) == 130
     err = capsys.readouterr().err

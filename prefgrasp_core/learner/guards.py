@@ -5,8 +5,9 @@ Checked after every model update (and, for the answers, once more at the end of 
 * outcome features so large that their squares overflow float64 (|o| > 1e150): the squared distances of the SE
   kernel become inf and the model learns nothing — refused (:class:`~prefgrasp_core.errors.InvalidData`), since no
   standardisation can recover digits that were never representable in the kernel's sums;
-* an outlier: one outcome many robust standard deviations (1.4826 x the median absolute deviation) from the
-  median of its feature — standardised by the standard deviation, it squashes every other outcome together;
+* an outlier: one outcome many robust standard deviations (1.4826 x the median absolute deviation, or the 10-90 %
+  spread / 2.563 where larger: a two-mode feature is no outlier) from the median of its feature — standardised by
+  the standard deviation, it squashes every other outcome together;
 * a kernel hyperparameter of the outcome model at a bound of its search box (log-space, within 1e-6) once it is
   fitted to at least ``MIN_PAIRS`` comparisons (with fewer the evidence is flat and a bound is no news): the
   evidence wanted to go further, so the box, not the data, set it;
@@ -84,7 +85,10 @@ class Guards:
         if X.shape[0] < 5:
             return
         median = np.median(X, axis=0)
-        mad = 1.4826 * np.median(np.abs(X - median), axis=0)
+        # the robust scale: 1.4826 x the MAD, or the 10-90 % spread / 2.563 where that is larger — a feature with two
+        # modes (a grasp lifts 15 cm or not at all) has a MAD near 0 and would call its whole upper mode outliers
+        q10, q90 = np.percentile(X, [10, 90], axis=0)
+        mad = np.maximum(1.4826 * np.median(np.abs(X - median), axis=0), (q90 - q10) / 2.563)
         for col in np.flatnonzero(mad > 0):
             j = int(col)
             z = np.abs(X[:, j] - median[j]) / mad[j]

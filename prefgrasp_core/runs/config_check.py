@@ -28,7 +28,9 @@ from .directory import write_json
 __all__ = ["resolved_config", "check_resume_config", "CHANGES_FILE", "NOT_COMPARED"]
 
 CHANGES_FILE = "config-changes.json"
-NOT_COMPARED = ("trials", "workers", "executor", "report", "name", "variants")
+# "config_dir" (where relative file paths are resolved) is a machine path: the run's config.toml keeps the first one,
+# and a config given as a table at the start has none, whereas the resume reads it from a file.
+NOT_COMPARED = ("trials", "workers", "executor", "report", "name", "variants", "config_dir")
 
 
 def resolved_config(raw: dict[str, Any], registry: Any = None) -> dict[str, Any]:

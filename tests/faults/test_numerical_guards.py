@@ -88,3 +88,17 @@ def test_a_hyperparameter_at_its_bound(tmp_path):
     guards.log.close()
     (w,) = _warnings(tmp_path)
     assert w["key"] == "bound:outcome model:sf2:upper" and "sf2 = 10 sits at the upper bound" in w["message"]
+
+
+def test_a_two_mode_feature_is_no_outlier(tmp_path, capsys):
+    """A grasp lifts the object 15 cm or not at all: most vertical displacements are ~0 (median absolute deviation
+    ~0), a third are 0.15 — no outlier; one value a million times the spread still is."""
+    guards = Guards(EventLog(tmp_path / "events.jsonl"), tmp_path)
+    rng = np.random.default_rng(0)
+    lifted = np.where(rng.random(40) < 0.3, 0.15, 0.0) + rng.normal(0, 1e-7, 40)
+    X = np.column_stack([rng.normal(0, 0.01, 40), lifted])
+    guards.check_outcomes(X, list(range(40)))
+    assert _warnings(tmp_path) == []
+    X[7, 1] = 1e5
+    guards.check_outcomes(X, list(range(40)))
+    assert [w["key"] for w in _warnings(tmp_path)] == ["outlier:1"]
