@@ -38,7 +38,7 @@ ROOT = Path(__file__).resolve().parents[1]
 BALL = ["rollouts=24", "evaluation.every=12", "evaluation.contexts=4", "init.rollouts=5", "checkpoint_every=6"]
 GRASP = ["rollouts=8", "trials=1", "workers=1", "evaluation.every=8", "checkpoint_every=3"]
 KINDS = ("random", "checkpoint", "torn-line", "after-answer")
-_NOT_COMPARED = {"time", "query_wait_s", "wall_s", "elapsed_s", "seconds", "provenance", "chk"}
+_NOT_COMPARED = {"time", "query_wait_s", "shown_s", "wall_s", "elapsed_s", "seconds", "provenance", "chk"}
 
 
 # ------------------------------------------------------------------------------------------- the child process --
@@ -265,7 +265,11 @@ class Campaign:
                 proc.wait()
                 return proc, None
             last = None
-            while True:  # answer up to question stop_at, then leave it open and kill the run
+            deadline = time.monotonic() + 600
+            while proc.poll() is None:  # answer up to question stop_at, then leave it open and kill the run
+                if time.monotonic() > deadline:
+                    proc.send_signal(signal.SIGKILL)
+                    raise RuntimeError(f"{name}: question {stop_at} was not reached within 600 s (last: {last})")
                 status, data = client.question(after=last, wait_s=0.5)
                 if status == 200 and data["status"] == "question" and data["question"]["id"] != last:
                     q = data["question"]
@@ -274,8 +278,13 @@ class Campaign:
                         proc.send_signal(signal.SIGKILL)
                         proc.wait()
                         return proc, q
-                    client.answer(q["id"], rule(q))
+                    time.sleep(float(data.get("min_view_s") or 0.0))  # the server refuses answers given unseen
+                    status, reply = client.answer(q["id"], rule(q))
+                    if status != 200:
+                        proc.send_signal(signal.SIGKILL)
+                        raise RuntimeError(f"{name}: answer to question {q['id']} refused ({status}): {reply}")
                     last = q["id"]
+            raise RuntimeError(f"{name}: the run ended before question {stop_at}: {_stderr(proc)}")
 
         def out_of(args):
             return Path(args[args.index("--out") + 1])
