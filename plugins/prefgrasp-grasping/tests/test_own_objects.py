@@ -4,6 +4,7 @@ evaluation-only objects, several correct grasp types, and config paths relative 
 from __future__ import annotations
 
 import csv
+import ctypes.util
 import json
 import os
 import shutil
@@ -119,3 +120,21 @@ def test_the_example_runs_through_prefgrasp_run_with_two_workers(tmp_path, backe
         rows = _read_csv(trial_dir / "metrics_per_context.csv")
         assert {r["context"] for r in rows} == set(OWN) | {"big_cup"}
         assert {r["rollouts"] for r in rows} == {"0", "2"}
+
+
+@pytest.mark.skipif(
+    ctypes.util.find_library("OSMesa") is None, reason="libOSMesa not installed (apt-get install libosmesa6)"
+)
+def test_a_rollout_on_an_own_object_gets_its_picture(task, tmp_path):
+    from matplotlib import image
+
+    from prefgrasp_grasping.picture import VIEW_SIZE, render_picture
+
+    power = GRASP_TYPES.index("power")
+    context, local, omega = next(d for d in task.demonstrations(power) if d[0].key == "cup")
+    rollout = task.execute(0, context, local, power, omega, phase="init")
+    path, why = render_picture(task, rollout, tmp_path / "cup.png")
+    assert why == "" and path == tmp_path / "cup.png", why  # the cup is in no built-in library
+    img = image.imread(path)
+    assert img.shape[:2] == (VIEW_SIZE[1], 3 * VIEW_SIZE[0]) and np.std(img[..., :3]) > 0.05
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cup.png"]  # the object handed over is cleaned up

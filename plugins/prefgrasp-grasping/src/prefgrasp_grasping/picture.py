@@ -14,6 +14,7 @@ import dataclasses
 import importlib.util
 import json
 import os
+import pickle
 import subprocess
 import sys
 from pathlib import Path
@@ -41,9 +42,11 @@ def render_picture(task, rollout, path: Path, timeout_s: float = 120.0) -> tuple
     if importlib.util.find_spec("prefgrasp_sim_mujoco") is None:
         return None, "the MuJoCo backend is not installed (pip install prefgrasp-sim-mujoco)"
     pos, yaw = task.pose_of(rollout.context)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    obj_file = path.with_name(path.name + ".object.pickle")  # the run's own object, whatever library it came from
+    obj_file.write_bytes(pickle.dumps(task.object_for(rollout.context)))
     spec = {
-        "object": str(rollout.context.key),
-        "include_extras": bool(task.config.include_extras),
+        "object_file": str(obj_file),
         "grasp_type": GRASP_TYPES[rollout.option],
         "pos": list(pos),
         "yaw": yaw,
@@ -51,13 +54,14 @@ def render_picture(task, rollout, path: Path, timeout_s: float = 120.0) -> tuple
         "omega": [float(v) for v in task.world_omega(rollout.local, rollout.omega)],
         "simulator": dict(task.simulator.config.model_dump()),
     }
-    path.parent.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ, MUJOCO_GL="osmesa", PYOPENGL_PLATFORM="osmesa")
     cmd = [sys.executable, "-m", "prefgrasp_grasping.picture", json.dumps(spec), str(path)]
     try:
         res = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout_s)
     except subprocess.TimeoutExpired:
         return None, f"drawing took more than {timeout_s:.0f} s"
+    finally:
+        obj_file.unlink(missing_ok=True)
     if res.returncode != 0 or not path.exists():
         last = (res.stderr.strip().splitlines() or ["no output"])[-1]
         return None, f"drawing failed: {last}"
@@ -68,11 +72,10 @@ def _draw(spec: dict, out: Path) -> None:
     from matplotlib import image
 
     from prefgrasp_scene.grasp import GraspSetup, Timings
-    from prefgrasp_scene.objects import default_library
     from prefgrasp_sim_mujoco.backend import MujocoConfig, MujocoGraspSimulator
 
     timings = Timings(**spec["timings"])
-    obj = default_library(spec["include_extras"]).get(spec["object"])
+    obj = pickle.loads(Path(spec["object_file"]).read_bytes())  # written by render_picture in the parent
     setup = GraspSetup(obj, spec["grasp_type"], tuple(spec["pos"]), float(spec["yaw"]), timings)
     config = dict(spec["simulator"], render=True, record_every=25, width=VIEW_SIZE[0], height=VIEW_SIZE[1])
     traj = MujocoGraspSimulator(MujocoConfig(**config)).execute(setup, np.asarray(spec["omega"]), record=True)
