@@ -90,3 +90,55 @@ def test_the_url_file_is_in_the_run_directory_also_with_a_variant(
     answer_all(client, by_rule, stop=lambda: run.done)
     run.join()
     assert not (out / URL_FILE).exists() and not (trial / URL_FILE).exists()
+
+
+def test_an_undo_not_yet_logged_when_the_run_stopped_is_applied_on_resume(
+    tmp_path, webui_registry, live_oracles, make_config, in_background
+):
+    from prefgrasp_webui.withdrawals import WITHDRAWN_FILE
+
+    cfg = make_config(rollouts=3)
+    full = tmp_path / "full"
+    run = in_background(lambda: run_experiment(cfg, out=full, progress=False))
+    answer_run(run, full)
+    run.join()
+    lines = (full / "events.jsonl").read_text().splitlines(keepends=True)
+
+    # the person answered question 2 and pressed undo; the run stopped before the learner took (and logged) it
+    cut = next(i for i, line in enumerate(lines) if '"type": "answer"' in line and '"query": 2,' in line) + 1
+    stopped = tmp_path / "stopped"
+    stopped.mkdir()
+    shutil.copy(full / "config.toml", stopped / "config.toml")
+    (stopped / "events.jsonl").write_text("".join(lines[:cut]))
+    (stopped / WITHDRAWN_FILE).write_text('{"query": 2}\n{"query": 9}\n{"qu')  # 9: never answered; then torn
+
+    run = in_background(lambda: resume_experiment(stopped, progress=False))
+    seen = answer_run(run, stopped)
+    run.join()
+    events = read_events(stopped / "events.jsonl")
+    assert [e["query"] for e in events if e["type"] == "retraction"] == [2]
+    again = next(e for e in events if e["type"] == "query" and e["query"] > 2)
+    assert again.get("reask_of") == 2 and seen[0]["id"] == again["query"]  # its rollouts are asked again first
+    q2 = next(e for e in events if e["type"] == "query" and e["query"] == 2)
+    assert {again["first"], again["second"]} == {q2["first"], q2["second"]}
+
+
+def test_an_undo_is_on_disk_before_the_page_is_told(tmp_path, webui_registry, live_oracles, make_config, in_background):
+    from prefgrasp_webui.withdrawals import WITHDRAWN_FILE
+
+    out = tmp_path / "run"
+    run = in_background(lambda: run_experiment(make_config(rollouts=2), out=out, progress=False))
+    client = WebOracleClient.from_run_dir(out, stop=lambda: run.done)
+    undone = []
+
+    def answer_then_undo_question_1(q):
+        if q["id"] == 1 and not undone:
+            client.answer(1, "first")
+            status, res = client.undo(1)
+            undone.append((status, res["status"], (out / WITHDRAWN_FILE).read_text()))
+        return "first"
+
+    answer_all(client, answer_then_undo_question_1, stop=lambda: run.done)
+    run.join()
+    assert undone == [(200, "withdrawn", '{"query": 1}\n')]
+    assert [e["query"] for e in read_events(out / "events.jsonl") if e["type"] == "retraction"] == [1]

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -58,6 +59,7 @@ class QuestionBoard:
         self._retractions: list[int] = []  # withdrawn, not yet taken by the learner
         self._withdrawn: set[int] = set()
         self.last_answered: int | None = None  # the answer that undo would withdraw
+        self.on_withdraw: Callable[[int], None] | None = None  # makes an undo durable before it is confirmed
         self.asked = 0
 
     @property
@@ -155,6 +157,13 @@ class QuestionBoard:
                 return AnswerResult(
                     409, "not last", f"only the last answer can be withdrawn (question {self.last_answered}), not {qid}"
                 )
+            if self.on_withdraw is not None:
+                try:
+                    self.on_withdraw(qid)
+                except OSError as exc:
+                    return AnswerResult(
+                        503, "not recorded", f"the undo could not be written to disk ({exc}); try again"
+                    )
             self._withdrawn.add(qid)
             self._retractions.append(qid)
             self.last_answered = None
@@ -162,6 +171,14 @@ class QuestionBoard:
             return AnswerResult(
                 200, "withdrawn", f"the answer to question {qid} is withdrawn; its rollouts will be shown again"
             )
+
+    def restore_withdrawn(self, qids: list[int]) -> None:
+        """Undos of an earlier process of the run that the learner had not taken yet (handed over next)."""
+        with self._cond:
+            for qid in qids:
+                if qid not in self._withdrawn:
+                    self._withdrawn.add(qid)
+                    self._retractions.append(qid)
 
     def take_retractions(self) -> list[int]:
         """The question ids withdrawn since the last call (the learner applies them)."""

@@ -46,6 +46,7 @@ from .board import QuestionBoard
 from .progress import RunProgress
 from .renderers import Renderer, get_renderer, to_json_frames
 from .server import WebServer, is_loopback
+from .withdrawals import pending_withdrawals, record_withdrawal
 
 __all__ = ["WebOracleConfig", "WebOracle", "URL_FILE", "SESSION_FILE"]
 
@@ -106,6 +107,10 @@ class WebOracle(PreferenceOracle):
         self.run_dir = Path(run_dir) if run_dir is not None else None
         self.renderer = renderer or get_renderer(getattr(task, "name", ""))
         self.board = QuestionBoard()
+        if self.run_dir is not None:
+            run = self.run_dir
+            self.board.on_withdraw = lambda qid: record_withdrawal(run, qid)
+            self.board.restore_withdrawn(pending_withdrawals(run))
         self.progress = RunProgress(self.run_dir)
         self._stream = stream
         self._server: WebServer | None = None
