@@ -111,7 +111,8 @@ class Task(ABC):
 
     @abstractmethod
     def candidates(self, context: GlobalContext, option: int, n: int, rng: np.random.Generator) -> list[LocalContext]:
-        """The task's own local-context candidates (used by the built-in ``task`` candidate generator)."""
+        """The task's own local-context candidates (used by the built-in ``task`` candidate generator); an empty list
+        or :class:`~prefgrasp_core.errors.NoCandidates` (saying why) where the option has none at the context."""
 
     # -- initialisation --------------------------------------------------------------------------------------
     @abstractmethod

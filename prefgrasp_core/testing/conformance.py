@@ -11,7 +11,7 @@ from typing import ClassVar
 import numpy as np
 import pytest
 
-from ..errors import InvalidData, InvalidPreference
+from ..errors import InvalidData, InvalidPreference, NoCandidates
 from ..interfaces import ANSWERS, GlobalContext, LocalContext, Rollout
 
 __all__ = [
@@ -66,7 +66,11 @@ class TaskChecks(ConformanceBase):
             ctx = task.sample_global_context(rng)
             assert isinstance(ctx, GlobalContext) and np.all(np.isfinite(ctx.features))
             for k in range(task.n_options):
-                for c in task.candidates(ctx, k, 3, rng):
+                try:
+                    cands = task.candidates(ctx, k, 3, rng)
+                except NoCandidates:  # the option has none at this context: the learner leaves it out there
+                    continue
+                for c in cands:
                     assert isinstance(c, LocalContext) and c.s.shape == (task.context_dim,)
                     assert np.all(np.isfinite(c.s)) and np.isfinite(c.matching_error)
 

@@ -5,7 +5,14 @@ import pytest
 from pydantic import ValidationError
 
 from grasping_test_helpers import REGISTRY, make_task
-from prefgrasp_core.errors import ConfigError, DependencyNotInstalled, InvalidData, InvalidRollout, PluginNotFound
+from prefgrasp_core.errors import (
+    ConfigError,
+    DependencyNotInstalled,
+    InvalidData,
+    InvalidRollout,
+    NoCandidates,
+    PluginNotFound,
+)
 from prefgrasp_core.testing import TaskChecks
 from prefgrasp_grasping.task import KNOWN_OBJECTS, GraspingConfig, GraspingTask
 from prefgrasp_scene.grasp import GRASP_TYPES
@@ -112,10 +119,19 @@ def test_candidates_touch_the_object_surface(task):
 
 
 def test_candidates_match_error_prefers_the_intended_type(task):
+    """Lowest mean matching error for the object's own type; a type with no candidate that fits it (NoCandidates:
+    the learner leaves it out there) counts as an infinite error."""
     rng = np.random.default_rng(3)
+
+    def mean_error(ctx, k):
+        try:
+            return np.mean([c.matching_error for c in task.candidates(ctx, k, 5, rng)])
+        except NoCandidates:
+            return np.inf
+
     for obj in task.library.known():
         ctx = task.context_for(obj)
-        errs = [np.mean([c.matching_error for c in task.candidates(ctx, k, 5, rng)]) for k in range(3)]
+        errs = [mean_error(ctx, k) for k in range(3)]
         assert int(np.argmin(errs)) == GRASP_TYPES.index(obj.grasp_type), (obj.name, errs)
 
 
@@ -210,10 +226,18 @@ def test_familiar_objects_run(task):
     t = make_task(
         objects=["mug", "book", "small_bowl", "pb_duck"] if "pb_duck" in task.library else ["mug", "book", "small_bowl"]
     )
+    """Every familiar object runs with its own type, or where that type has no candidate fitting it (the book's
+    15 cm across is wider than the medium wrap closes on) with the first side grasp that has."""
     rng = np.random.default_rng(0)
     for ctx in t.evaluation_contexts(len(t.objects), rng):
-        k = GRASP_TYPES.index(t.library.get(ctx.key).grasp_type)
-        r = t.execute(0, ctx, t.candidates(ctx, k, 1, rng)[0], k, t.initial_policy(k)[0])
+        own = GRASP_TYPES.index(t.library.get(ctx.key).grasp_type)
+        for k in [own] + [j for j in (1, 2) if j != own]:
+            try:
+                local = t.candidates(ctx, k, 1, rng)[0]
+                break
+            except NoCandidates:
+                assert ctx.key == "book", ctx.key
+        r = t.execute(0, ctx, local, k, t.initial_policy(k)[0])
         assert r.valid and r.outcome.shape == (3,) and np.isfinite(t.true_reward(r))
 
 

@@ -12,8 +12,10 @@ change] is what preferences are about.
 * local context s (12,): thumb and index contact positions and normals (:mod:`prefgrasp_scene.grasp`).
 * omega (10,): pre-grasp position, grasp position, grasp orientation (normalised before use).
 * candidates: a geometric placeholder (contacts on the object's surface along the canonical approach of the type,
-  at a random height and a small random yaw); ``matching_error`` is the relative mismatch of the contact width with
-  the type's nominal aperture. ICP candidates (Algorithm 2) are a separate generator.
+  at a random height and a small random yaw), side grasps only where the contacts are a graspable pair for the type
+  (:mod:`.candidate_fit`), redrawn a bounded number of times; ``matching_error`` is the relative mismatch of the
+  contact width with the type's nominal aperture. A type with no candidate that fits an object is left out for it
+  (NoCandidates, logged by the learner). ICP candidates (Algorithm 2) are a separate generator.
 * demonstrations: 12 per type, six hand-fixed variants of omega on each of two objects of that type: the known ones
   (§4.2.2) or, for familiar objects, two drawn at random from the configured objects of the type (§4.2.3), among
   those on which all six variants can be shown (none starts inside the object); the initial policy of a type is the
@@ -34,7 +36,7 @@ change] is what preferences are about.
 
 from __future__ import annotations
 
-from collections import OrderedDict
+from collections import Counter, OrderedDict
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -44,7 +46,7 @@ from pydantic import Field, field_validator, model_validator
 
 from prefgrasp_core.component_spec import validate_config
 from prefgrasp_core.config import ComponentOf, ComponentSpec, StrictModel, component_field
-from prefgrasp_core.errors import ConfigError, InvalidData
+from prefgrasp_core.errors import ConfigError, InvalidData, NoCandidates
 from prefgrasp_core.interfaces import GlobalContext, LocalContext, Rollout, Task
 from prefgrasp_scene.contacts import contacts_from_trajectory
 from prefgrasp_scene.grasp import (
@@ -62,6 +64,7 @@ from prefgrasp_scene.outcome import C1, C2, OUTCOME_NAMES, GraspSummary, contact
 from prefgrasp_scene.replay import compact_frames
 from prefgrasp_scene.shapes import quat_angle, quat_to_matrix
 
+from .candidate_fit import side_pair_misfit
 from .geometry import PlacedObject, hand_sample_points
 from .grasp_frame import align_quaternions, from_world, to_world
 from .scripted import CANDIDATE_HEIGHTS, DEMO_VARIANTS, SideGrasp, TopGrasp, approach_kind, scripted_grasp
@@ -72,6 +75,7 @@ __all__ = ["GraspingConfig", "GraspingTask", "KNOWN_OBJECTS"]
 KNOWN_OBJECTS = ["small_box", "small_cylinder", "bottle", "can", "rod", "bar"]
 NOMINAL_APERTURE = {"pinch": 0.035, "power": 0.066, "medium_wrap": 0.032}  # m, contact width a type suits best
 MAX_POSE_XY = 0.15  # m, |x|, |y| of a drawn pose: well inside the table (half extents 0.4 m), near the hand's reach
+MAX_DRAWS_PER_CANDIDATE = 8  # draws per wanted candidate before the task settles for fewer (or none)
 PLACED_CACHE = 64  # placed objects kept at drawn poses (a context's candidates, checks and rollout reuse one)
 
 
@@ -295,27 +299,45 @@ class GraspingTask(Task):
     def candidates(self, context, option, n, rng):
         """Geometric placeholder: contacts along the type's canonical approach at random height and yaw; at a drawn
         pose the approach turns with the object (by its yaw offset from the nominal ``object_yaw``, the
-        demonstrations' frame), so it meets the same faces as at the nominal pose."""
+        demonstrations' frame), so it meets the same faces as at the nominal pose.
+
+        A side candidate is kept only where its contacts are a graspable pair for the type
+        (:func:`.candidate_fit.side_pair_misfit`: normals opposed and horizontal, width within the type's aperture);
+        a draw that misses the object or does not fit is redrawn, up to :data:`MAX_DRAWS_PER_CANDIDATE` x ``n``
+        draws in all. NoCandidates (naming the object, the type and why the draws failed) if none fits: the learner
+        then leaves the type out for the object."""
         obj = self.object_for(context)
         gtype = GRASP_TYPES[option]
         placed = self.placed(obj, context)
         pos, obj_yaw = self.pose_of(context)
         base, turn = np.asarray(pos, float), obj_yaw - self.config.object_yaw
-        out = []
-        for _ in range(n):
+        side = approach_kind(gtype) == "side"
+        out: list[LocalContext] = []
+        misfits: Counter[str] = Counter()
+        for _ in range(MAX_DRAWS_PER_CANDIDATE * n):
+            if len(out) == n:
+                break
             yaw = turn + float(rng.normal(0.0, self.config.candidate_yaw_std))
             lo, hi = CANDIDATE_HEIGHTS[gtype]
-            if approach_kind(gtype) == "top":
-                planner = TopGrasp(depth=float(rng.uniform(lo, hi)), yaw=yaw)
+            if side:
+                planner: TopGrasp | SideGrasp = SideGrasp(height_frac=float(rng.uniform(lo, hi)), yaw=yaw)
             else:
-                planner = SideGrasp(height_frac=float(rng.uniform(lo, hi)), yaw=yaw)
+                planner = TopGrasp(depth=float(rng.uniform(lo, hi)), yaw=yaw)
             try:
                 _, s = planner.plan(placed, base)
-            except InvalidData:  # no surface where this draw aims: fewer candidates (none: NoCandidates)
+            except InvalidData:  # no surface where this draw aims
+                misfits["no surface"] += 1
+                continue
+            misfit = side_pair_misfit(s, gtype) if side else None
+            if misfit is not None:
+                misfits[misfit] += 1
                 continue
             width = float(np.linalg.norm(s[0:3] - s[6:9]))
             err = abs(width - NOMINAL_APERTURE[gtype]) / NOMINAL_APERTURE[gtype]
             out.append(LocalContext(s=s, matching_error=err, info={"yaw": yaw}))
+        if not out:
+            why = ", ".join(f"{reason}: {count}" for reason, count in misfits.most_common())
+            raise NoCandidates(f"no {gtype} candidate fits {obj.name!r} ({sum(misfits.values())} draws; {why})")
         return out
 
     # -- initialisation --------------------------------------------------------------------------------------------
