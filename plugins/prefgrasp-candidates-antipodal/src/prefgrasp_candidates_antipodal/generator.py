@@ -152,6 +152,11 @@ class ObjectCloud:
 
 
 def _world(features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    if np.size(features) > 7 and not np.allclose(np.asarray(features[7:11], float), [1.0, 0.0, 0.0, 0.0]):
+        raise ConfigError(
+            "the antipodal candidate generator places objects standing, turned about the vertical; an object lying on "
+            'its side (task.poses.lying) needs the task\'s own candidates (candidates = "task")'
+        )
     pos, yaw = features[:3], float(features[3])
     c, s = np.cos(yaw), np.sin(yaw)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]), pos

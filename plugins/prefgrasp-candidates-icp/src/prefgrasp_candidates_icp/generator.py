@@ -58,7 +58,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from prefgrasp_core.config import StrictModel
-from prefgrasp_core.errors import InvalidData, NoCandidates
+from prefgrasp_core.errors import ConfigError, InvalidData, NoCandidates
 from prefgrasp_core.interfaces import CandidateGenerator
 from prefgrasp_scene import contact_db
 from prefgrasp_scene.contact_db import ContactDatabase
@@ -174,6 +174,11 @@ class _TaskState:
 
 
 def _world(features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    if np.size(features) > 7 and not np.allclose(np.asarray(features[7:11], float), [1.0, 0.0, 0.0, 0.0]):
+        raise ConfigError(
+            "the icp candidate generator places objects standing, turned about the vertical; an object lying on "
+            'its side (task.poses.lying) needs the task\'s own candidates (candidates = "task")'
+        )
     pos, yaw = np.asarray(features[:3], float), float(features[3])
     c, s = np.cos(yaw), np.sin(yaw)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]), pos

@@ -12,11 +12,13 @@ __all__ = ["PlacedObject", "hand_sample_points"]
 
 
 class PlacedObject:
-    """An object's convex pieces as half-spaces ``n . x <= c`` in the world frame."""
+    """An object's convex pieces as half-spaces ``n . x <= c`` in the world frame: its origin at ``pos``, turned by
+    ``yaw`` about +z or, given, by the full orientation ``quat`` (w, x, y, z) (a lying object)."""
 
-    def __init__(self, obj, pos=(0.0, 0.0, 0.0), yaw: float = 0.0):
+    def __init__(self, obj, pos=(0.0, 0.0, 0.0), yaw: float = 0.0, quat=None):
         self.obj = obj
-        R = quat_to_matrix([np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)])
+        R = quat_to_matrix([np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)] if quat is None else quat)
+        self.rotation = R
         self.planes = []
         for shape in obj.shapes:
             mesh = shape.to_trimesh(sections=24)

@@ -12,7 +12,10 @@ The frame G of s = [p_thumb, n_thumb, p_index, n_index] (12,):
     z axis  z = z_w = (0, 0, 1)                             the world's up: gravity and the table do not turn
     y axis  y = z x x
 
-(x falls back to the world's x where the contacts are one above the other). A world omega
+(x falls back to the world's x where the contacts are one above the other). For a grasp of an object lying on its side
+the frame's z is the object's own axis ``up`` (horizontal) instead of the world's: x is then thumb -> index made
+perpendicular to it and y = z x x points up, so that a demonstration on the standing object (palm approaching
+horizontally, against y) becomes a grasp from above, across the lying object's axis. A world omega
 [x_pre, x_grasp, q] (10,) has in G the parameters [R^T (x_pre - o), R^T (x_grasp - o), q_R^-1 * q] with R = [x y z];
 :func:`to_world` inverts :func:`from_world` exactly (up to the quaternion's sign, which is kept in the hemisphere of
 the given one).
@@ -29,19 +32,26 @@ from prefgrasp_scene.shapes import matrix_to_quat, normalise_quat, quat_multiply
 __all__ = ["grasp_frame", "from_world", "to_world", "align_quaternions"]
 
 _UP = np.array([0.0, 0.0, 1.0])
+_X = np.array([1.0, 0.0, 0.0])
 
 
-def grasp_frame(s) -> tuple[np.ndarray, np.ndarray]:
-    """Origin o (3,) and rotation R (3, 3) (columns: the frame's x, y, z in the world) of local context ``s``."""
+def grasp_frame(s, up=None) -> tuple[np.ndarray, np.ndarray]:
+    """Origin o (3,) and rotation R (3, 3) (columns: the frame's x, y, z in the world) of local context ``s``; z is
+    ``up`` (3,) (unit; default the world's +z)."""
     s = np.asarray(s, float).reshape(-1)
     if s.shape != (12,) or not np.all(np.isfinite(s)):
         raise InvalidData(f"a grasp frame needs a finite local context s of 12 entries, got {s.tolist()}")
+    z = _UP if up is None else np.asarray(up, float) / np.linalg.norm(up)
     thumb, index = s[0:3], s[6:9]
     h = index - thumb
-    h = h - np.dot(h, _UP) * _UP
+    h = h - np.dot(h, z) * z
     n = float(np.linalg.norm(h))
-    x = h / n if n > 1e-6 else np.array([1.0, 0.0, 0.0])
-    R = np.column_stack([x, np.cross(_UP, x), _UP])
+    if n > 1e-6:
+        x = h / n
+    else:  # the contacts lie along z: any x perpendicular to it (the world's x where z is the world's up)
+        x = np.array([1.0, 0.0, 0.0]) if up is None else np.cross(z, [0.0, 0.0, 1.0] if abs(z[2]) < 0.9 else _X)
+        x = x / np.linalg.norm(x)
+    R = np.column_stack([x, np.cross(z, x), z])
     return 0.5 * (thumb + index), R
 
 
@@ -49,17 +59,17 @@ def _quat_conj(q) -> np.ndarray:
     return np.array([q[0], -q[1], -q[2], -q[3]])
 
 
-def from_world(s, omega) -> np.ndarray:
-    """World omega (10,) -> omega in the grasp frame of ``s`` (10,)."""
-    o, R = grasp_frame(s)
+def from_world(s, omega, up=None) -> np.ndarray:
+    """World omega (10,) -> omega in the grasp frame of ``s`` (with ``up``, see :func:`grasp_frame`) (10,)."""
+    o, R = grasp_frame(s, up)
     pose = parse_omega(omega)
     q = quat_multiply(_quat_conj(matrix_to_quat(R)), pose.quat)
     return make_omega(R.T @ (pose.pre - o), R.T @ (pose.grasp - o), q)
 
 
-def to_world(s, omega) -> np.ndarray:
-    """Omega in the grasp frame of ``s`` (10,) -> world omega (10,); the quaternion is normalised."""
-    o, R = grasp_frame(s)
+def to_world(s, omega, up=None) -> np.ndarray:
+    """Omega in the grasp frame of ``s`` (with ``up``) (10,) -> world omega (10,); the quaternion is normalised."""
+    o, R = grasp_frame(s, up)
     pose = parse_omega(omega)
     q = quat_multiply(matrix_to_quat(R), pose.quat)
     return make_omega(o + R @ pose.pre, o + R @ pose.grasp, q)

@@ -40,15 +40,16 @@ def render_picture(task, rollout, path: Path, timeout_s: float = 120.0) -> tuple
         return None, "libOSMesa is not installed (Debian: apt-get install libosmesa6)"
     if importlib.util.find_spec("prefgrasp_sim_mujoco") is None:
         return None, "the MuJoCo backend is not installed (pip install prefgrasp-sim-mujoco)"
-    pos, yaw = task.pose_of(rollout.context)
+    setup = task.setup_for(rollout.context, rollout.option)
     spec = {
         "object": str(rollout.context.key),
         "include_extras": bool(task.config.include_extras),
         "grasp_type": GRASP_TYPES[rollout.option],
-        "pos": list(pos),
-        "yaw": yaw,
+        "pos": list(setup.object_pos),
+        "yaw": setup.object_yaw,
+        "orientation": None if setup.object_orientation is None else list(setup.object_orientation),
         "timings": dataclasses.asdict(task.timings),
-        "omega": [float(v) for v in task.world_omega(rollout.local, rollout.omega)],
+        "omega": [float(v) for v in task.world_omega(rollout.local, rollout.omega, rollout.context, rollout.option)],
         "simulator": dict(task.simulator.config.model_dump()),
     }
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -73,7 +74,15 @@ def _draw(spec: dict, out: Path) -> None:
 
     timings = Timings(**spec["timings"])
     obj = default_library(spec["include_extras"]).get(spec["object"])
-    setup = GraspSetup(obj, spec["grasp_type"], tuple(spec["pos"]), float(spec["yaw"]), timings)
+    orientation = spec.get("orientation")
+    setup = GraspSetup(
+        obj,
+        spec["grasp_type"],
+        tuple(spec["pos"]),
+        float(spec["yaw"]),
+        timings,
+        object_orientation=None if orientation is None else tuple(orientation),
+    )
     config = dict(spec["simulator"], render=True, record_every=25, width=VIEW_SIZE[0], height=VIEW_SIZE[1])
     traj = MujocoGraspSimulator(MujocoConfig(**config)).execute(setup, np.asarray(spec["omega"]), record=True)
     times, images = np.asarray(traj.frames["times"]), traj.frames["images"]

@@ -9,6 +9,12 @@ Two canonical approaches, both parameterised by a yaw psi about +z (psi = 0 is t
 * top grasps (pinch): the palm faces down, the fingers point along +x (rotated by psi); the pinch point (palm-frame
   (px, 0.0315, depth): where thumb and index tips meet) is placed at the object's pinch height; the pre-grasp is
   ``back`` above. Thumb contact on the -x side, index contact on the +x side.
+
+For an object lying on its side (:mod:`prefgrasp_scene.rest_poses`) the approaches follow its axis u (its own +z, now
+horizontal): a side grasp with ``axis = u`` is the standing one turned with the object -- heights along u from its
+origin, the approach at psi = 0 straight down (psi turns it about u), the fingers across u -- so the power and the
+medium wrap come from above with the fingers across the long axis; a top grasp with ``height`` (the lying object's
+top) and psi across u pinches it across its short axis.
 """
 
 from __future__ import annotations
@@ -48,12 +54,21 @@ class SideGrasp:
     gap: float = 0.005
     back: float = 0.08
     yaw: float = 0.0
+    axis: tuple[float, float, float] | None = None  # the object's axis u where it lies (unit, horizontal); None: +z
 
     def plan(self, placed: PlacedObject, base) -> tuple[np.ndarray, np.ndarray]:
+        """(omega, s) with ``base`` the object's origin (its base centre when it stands)."""
         base = np.asarray(base, float)
-        d = np.array([np.cos(self.yaw), np.sin(self.yaw), 0.0])
-        f = np.array([-np.sin(self.yaw), np.cos(self.yaw), 0.0])
-        centre = base + np.array([0.0, 0.0, self.height_frac * placed.obj.height])
+        if self.axis is None:
+            u = np.array([0.0, 0.0, 1.0])
+            d = np.array([np.cos(self.yaw), np.sin(self.yaw), 0.0])
+            f = np.array([-np.sin(self.yaw), np.cos(self.yaw), 0.0])
+        else:
+            u = np.asarray(self.axis, float) / np.linalg.norm(self.axis)
+            down = np.array([0.0, 0.0, -1.0])
+            d = np.cos(self.yaw) * down + np.sin(self.yaw) * np.cross(u, down)
+            f = np.cross(u, d)
+        centre = base + self.height_frac * placed.obj.height * u
         front = placed.ray_hit(centre - d, d)
         cont = _contacts(placed, centre, f)
         if front is None or cont is None:
@@ -70,6 +85,7 @@ class TopGrasp:
     px: float = 0.018
     back: float = 0.08
     yaw: float = 0.0
+    height: float | None = None  # m, the object's top above ``base`` where it lies; None: its height standing
 
     def pinch_height(self, height: float) -> float:
         return max(height / 2, height - 0.025)
@@ -79,7 +95,8 @@ class TopGrasp:
         a = np.array([np.cos(self.yaw), np.sin(self.yaw), 0.0])
         q = palm_quat_from_axes([0.0, 0.0, -1.0], a)
         R = quat_to_matrix(q)
-        point = base + np.array([0.0, 0.0, self.pinch_height(placed.obj.height)])
+        top = placed.obj.height if self.height is None else self.height
+        point = base + np.array([0.0, 0.0, self.pinch_height(top)])
         grasp = point - R @ np.array([self.px, FINGER_Y["index"], self.depth])
         cont = _contacts(placed, point, a)
         if cont is None:

@@ -5,9 +5,10 @@ change] is what preferences are about.
 * global context: the object presented (from the library; ``objects`` in the config), standing at ``object_pos``
   with ``object_yaw`` or, with ``poses``, at a pose drawn around it (learning contexts from the stream the learner
   gives, evaluation contexts from the evaluation's own stream, so test poses are not the learning ones);
-  ``features`` = [x, y, z, yaw, extent_x, extent_y, extent_z] (7,). Everything downstream (placement in the
-  simulator, candidates, feasibility, contacts, true reward) uses the context's pose; demonstrations stay at the
-  nominal pose.
+  ``features`` = [x, y, z, yaw, extent_x, extent_y, extent_z] (7,); with ``poses.lying`` > 0 the object may lie on
+  its side and the features end with its rest orientation (11,) (:mod:`prefgrasp_scene.rest_poses`). Everything
+  downstream (placement in the simulator, candidates, feasibility, contacts, true reward) uses the context's pose;
+  demonstrations stay at the nominal pose, standing.
 * options: the three grasp types (pinch, power, medium wrap).
 * local context s (12,): thumb and index contact positions and normals (:mod:`prefgrasp_scene.grasp`).
 * omega (10,): pre-grasp position, grasp position, grasp orientation (normalised before use).
@@ -62,6 +63,7 @@ from prefgrasp_scene.object_specs import MANIFEST, ObjectEntry, ObjectSet, check
 from prefgrasp_scene.objects import ObjectSpec, Table
 from prefgrasp_scene.outcome import C1, C2, OUTCOME_NAMES, GraspSummary, contact_term, lift_flag, outcome_features
 from prefgrasp_scene.replay import compact_frames
+from prefgrasp_scene.rest_poses import STANDING, RestPose, lying_pose, placement, rest_pose
 from prefgrasp_scene.shapes import quat_angle, quat_to_matrix
 
 from .candidate_fit import side_pair_misfit
@@ -75,6 +77,7 @@ __all__ = ["GraspingConfig", "GraspingTask", "KNOWN_OBJECTS"]
 KNOWN_OBJECTS = ["small_box", "small_cylinder", "bottle", "can", "rod", "bar"]
 NOMINAL_APERTURE = {"pinch": 0.035, "power": 0.066, "medium_wrap": 0.032}  # m, contact width a type suits best
 MAX_POSE_XY = 0.15  # m, |x|, |y| of a drawn pose: well inside the table (half extents 0.4 m), near the hand's reach
+FLAT_RATIO = 1.1  # a standing object whose x extent exceeds its y extent by this is pinched across y
 MAX_DRAWS_PER_CANDIDATE = 8  # draws per wanted candidate before the task settles for fewer (or none)
 PLACED_CACHE = 64  # placed objects kept at drawn poses (a context's candidates, checks and rollout reuse one)
 
@@ -85,6 +88,13 @@ class PoseRanges(StrictModel):
     x: tuple[float, float] = Field((0.0, 0.0), description="m, [lo, hi] offset along x added to object_pos")
     y: tuple[float, float] = Field((0.0, 0.0), description="m, [lo, hi] offset along y added to object_pos")
     yaw: tuple[float, float] = Field((0.0, 0.0), description="rad, [lo, hi] offset added to object_yaw, in [-pi, pi]")
+    lying: float = Field(
+        0.0,
+        ge=0.0,
+        le=1.0,
+        description="probability that a drawn pose lays the object on its side where it has a stable lying pose "
+        "(prefgrasp_scene.rest_poses: a rod, bar, can or box; not a ball); 0: every object stands",
+    )
 
     @field_validator("x", "y", "yaw")
     @classmethod
@@ -232,18 +242,27 @@ class GraspingTask(Task):
     # -- contexts ------------------------------------------------------------------------------------------------
     def context_for(self, obj: ObjectSpec, rng=None) -> GlobalContext:
         """``obj`` at the nominal pose or, with ``poses`` configured and an ``rng`` given, at a pose drawn from it
-        (then ``info["pose"]`` = [x, y, z, yaw] as well)."""
+        (then ``info["pose"]`` = [x, y, z, yaw] as well). With ``poses.lying`` > 0 a fourth draw decides whether the
+        object lies (where it has a stable lying pose; ``info["lying"]``), and the features end with the rest
+        orientation (4,) (:mod:`prefgrasp_scene.rest_poses`; the identity where it stands)."""
         c = self.config
         pos, yaw, info = (
             np.asarray(c.object_pos, float),
             c.object_yaw,
             {"object": obj.name, "grasp_type": obj.grasp_type},
         )
+        rest = STANDING
         if c.poses is not None and rng is not None:
             dx, dy, dyaw = c.poses.draw(rng)
             pos, yaw = pos + [dx, dy, 0.0], float(c.object_yaw + dyaw)
             info["pose"] = [*(float(v) for v in pos), yaw]
+            if c.poses.lying > 0:
+                lying = lying_pose(obj) if float(rng.uniform()) < c.poses.lying else None
+                rest = lying if lying is not None else STANDING
+                info["lying"] = not rest.standing
         feats = np.concatenate([pos, [yaw], obj.extents])
+        if c.poses is not None and c.poses.lying > 0:
+            feats = np.concatenate([feats, rest.quat])
         return GlobalContext(key=obj.name, features=feats, info=info)
 
     def sample_global_context(self, rng):
@@ -285,12 +304,28 @@ class GraspingTask(Task):
         f = np.asarray(context.features, float)
         return (float(f[0]), float(f[1]), float(f[2])), float(f[3])
 
+    def rest_of(self, context: GlobalContext) -> RestPose:
+        """How the context's object rests: :data:`~prefgrasp_scene.rest_poses.STANDING` or lying (its features
+        end with the rest orientation, see :meth:`context_for`)."""
+        f = np.asarray(context.features, float)
+        return STANDING if f.size <= 7 else rest_pose(self.object_for(context), f[7:11])
+
+    def body_pose(self, context: GlobalContext) -> tuple[np.ndarray, np.ndarray | None]:
+        """The object's origin (3,) in the world and its full orientation (4,), or None for an upright object
+        (turned by the yaw of :meth:`pose_of` alone)."""
+        pos, yaw = self.pose_of(context)
+        rest = self.rest_of(context)
+        if rest.standing:
+            return np.asarray(pos, float), None
+        return placement(rest, pos, yaw)
+
     def placed(self, obj: ObjectSpec, context: GlobalContext | None = None) -> PlacedObject:
         """``obj``'s convex pieces at the context's pose (default: the nominal pose); the last few are cached."""
         pos, yaw = self.pose_of(context) if context is not None else (self.config.object_pos, self.config.object_yaw)
-        key = (obj.name, tuple(float(v) for v in pos), float(yaw))
+        origin, quat = self.body_pose(context) if context is not None else (np.asarray(pos, float), None)
+        key = (obj.name, tuple(float(v) for v in origin), float(yaw), None if quat is None else tuple(quat))
         if key not in self._placed:
-            self._placed[key] = PlacedObject(obj, pos, yaw)
+            self._placed[key] = PlacedObject(obj, origin, yaw, quat)
             while len(self._placed) > PLACED_CACHE:
                 self._placed.popitem(last=False)
         self._placed.move_to_end(key)
@@ -312,19 +347,33 @@ class GraspingTask(Task):
         pos, obj_yaw = self.pose_of(context)
         base, turn = np.asarray(pos, float), obj_yaw - self.config.object_yaw
         side = approach_kind(gtype) == "side"
+        rest = self.rest_of(context)
+        placed_origin = self.body_pose(context)[0]
+        axis = None if rest.standing else placed.rotation[:, 2]  # a lying object's own axis, horizontal
+        if not side and axis is not None:  # pinch across the lying object's axis
+            turn = float(np.arctan2(axis[0], -axis[1]))
+        elif not side and obj.extents[0] > FLAT_RATIO * obj.extents[1]:  # across a flat object's short side
+            turn += np.pi / 2
         out: list[LocalContext] = []
         misfits: Counter[str] = Counter()
         for _ in range(MAX_DRAWS_PER_CANDIDATE * n):
             if len(out) == n:
                 break
-            yaw = turn + float(rng.normal(0.0, self.config.candidate_yaw_std))
+            noise = float(rng.normal(0.0, self.config.candidate_yaw_std))
+            yaw = turn + noise
             lo, hi = CANDIDATE_HEIGHTS[gtype]
-            if side:
-                planner: TopGrasp | SideGrasp = SideGrasp(height_frac=float(rng.uniform(lo, hi)), yaw=yaw)
+            if side and axis is not None:  # from above, the fingers across the axis; the noise tilts it about the axis
+                yaw = noise
+                planner: TopGrasp | SideGrasp = SideGrasp(
+                    height_frac=float(rng.uniform(lo, hi)), yaw=yaw, axis=(axis[0], axis[1], axis[2])
+                )
+                origin = placed_origin
+            elif side:
+                planner, origin = SideGrasp(height_frac=float(rng.uniform(lo, hi)), yaw=yaw), base
             else:
-                planner = TopGrasp(depth=float(rng.uniform(lo, hi)), yaw=yaw)
+                planner, origin = TopGrasp(depth=float(rng.uniform(lo, hi)), yaw=yaw, height=rest.height), base
             try:
-                _, s = planner.plan(placed, base)
+                _, s = planner.plan(placed, origin)
             except InvalidData:  # no surface where this draw aims
                 misfits["no surface"] += 1
                 continue
@@ -362,16 +411,27 @@ class GraspingTask(Task):
         return list(self._demos[option])
 
     def policy_omega(self, s, omega_world: np.ndarray) -> np.ndarray:
-        """World omega -> the policies' omega (``omega_frame``) at local context ``s``."""
+        """World omega -> the policies' omega (``omega_frame``) at local context ``s`` (a standing demonstration)."""
         return omega_world if self.config.omega_frame == "world" else from_world(s, omega_world)
 
-    def world_omega(self, local: LocalContext | None, omega: np.ndarray) -> np.ndarray:
-        """The policies' omega at ``local`` -> world omega (what the hand executes)."""
+    def frame_up(self, context: GlobalContext | None, option: int | None) -> np.ndarray | None:
+        """The z axis of the grasp frame (:mod:`.grasp_frame`) of ``option`` at ``context``: a lying object's own
+        axis for the side grasps (they come from above, across it), None (the world's up) otherwise."""
+        if context is None or option is None or approach_kind(GRASP_TYPES[option]) != "side":
+            return None
+        rest = self.rest_of(context)
+        return None if rest.standing else self.placed(self.object_for(context), context).rotation[:, 2]
+
+    def world_omega(
+        self, local: LocalContext | None, omega: np.ndarray, context: GlobalContext | None = None, option=None
+    ) -> np.ndarray:
+        """The policies' omega at ``local`` -> world omega (what the hand executes); ``context`` and ``option``
+        place the grasp frame of a side grasp on a lying object (:meth:`frame_up`)."""
         if self.config.omega_frame == "world":
             return omega
         if local is None:
             raise InvalidData('omega_frame = "grasp" needs the local context s of the grasp to place omega')
-        return to_world(local.s, omega)
+        return to_world(local.s, omega, self.frame_up(context, option))
 
     def _offset(self, gtype: str, omega: np.ndarray) -> np.ndarray:
         """``omega`` with the type's ``demo_offset`` added to its pre-grasp and grasp positions (unchanged if none)."""
@@ -468,7 +528,7 @@ class GraspingTask(Task):
         """False if the palm goes below the table top or the pre-shaped hand overlaps the table or the object by more
         than ``penetration_tolerance`` anywhere on pre-grasp -> grasp (5 poses) or at the lifted pose."""
         try:
-            pose = parse_omega(self.world_omega(local, omega))
+            pose = parse_omega(self.world_omega(local, omega, context, option))
         except InvalidData:
             return False
         if np.linalg.norm(pose.grasp - pose.pre) > 0.3 or np.any(np.abs(pose.grasp[:2]) > 0.4):
@@ -499,18 +559,21 @@ class GraspingTask(Task):
 
     # -- execution ---------------------------------------------------------------------------------------------------
     def setup_for(self, context, option, open_fingers=False) -> GraspSetup:
-        pos, yaw = self.pose_of(context)
+        _, yaw = self.pose_of(context)
+        origin, quat = self.body_pose(context)
         return GraspSetup(
             self.object_for(context),
             GRASP_TYPES[option],
-            pos,
+            tuple(float(v) for v in origin),
             yaw,
             self.timings,
             open_fingers=open_fingers,
+            object_orientation=None if quat is None else tuple(float(v) for v in quat),
         )
 
     def _execute(self, index, context, local, option, omega, *, phase, record, seed):
-        world = self.world_omega(local, omega)  # the rollout keeps the policy's omega; the hand executes ``world``
+        # the rollout keeps the policy's omega; the hand executes ``world``
+        world = self.world_omega(local, omega, context, option)
         if self.starts_inside(context, option, world):
             # not simulated: no outcome (kept out of every model), but a failed grasp for the success rate
             return Rollout.without_outcome(

@@ -61,7 +61,8 @@ class GraspRenderer:
             self._frames.move_to_end(rollout.index)
             return self._frames[rollout.index]
         setup = task.setup_for(rollout.context, rollout.option)
-        omega = task.world_omega(rollout.local, rollout.omega)  # what the hand executed (omega_frame)
+        # what the hand executed (omega_frame)
+        omega = task.world_omega(rollout.local, rollout.omega, rollout.context, rollout.option)
         if rollout.valid:
             frames = compact_frames(task.simulator.execute(setup, omega, record=True).frames)
         else:

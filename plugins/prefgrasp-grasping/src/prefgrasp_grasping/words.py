@@ -10,9 +10,12 @@ __all__ = ["grasp_summary", "context_words"]
 
 
 def context_words(task, context) -> str:
-    """ "the bottle at x 0.00 m, y 0.00 m, turned 0°" from a global context's features [x, y, z, yaw, ...]."""
+    """ "the bottle at x 0.00 m, y 0.00 m, turned 0°" from a global context's features [x, y, z, yaw, ...]
+    ("the rod lying at ..." where it lies on its side)."""
     (x, y, _), yaw = task.pose_of(context)
-    return f"the {str(context.key).replace('_', ' ')} at x {x:.2f} m, y {y:.2f} m, turned {np.degrees(yaw):.0f}°"
+    lying = " lying" if not task.rest_of(context).standing else ""
+    name = str(context.key).replace("_", " ")
+    return f"the {name}{lying} at x {x:.2f} m, y {y:.2f} m, turned {np.degrees(yaw):.0f}°"
 
 
 def grasp_summary(task, rollout) -> list[str]:

@@ -219,8 +219,11 @@ class GraspProtocol:
 @dataclass(frozen=True)
 class GraspSetup:
     """Everything a grasp backend needs besides omega: the object (an :class:`~.objects.ObjectSpec`), where it
-    stands on the table (``object_pos`` (3,) of its base centre, ``object_yaw`` about +z, rad), the grasp type,
-    the protocol timings, and ``open_fingers`` (keep the pre-shape: a control grasp)."""
+    stands on the table (``object_pos`` (3,) of its frame's origin -- its base centre when it stands --, ``object_yaw``
+    about +z, rad), the grasp type, the protocol timings, ``open_fingers`` (keep the pre-shape: a control grasp) and
+    ``object_orientation``: the object's full orientation (w, x, y, z) where it does not stand upright (a lying
+    object, :mod:`.rest_poses`; it then overrides ``object_yaw``), None for an upright object turned by
+    ``object_yaw``."""
 
     object: object
     grasp_type: str
@@ -228,6 +231,7 @@ class GraspSetup:
     object_yaw: float = 0.0
     timings: Timings = Timings()
     open_fingers: bool = False
+    object_orientation: tuple[float, float, float, float] | None = None
 
     def __post_init__(self):
         if self.grasp_type not in GRASP_TYPES:
@@ -236,8 +240,13 @@ class GraspSetup:
         if pos.shape != (3,) or not np.all(np.isfinite(pos)) or not np.isfinite(self.object_yaw):
             raise InvalidData(f"object pose must be finite: pos {self.object_pos}, yaw {self.object_yaw}")
         object.__setattr__(self, "object_pos", tuple(float(v) for v in pos))
+        if self.object_orientation is not None:
+            q = normalise_quat(np.asarray(self.object_orientation, float).reshape(-1), "object_orientation")
+            object.__setattr__(self, "object_orientation", tuple(float(v) for v in q))
 
     def object_quat(self) -> np.ndarray:
+        if self.object_orientation is not None:
+            return np.asarray(self.object_orientation, float)
         return np.array([np.cos(self.object_yaw / 2), 0.0, 0.0, np.sin(self.object_yaw / 2)])
 
 

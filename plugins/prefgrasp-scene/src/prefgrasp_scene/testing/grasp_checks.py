@@ -40,7 +40,8 @@ from ..contacts import CONTACT_KEYS, MAX_PER_LINK, MAX_POINTS, contacts_from_tra
 from ..grasp import GraspSetup, Timings
 from ..objects import default_library
 from ..outcome import SUMMARY_KEYS, GraspSummary, outcome_features
-from ..shapes import quat_to_matrix
+from ..rest_poses import lying_pose, placement
+from ..shapes import quat_angle, quat_to_matrix
 from .grasps import grasp, side_omega, top_omega
 
 __all__ = ["GRASP_TRAJECTORY_KEYS", "GraspSimulatorChecks"]
@@ -227,6 +228,23 @@ class GraspSimulatorChecks(SimulatorChecks):
         assert -5e-4 < s.object_pos_start[2] < 5e-4 + self.surface_margin  # soft contacts sink a little
         assert np.allclose(s.object_pos_start[:2], 0.0, atol=1e-4)
         assert np.allclose(s.object_pos_lift, s.object_pos_start, atol=1e-4)
+
+    def test_a_lying_rod_rests_on_its_side_without_the_hand(self, sim, library):
+        """A rod in its stable lying pose (:mod:`~prefgrasp_scene.rest_poses`, turned 0.5 rad): the backend places
+        it with the setup's full orientation, on the table, and it stays there."""
+        rod = library.get("rod")
+        rest = lying_pose(rod)
+        assert rest is not None
+        pos, quat = placement(rest, (0.02, -0.01, 0.0), 0.5)
+        setup = GraspSetup(rod, "pinch", tuple(pos), 0.5, object_orientation=tuple(quat))
+        traj = sim.execute(setup, top_omega(rod, shift=(0.0, 0.0, 0.2)))
+        s = GraspSummary.from_trajectory(traj)
+        assert np.allclose(s.object_pos_start[:2], pos[:2], atol=1e-3)
+        assert abs(s.object_pos_start[2] - pos[2]) < 1e-3 + self.surface_margin  # on the table, not in it
+        assert quat_angle(s.object_quat_start, quat) < 0.02  # lying, turned as set
+        axis = quat_to_matrix(s.object_quat_lift)[:, 2]
+        assert abs(axis[2]) < 0.05 and abs(np.arctan2(axis[1], axis[0]) - 0.5) < 0.05  # still lying along 0.5 rad
+        assert np.allclose(s.object_pos_lift, s.object_pos_start, atol=2e-3)
 
     def test_heavier_object_slips_out_of_a_pinch(self, sim, library):
         box = library.get("small_box")
