@@ -34,7 +34,7 @@ def test_a_pair_fits_only_when_opposed_horizontal_and_within_the_aperture():
 
 def test_power_candidates_on_the_bottle_stay_off_its_shoulder():
     """The bottle's body ends at 0.13 m, its shoulder (tilted normals) follows: no candidate may sit there."""
-    task = make_task()
+    task = make_task(fit_candidates=True)
     ctx = task.context_for(task.library.get("bottle"))
     cands = task.candidates(ctx, POWER, 40, np.random.default_rng(3))
     assert len(cands) == 40
@@ -45,7 +45,7 @@ def test_power_candidates_on_the_bottle_stay_off_its_shoulder():
 
 def test_a_type_with_no_fitting_candidate_is_left_out_with_the_reason():
     """The 3.2 cm rod is narrower than any power grasp closes on: the generator refuses the type for it, by name."""
-    task = make_task()
+    task = make_task(fit_candidates=True)
     ctx = task.context_for(task.library.get("rod"))
     with pytest.raises(NoCandidates, match=r"no power candidate fits 'rod' \(40 draws; width outside"):
         TaskCandidates().generate(task, ctx, POWER, 5, np.random.default_rng(0))
@@ -59,7 +59,7 @@ def test_a_type_with_no_fitting_candidate_is_left_out_with_the_reason():
 def test_the_aperture_range_separates_lifted_from_dropped_cylinders(gtype, inside, outside):
     """The bounds of APERTURE_RANGE are measured: the scripted side grasp lifts a cylinder just inside and drops
     one just outside."""
-    task = make_task()
+    task = make_task(fit_candidates=True)
     lifted = {}
     for diameter in (inside, outside):
         obj = cylinder(f"fit_{gtype}_{diameter:.3f}", gtype, diameter / 2, 0.16, 0.15)
@@ -67,3 +67,10 @@ def test_the_aperture_range_separates_lifted_from_dropped_cylinders(gtype, insid
         traj = task.simulator.execute(GraspSetup(obj, gtype, timings=task.timings), omega)
         lifted[diameter] = lift_flag(GraspSummary.from_trajectory(traj))
     assert lifted == {inside: True, outside: False}
+
+
+def test_without_fit_candidates_the_plain_draws_stay():
+    """Off (the default): n draws, a power candidate on the rod too — the results measured before the fit."""
+    task = make_task()
+    ctx = task.context_for(task.library.get("rod"))
+    assert len(task.candidates(ctx, POWER, 5, np.random.default_rng(0))) == 5

@@ -137,4 +137,4 @@ def test_a_rollout_on_an_own_object_gets_its_picture(task, tmp_path):
     assert why == "" and path == tmp_path / "cup.png", why  # the cup is in no built-in library
     img = image.imread(path)
     assert img.shape[:2] == (VIEW_SIZE[1], 3 * VIEW_SIZE[0]) and np.std(img[..., :3]) > 0.05
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["cup.png"]  # the object handed over is cleaned up
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cup.png"]  # the setup handed over is cleaned up

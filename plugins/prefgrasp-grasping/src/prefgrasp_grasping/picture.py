@@ -10,7 +10,6 @@ the hold). Only for runs on the MuJoCo backend (another engine's motion may diff
 from __future__ import annotations
 
 import ctypes.util
-import dataclasses
 import importlib.util
 import json
 import os
@@ -20,8 +19,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-
-from prefgrasp_scene.grasp import GRASP_TYPES
 
 __all__ = ["render_picture", "VIEW_SIZE"]
 
@@ -41,17 +38,13 @@ def render_picture(task, rollout, path: Path, timeout_s: float = 120.0) -> tuple
         return None, "libOSMesa is not installed (Debian: apt-get install libosmesa6)"
     if importlib.util.find_spec("prefgrasp_sim_mujoco") is None:
         return None, "the MuJoCo backend is not installed (pip install prefgrasp-sim-mujoco)"
-    pos, yaw = task.pose_of(rollout.context)
+    setup = task.setup_for(rollout.context, rollout.option)
     path.parent.mkdir(parents=True, exist_ok=True)
-    obj_file = path.with_name(path.name + ".object.pickle")  # the run's own object, whatever library it came from
-    obj_file.write_bytes(pickle.dumps(task.object_for(rollout.context)))
+    setup_file = path.with_name(path.name + ".setup.pickle")  # the run's own object, whatever library it came from
+    setup_file.write_bytes(pickle.dumps(setup))
     spec = {
-        "object_file": str(obj_file),
-        "grasp_type": GRASP_TYPES[rollout.option],
-        "pos": list(pos),
-        "yaw": yaw,
-        "timings": dataclasses.asdict(task.timings),
-        "omega": [float(v) for v in task.world_omega(rollout.local, rollout.omega)],
+        "setup_file": str(setup_file),
+        "omega": [float(v) for v in task.world_omega(rollout.local, rollout.omega, rollout.context, rollout.option)],
         "simulator": dict(task.simulator.config.model_dump()),
     }
     env = dict(os.environ, MUJOCO_GL="osmesa", PYOPENGL_PLATFORM="osmesa")
@@ -61,7 +54,7 @@ def render_picture(task, rollout, path: Path, timeout_s: float = 120.0) -> tuple
     except subprocess.TimeoutExpired:
         return None, f"drawing took more than {timeout_s:.0f} s"
     finally:
-        obj_file.unlink(missing_ok=True)
+        setup_file.unlink(missing_ok=True)
     if res.returncode != 0 or not path.exists():
         last = (res.stderr.strip().splitlines() or ["no output"])[-1]
         return None, f"drawing failed: {last}"
@@ -71,16 +64,13 @@ def render_picture(task, rollout, path: Path, timeout_s: float = 120.0) -> tuple
 def _draw(spec: dict, out: Path) -> None:
     from matplotlib import image
 
-    from prefgrasp_scene.grasp import GraspSetup, Timings
     from prefgrasp_sim_mujoco.backend import MujocoConfig, MujocoGraspSimulator
 
-    timings = Timings(**spec["timings"])
-    obj = pickle.loads(Path(spec["object_file"]).read_bytes())  # written by render_picture in the parent
-    setup = GraspSetup(obj, spec["grasp_type"], tuple(spec["pos"]), float(spec["yaw"]), timings)
+    setup = pickle.loads(Path(spec["setup_file"]).read_bytes())  # written by render_picture in the parent
     config = dict(spec["simulator"], render=True, record_every=25, width=VIEW_SIZE[0], height=VIEW_SIZE[1])
     traj = MujocoGraspSimulator(MujocoConfig(**config)).execute(setup, np.asarray(spec["omega"]), record=True)
     times, images = np.asarray(traj.frames["times"]), traj.frames["images"]
-    ends = timings.phase_ends()
+    ends = setup.timings.phase_ends()
     at = (ends["squeeze"], 0.5 * (ends["squeeze"] + ends["lift"]), ends["hold"])
     strip = np.concatenate([images[int(np.argmin(np.abs(times - t)))] for t in at], axis=1)
     tmp = out.with_name(out.name + ".tmp.png")
