@@ -171,6 +171,18 @@ class ActiveConfig(StrictModel):
         return any(v is not None for v in limits)
 
 
+class LearnerConfig(StrictModel):
+    incremental: bool = Field(
+        False,
+        description="update the reward models incrementally between the scheduled hyperparameter refits: after an "
+        "answer the preference model keeps its hyperparameters and input scaling, extends its prior covariance "
+        "and the factor of its Laplace system by the new rows and finds the MAP by chord steps (no "
+        "refactorisation); the gate reuses that solution; the refits every schedule.model_update_every rollouts "
+        "start from the previous hyperparameters alone (no random restarts once fitted). Faster at many "
+        "rollouts; results differ from false within run-to-run noise",
+    )
+
+
 class EvaluationConfig(StrictModel):
     every: int = Field(25, ge=1, description="evaluate after every `every` learning rollouts")
     contexts: int = Field(25, ge=1, description="number of fixed test contexts")
@@ -238,6 +250,7 @@ class ExperimentConfig(StrictModel):
     executor: Component = Component(type="local")
 
     init: InitConfig = InitConfig()
+    learner: LearnerConfig = LearnerConfig()
     schedule: ScheduleConfig = ScheduleConfig()
     active: ActiveConfig = ActiveConfig()
     evaluation: EvaluationConfig = EvaluationConfig()

@@ -152,7 +152,14 @@ class GPPreferenceModel(PreferenceRewardModel):
                 f_init = np.concatenate([old, new_mean])
             else:
                 f_init = old
+        if self.incremental and not optimize and self.model.extends_fit(X, pairs, ties):
+            self.model.extend_fit(X, pairs, ties)  # hyperparameters and scaling kept: no refactorisation
+            self._X, self._pairs, self._ties = X.copy(), pairs.copy(), ties.copy()
+            self._before = None
+            return
         compared = pairs.shape[0] + ties.shape[0] > 0
+        if self.incremental and self.model.kernel_ is not None:
+            rng = None  # a refit: the previous hyperparameters alone are the start (no random restarts)
         self.model.fit(X, pairs, rng=rng, f_init=f_init, optimize=optimize and compared, ties=ties)
         self._X, self._pairs, self._ties = X.copy(), pairs.copy(), ties.copy()
         self._before = None
@@ -216,11 +223,14 @@ class GPPreferenceModel(PreferenceRewardModel):
         ):
             K, state = cached[3], cached[4]
         else:
-            K = self._gram(X)
             state = None
             n = self.n_train
             same_data = np.array_equal(pairs, self._pairs) and np.array_equal(ties, self._ties)
-            if n and X.shape[0] >= n and np.array_equal(X[:n], self._X) and same_data:
+            if self.incremental and n and same_data and self.model.extends_fit(X, pairs, ties):
+                K, state = self.model.extended(X, exact_hessian=True)  # the fitted MAP on the new points: no solve
+            else:
+                K = self._gram(X)
+            if state is None and n and X.shape[0] >= n and np.array_equal(X[:n], self._X) and same_data:
                 # the fitted MAP extended to new, not yet compared points (their a = K^-1 f is exactly 0)
                 a0 = np.concatenate([self.model.state_.a, np.zeros(X.shape[0] - n)])
                 state = laplace_posterior(K, pairs, self.model.noise_, a_init=a0, ties=ties, likelihood=likelihood)
@@ -275,6 +285,8 @@ class GPRegressionModel(RegressionRewardModel):
         self.fitted = False
 
     def _fit(self, X, y, rng) -> None:
+        if self.incremental and self.fitted:
+            rng = None  # a refit: the previous hyperparameters alone are the start (no random restarts)
         self.model.fit(X, y, rng=rng)
         self.fitted = True
 

@@ -36,6 +36,7 @@ import numpy as np
 import scipy.linalg
 
 from prefgrasp_core.errors import ConfigError, InvalidData, ModelFittingError
+from prefgrasp_core.gp.growing_cholesky import extend_cholesky
 from prefgrasp_core.gp.laplace_state import LaplaceState, _prior_state
 from prefgrasp_core.gp.likelihoods import PROBIT, Likelihood, RowLikelihood
 from prefgrasp_core.gp.linalg import check_finite_1d, cholesky_jitter
@@ -97,20 +98,9 @@ def _cholesky_B(C: np.ndarray, sw: np.ndarray) -> np.ndarray:
 
 
 def _extend_cholesky(L11: np.ndarray, B12: np.ndarray, B22: np.ndarray) -> np.ndarray:
-    """Block Cholesky: the lower factor of ``[[L11 L11^T, B12], [B12^T, B22]]`` from ``L11``.
-
-    ``L21 = (L11^-1 B12)^T`` and ``L22 = chol(B22 - L21 L21^T)``; ``O(m^2 k)`` for ``k`` new rows.
-    """
-    m, k = B12.shape
-    out = np.zeros((m + k, m + k), order="F")
-    out[:m, :m] = L11
-    if m:
-        L21t = scipy.linalg.solve_triangular(L11, B12, lower=True, check_finite=False)
-        out[m:, :m] = L21t.T
-        B22 = B22 - L21t.T @ L21t
-    L22, _ = cholesky_jitter(0.5 * (B22 + B22.T))
-    out[m:, m:] = L22
-    return out
+    """Block Cholesky: the lower factor of ``[[L11 L11^T, B12], [B12^T, B22]]`` from ``L11``
+    (:func:`~prefgrasp_core.gp.growing_cholesky.extend_cholesky`); ``O(m^2 k)`` for ``k`` new rows."""
+    return extend_cholesky(L11, B12, B22)[0]
 
 
 def _factorise(K, C, pairs, rl, f, chol=None):

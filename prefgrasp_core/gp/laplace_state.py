@@ -45,6 +45,8 @@ class LaplaceState:
         n_factor: Cholesky factorisations of ``B`` computed (the cost driver, ``O(m^3)`` each).
         tie: (m,) bool mask of the tie rows, or None when every row is a strict preference.
         likelihood: the per-comparison likelihood (default the probit of Eq. 2.7).
+        hessian_at_map: False when ``w`` and ``chol_B`` were kept from an earlier point while comparisons were
+            added (:mod:`prefgrasp_core.gp.laplace_incremental`): ``f`` is the MAP, the Hessian an approximation.
     """
 
     f: np.ndarray
@@ -68,6 +70,7 @@ class LaplaceState:
     n_factor: int = 0
     tie: np.ndarray | None = None
     likelihood: Likelihood = PROBIT
+    hessian_at_map: bool = True
 
     def row_likelihood(self) -> RowLikelihood:
         """The likelihood bound to this state's rows and noise."""

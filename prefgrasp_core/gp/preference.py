@@ -61,6 +61,7 @@ from prefgrasp_core.gp.laplace import (
     laplace_posterior,
     laplace_predictive,
 )
+from prefgrasp_core.gp.laplace_incremental import add_comparisons, extend_points, refresh_hessian
 from prefgrasp_core.gp.laplace_state import LaplaceState
 from prefgrasp_core.gp.likelihoods import LIKELIHOODS, Likelihood
 from prefgrasp_core.gp.linalg import Standardizer, check_finite_1d, check_finite_2d
@@ -313,6 +314,69 @@ class GPPreference:
         self.X_train_, self.pairs_, self.ties_ = X, pairs, ties
         self._scaler, self._Z, self._K, self._state = scaler, Z, K, state
         self.fit_info_ = _fit_summary(state, x_best, noise, info, band)
+        return self
+
+    # ---- incremental updates ---------------------------------------------------------------
+    def extends_fit(self, X: np.ndarray, pairs: np.ndarray, ties: np.ndarray) -> bool:
+        """Whether ``(X, pairs, ties)`` extend the fitted data by appended rows only, with the likelihood unchanged
+        (ties before and now, or neither): then :meth:`extend_fit` applies."""
+        if self._state is None or self.X_train_ is None or self.pairs_ is None or self.ties_ is None:
+            return False
+        n, m, t = self.X_train_.shape[0], self.pairs_.shape[0], self.ties_.shape[0]
+        return (
+            X.shape[0] >= n
+            and X.shape[1] == self.X_train_.shape[1]
+            and pairs.shape[0] >= m
+            and ties.shape[0] >= t
+            and (t > 0) == (ties.shape[0] > 0)
+            and np.array_equal(X[:n], self.X_train_)
+            and np.array_equal(pairs[:m], self.pairs_)
+            and np.array_equal(ties[:t], self.ties_)
+        )
+
+    def extended(self, X: Any, exact_hessian: bool = False) -> tuple[np.ndarray, LaplaceState]:
+        """``(K, state)`` on rows ``X`` (N, d) that extend the training inputs (n, d), ``N >= n``: the prior
+        covariance (N, N) with the nugget, the fitted block reused and the new rows computed (``O(n (N - n))``
+        kernel entries), and the fitted solution extended exactly to the new, not yet compared points
+        (:func:`~prefgrasp_core.gp.laplace_incremental.extend_points`). Hyperparameters and input scaling are
+        the fitted ones. ``exact_hessian``: a Hessian kept by :meth:`extend_fit` is first recomputed at the MAP
+        (:func:`~prefgrasp_core.gp.laplace_incremental.refresh_hessian`, one factorisation) and kept."""
+        state, kernel, Z = self._fitted()
+        assert self._K is not None
+        if exact_hessian and not state.hessian_at_map:
+            state = self._state = refresh_hessian(self._K, state)
+        X = check_finite_2d(X, "X")
+        n = Z.shape[0]
+        if X.shape[0] == n:
+            return self._K, state
+        Z_new = self._transform(X[n:], "X")
+        K12 = kernel(Z, Z_new)
+        K22, _ = self._gram(kernel, Z_new, False)
+        K = np.empty((X.shape[0], X.shape[0]))
+        K[:n, :n] = self._K
+        K[:n, n:] = K12
+        K[n:, :n] = K12.T
+        K[n:, n:] = K22
+        return K, extend_points(state, K12)
+
+    def extend_fit(self, X: Any, pairs: Any, ties: Any = None) -> GPPreference:
+        """The posterior after data were appended (:meth:`extends_fit` must hold), hyperparameters and input
+        scaling kept (those of the last :meth:`fit`): new points extend the prior covariance and the solution
+        exactly, new comparisons are added by a block extension of the factor of ``B`` and chord steps
+        (:func:`~prefgrasp_core.gp.laplace_incremental.add_comparisons`). The MAP meets the Newton tolerance of a
+        full refit; the kept Hessian is discussed there. ``fit_info_`` is left as the last full fit's."""
+        X = check_finite_2d(X, "X")
+        pairs, ties = as_pairs(pairs, X.shape[0]), as_ties(ties, X.shape[0])
+        if not self.extends_fit(X, pairs, ties):
+            raise InvalidData("extend_fit needs data that extend the fitted data by appended rows; call fit instead")
+        assert self.pairs_ is not None and self.ties_ is not None
+        K, state = self.extended(X)
+        new_pairs, new_ties = pairs[self.pairs_.shape[0] :], ties[self.ties_.shape[0] :]
+        if new_pairs.shape[0] + new_ties.shape[0]:
+            state = add_comparisons(K, state, new_pairs, new_ties, tol=self.newton_tol, max_iter=self.max_newton_iter)
+        self.X_train_, self.pairs_, self.ties_ = X, pairs, ties
+        self._Z = self._transform(X, "X")
+        self._K, self._state = K, state
         return self
 
     def _likelihood(self, band: float | None) -> Likelihood:

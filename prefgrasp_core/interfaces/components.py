@@ -73,6 +73,9 @@ class RewardModel(ABC):
     """A probabilistic reward model with a Gaussian predictive distribution."""
 
     input_dim: int
+    #: set by the learner from ``learner.incremental``: a model may then update its fit incrementally between
+    #: hyperparameter refits (growing factors, warm starts) instead of refitting from scratch; others ignore it
+    incremental: bool = False
 
     def predict(self, X: Any) -> tuple[np.ndarray, np.ndarray]:
         """Predictive mean (q,) and variance (q,) of the latent reward at X (q, d)."""

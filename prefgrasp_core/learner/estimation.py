@@ -304,15 +304,23 @@ def make_estimation(
     data: PreferenceData,
     fit_rng: np.random.Generator,
     reward_source: str = "preferences",
+    incremental: bool = False,
 ) -> RewardEstimation:
     """The configured strategy. ``make(key, input_dim, **options)`` builds the reward model configured under ``key``
-    (``outcome_model`` or ``parameter_model``) for inputs of ``input_dim`` columns."""
+    (``outcome_model`` or ``parameter_model``) for inputs of ``input_dim`` columns; ``incremental`` is set on
+    every model built (:attr:`~prefgrasp_core.interfaces.RewardModel.incremental`)."""
     ds, dw = task.context_dim, task.param_dim
+
+    def build(key: str, input_dim: int, **kw) -> Any:
+        model = make(key, input_dim, **kw)
+        model.incremental = incremental
+        return model
+
     if reward_source == "true-reward":
-        return TrueRewardEstimation({k: make("parameter_model", ds + dw) for k in options}, data, fit_rng)
+        return TrueRewardEstimation({k: build("parameter_model", ds + dw) for k in options}, data, fit_rng)
     if use_outcome_model:
-        outcome_model = make("outcome_model", task.outcome_dim)
-        parameter_models = {k: make("parameter_model", ds + dw) for k in options}
+        outcome_model = build("outcome_model", task.outcome_dim)
+        parameter_models = {k: build("parameter_model", ds + dw) for k in options}
         return DualEstimation(outcome_model, parameter_models, data, fit_rng)
-    model = make("outcome_model", 1 + ds + dw, option_dim=True)
+    model = build("outcome_model", 1 + ds + dw, option_dim=True)
     return JointPreferenceEstimation(model, task, options, policies, data, fit_rng)

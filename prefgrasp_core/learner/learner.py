@@ -100,6 +100,7 @@ class HierarchicalLearner:
             self.data,
             self.streams.fit,
             reward_source=cfg.reward_source,
+            incremental=cfg.learner.incremental,
         )
         self.gate = QueryGate(
             cfg.active, self.estimation.information_gain, self.estimation.outcome_reward, lambda: len(self.data.items)
