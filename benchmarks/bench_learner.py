@@ -1,6 +1,6 @@
 """The learner's own cost per rollout, every part of a step timed, at 100, 500 and 2000 rollouts on one core.
 
-    python benchmarks/bench_learner.py [CONFIG] [--at 100 500 2000] [--window W] [--set key=value ...]
+    python benchmarks/bench_learner.py [CONFIG] [--at 100 500 2000] [--window W] [--no-reference] [--set k=v ...]
 
 Runs one trial of CONFIG (default: examples/ball_throw.toml) for max(--at) learning rollouts with one BLAS thread,
 every part of each step timed by :func:`prefgrasp_core.learner.profile.profile_steps`: planning (context, upper-level
@@ -10,6 +10,11 @@ writes, the scheduled evaluation and the rest. At each size N of --at it prints 
 of each part over the W rollouts up to N (W defaults to the model-update period m, so that one hyperparameter
 refit is shared out, as in a long run) and the learner's full cost: every part but the simulator, the oracle and the
 evaluation. Checkpoints and metrics files are not written (the experiment's I/O, not the learner's).
+
+The run uses the incremental learner (``learner.incremental = true``); a reference run with it off, in the same
+process, is timed up to the smallest size and printed under the table with the ratio of the learner's costs
+(``--no-reference`` skips it). The machine's load average is printed before and after: on a shared machine the
+wall times include waiting for a core.
 """
 
 from __future__ import annotations
@@ -57,38 +62,65 @@ def run(raw: dict, out: Path, rollouts: int, trial: int = 0):
     return profile, learner, t_init
 
 
+def _rows(profile, sizes: list[int], window: int, parts: list[str]) -> list[tuple[str, dict[str, float], float]]:
+    """(label, mean ms per part, learner ms) over the ``window`` rollouts up to each size."""
+    rows = []
+    for n in sizes:
+        chunk = profile.steps[max(n - window, 0) : n]
+        mean = {p: 1000 * float(np.mean([s[p] for s in chunk])) for p in [*parts, "total"]}
+        rows.append((f"{max(n - window, 0) + 1:>5}-{n:<5}", mean, sum(mean[p] for p in LEARNER_PARTS)))
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("config", nargs="?", default=str(ROOT / "examples" / "ball_throw.toml"))
     ap.add_argument("--at", type=int, nargs="+", default=[100, 500, 2000], help="rollout counts to report")
     ap.add_argument("--window", type=int, help="rollouts averaged at each size (default: model_update_every)")
+    ap.add_argument("--no-reference", action="store_true", help="skip the reference run with incremental off")
     ap.add_argument("--set", action="append", default=[])
     args = ap.parse_args()
     sizes = sorted(set(args.at))
     if sizes[0] < 1:
         ap.error("--at: rollout counts must be positive")
     _, raw = load_config(args.config, args.set)
-    raw = apply_overrides({k: v for k, v in raw.items() if k != "variants"}, [f"rollouts={sizes[-1]}", "trials=1"])
-    window = args.window or parse_config(raw).schedule.model_update_every
+    raw = {k: v for k, v in raw.items() if k != "variants"}
+    main_raw = apply_overrides(raw, [f"rollouts={sizes[-1]}", "trials=1", "learner.incremental=true"])
+    window = args.window or parse_config(main_raw).schedule.model_update_every
+    load_before = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        profile, learner, t_init = run(raw, Path(tmp), sizes[-1])
+        profile, learner, t_init = run(main_raw, Path(tmp), sizes[-1])
         wall = time.perf_counter() - t0
+    reference = None
+    if not args.no_reference:
+        ref_raw = apply_overrides(raw, [f"rollouts={sizes[0]}", "trials=1", "learner.incremental=false"])
+        with tempfile.TemporaryDirectory() as tmp:
+            reference = run(ref_raw, Path(tmp), sizes[0])[0]
+    load_after = os.getloadavg()
     print(f"config: {args.config}  overrides: {args.set}  rollouts: {sizes[-1]}  window: {window}")
     print(f"threads: OMP_NUM_THREADS={os.environ['OMP_NUM_THREADS']}, BLAS limited to 1")
+    print(
+        "load average (1, 5, 15 min): before "
+        + ", ".join(f"{x:.2f}" for x in load_before)
+        + "; after "
+        + ", ".join(f"{x:.2f}" for x in load_after)
+    )
     print(f"wall time: {wall:.1f} s ({t_init:.1f} s initialisation, {len(learner.rollouts)} rollouts in all)")
     print(f"questions answered: {learner.n_queries - learner.n_skipped}  (ms per rollout, mean over the window)")
     parts = [p for p in PARTS if p != "other"] + ["other"]
-    print(f"{'rollouts':>11} " + " ".join(f"{p:>8}" for p in parts) + f" {'learner':>8} {'step':>8}")
-    for n in sizes:
-        chunk = profile.steps[max(n - window, 0) : n]
-        mean = {p: 1000 * float(np.mean([s[p] for s in chunk])) for p in [*parts, "total"]}
-        learner_ms = sum(mean[p] for p in LEARNER_PARTS)
-        print(
-            f"{max(n - window, 0) + 1:>5}-{n:<5} "
-            + " ".join(f"{mean[p]:8.2f}" for p in parts)
-            + f" {learner_ms:8.2f} {mean['total']:8.2f}"
-        )
+    header = f"{'rollouts':>11} " + " ".join(f"{p:>8}" for p in parts) + f" {'learner':>8} {'step':>8}"
+    print("learner.incremental = true")
+    print(header)
+    rows = _rows(profile, sizes, window, parts)
+    for label, mean, learner_ms in rows:
+        print(label + " " + " ".join(f"{mean[p]:8.2f}" for p in parts) + f" {learner_ms:8.2f} {mean['total']:8.2f}")
+    if reference is not None:
+        print(f"reference, learner.incremental = false (same process, {sizes[0]} rollouts)")
+        print(header)
+        label, mean, ref_ms = _rows(reference, sizes[:1], window, parts)[0]
+        print(label + " " + " ".join(f"{mean[p]:8.2f}" for p in parts) + f" {ref_ms:8.2f} {mean['total']:8.2f}")
+        print(f"learner cost at {sizes[0]}: incremental off / on = {ref_ms / max(rows[0][2], 1e-9):.2f}")
     print("learner = " + " + ".join(LEARNER_PARTS) + " (not rollout, oracle, evaluate)")
 
 

@@ -144,6 +144,11 @@ class GPPreferenceModel(PreferenceRewardModel):
         self._fit_with_ties(X, pairs, np.zeros((0, 2), dtype=np.int64), rng, optimize)
 
     def _fit_with_ties(self, X: np.ndarray, pairs: np.ndarray, ties: np.ndarray, rng, optimize: bool) -> None:
+        if self.incremental and not optimize and self.model.extends_fit(X, pairs, ties):
+            self.model.extend_fit(X, pairs, ties)  # hyperparameters and scaling kept: no refactorisation
+            self._X, self._pairs, self._ties = X.copy(), pairs.copy(), ties.copy()
+            self._before = None
+            return
         f_init = None
         if self.n_train and X.shape[0] >= self.n_train and np.array_equal(X[: self.n_train], self._X):
             old = self.model.latent_
@@ -152,11 +157,6 @@ class GPPreferenceModel(PreferenceRewardModel):
                 f_init = np.concatenate([old, new_mean])
             else:
                 f_init = old
-        if self.incremental and not optimize and self.model.extends_fit(X, pairs, ties):
-            self.model.extend_fit(X, pairs, ties)  # hyperparameters and scaling kept: no refactorisation
-            self._X, self._pairs, self._ties = X.copy(), pairs.copy(), ties.copy()
-            self._before = None
-            return
         compared = pairs.shape[0] + ties.shape[0] > 0
         if self.incremental and self.model.kernel_ is not None:
             rng = None  # a refit: the previous hyperparameters alone are the start (no random restarts)
