@@ -111,6 +111,8 @@ class GPPreferenceModel(PreferenceRewardModel):
         self._X = np.zeros((0, input_dim))
         self._pairs = np.zeros((0, 2), dtype=np.int64)
         self._ties = np.zeros((0, 2), dtype=np.int64)
+        # hyperparameters optimised once: the incremental path keeps them (and their input scaling) between refits
+        self._optimised = False
         # (X, pairs, ties, K, state) of the last information-gain call: a query scheme asks many
         self._before: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, LaplaceState | None] | None = None
 
@@ -144,7 +146,7 @@ class GPPreferenceModel(PreferenceRewardModel):
         self._fit_with_ties(X, pairs, np.zeros((0, 2), dtype=np.int64), rng, optimize)
 
     def _fit_with_ties(self, X: np.ndarray, pairs: np.ndarray, ties: np.ndarray, rng, optimize: bool) -> None:
-        if self.incremental and not optimize and self.model.extends_fit(X, pairs, ties):
+        if self.incremental and self._optimised and not optimize and self.model.extends_fit(X, pairs, ties):
             self.model.extend_fit(X, pairs, ties)  # hyperparameters and scaling kept: no refactorisation
             self._X, self._pairs, self._ties = X.copy(), pairs.copy(), ties.copy()
             self._before = None
@@ -158,9 +160,10 @@ class GPPreferenceModel(PreferenceRewardModel):
             else:
                 f_init = old
         compared = pairs.shape[0] + ties.shape[0] > 0
-        if self.incremental and self.model.kernel_ is not None:
+        if self.incremental and self._optimised:
             rng = None  # a refit: the previous hyperparameters alone are the start (no random restarts)
         self.model.fit(X, pairs, rng=rng, f_init=f_init, optimize=optimize and compared, ties=ties)
+        self._optimised = self._optimised or (optimize and compared)
         self._X, self._pairs, self._ties = X.copy(), pairs.copy(), ties.copy()
         self._before = None
 
@@ -285,7 +288,7 @@ class GPRegressionModel(RegressionRewardModel):
         self.fitted = False
 
     def _fit(self, X, y, rng) -> None:
-        if self.incremental and self.fitted:
+        if self.incremental and self.fitted and self.model.optimize:
             rng = None  # a refit: the previous hyperparameters alone are the start (no random restarts)
         self.model.fit(X, y, rng=rng)
         self.fitted = True
