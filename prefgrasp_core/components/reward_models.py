@@ -288,6 +288,7 @@ class GPRegressionModel(RegressionRewardModel):
         self.fitted = False
 
     def _fit(self, X, y, rng) -> None:
+        self.model.lean_evidence = self.incremental
         if self.incremental and self.fitted and self.model.optimize:
             rng = None  # a refit: the previous hyperparameters alone are the start (no random restarts)
         self.model.fit(X, y, rng=rng)

@@ -106,6 +106,10 @@ class GPRegression:
         self.standardize_x = bool(standardize_x)
         self.optimize = bool(optimize)
         self.jitter = float(jitter)
+        #: evidence gradients by kernel contractions (``Kernel._gradient_dot``) and ``K_y^-1`` from the factor
+        #: (LAPACK ``potri``), never forming the (n, n, P) tensor ``dK``: the same values up to rounding, several
+        #: times cheaper for large n (the incremental learner path turns it on)
+        self.lean_evidence = False
         self._reset_fit()
 
     def _reset_fit(self) -> None:
@@ -298,7 +302,8 @@ class GPRegression:
         kernel = self.kernel_.clone_with_theta(theta[:-1])
         noise = float(np.exp(theta[-1]))
         n = self._t.shape[0]
-        if eval_gradient:
+        lean = eval_gradient and self.lean_evidence
+        if eval_gradient and not lean:
             K, dK = kernel(self._Z, eval_gradient=True)
         else:
             K = kernel(self._Z)
@@ -308,6 +313,10 @@ class GPRegression:
         lml = -0.5 * float(self._t @ alpha) - 0.5 * logdet_from_cholesky(L) - 0.5 * n * _LOG_2PI
         if not eval_gradient:
             return lml
+        if lean:
+            W = np.outer(alpha, alpha) - _inverse_from_cholesky(L)
+            grad = 0.5 * kernel._gradient_dot(self._Z, W)
+            return lml, np.append(grad, 0.5 * noise * np.trace(W))
         W = np.outer(alpha, alpha) - cho_solve(L, np.eye(n))
         grad_kernel = 0.5 * np.einsum("ij,ijk->k", W, dK)
         grad_noise = 0.5 * noise * np.trace(W)  # dK_y / dlog sigma_n^2 = sigma_n^2 I
@@ -409,6 +418,15 @@ class GPRegression:
         return (
             f"GPRegression(kernel={self.kernel_ or self.kernel!r}, noise_variance={self.noise_variance_:.3g}, {state})"
         )
+
+
+def _inverse_from_cholesky(L: np.ndarray) -> np.ndarray:
+    """``(L L^T)^-1`` (n, n), symmetric, from the lower factor ``L`` (LAPACK ``potri``)."""
+    inv, info = scipy.linalg.lapack.dpotri(L, lower=1)
+    if info != 0:
+        raise ModelFittingError(f"inverting K_y from its Cholesky factor failed (LAPACK info {info}).")
+    lower = np.tril(inv)
+    return lower + np.tril(lower, -1).T
 
 
 def _json_safe(value: Any) -> Any:

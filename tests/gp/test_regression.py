@@ -281,3 +281,25 @@ def test_parameter_model_config_chooses_the_prior_mean():
         assert model.predict(far)[0][0] == pytest.approx(expected)
     with pytest.raises(ValidationError, match="prior_mean"):
         GPRegressionConfig(prior_mean="mean")
+
+
+def test_lean_evidence_gradient_equals_the_tensor_gradient():
+    """The incremental path's evidence gradient (kernel contractions, potri inverse) is the same as the
+    (n, n, P)-tensor gradient, and both match finite differences."""
+    rng = np.random.default_rng(5)
+    X = rng.uniform(0, 3, size=(40, 3))
+    y = np.sin(X[:, 0]) + 0.1 * rng.standard_normal(40)
+    gp = GPRegression(kernel=SquaredExponential(input_dim=3), noise_variance=0.1, n_restarts=0, center_y=True)
+    gp.fit(X, y)
+    theta = gp.theta_ + 0.1
+    value, grad = gp.log_marginal_likelihood(theta, eval_gradient=True)
+    gp.lean_evidence = True
+    lean_value, lean_grad = gp.log_marginal_likelihood(theta, eval_gradient=True)
+    assert lean_value == value
+    np.testing.assert_allclose(lean_grad, grad, rtol=1e-9, atol=1e-9)
+    eps = 1e-6
+    fd = [
+        (gp.log_marginal_likelihood(theta + eps * e) - gp.log_marginal_likelihood(theta - eps * e)) / (2 * eps)
+        for e in np.eye(theta.size)
+    ]
+    np.testing.assert_allclose(lean_grad, fd, rtol=1e-5, atol=1e-6)
