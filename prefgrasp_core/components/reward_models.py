@@ -20,7 +20,7 @@ from ..gp.likelihoods import Likelihood
 from ..gp.preference import GPPreference, laplace_posterior
 from ..gp.regression import GPRegression
 from ..interfaces import PreferenceRewardModel, RegressionRewardModel, as_pairs
-from ..validation import as_ties
+from ..validation import as_matrix, as_ties
 
 if TYPE_CHECKING:
     from ..gp.laplace_state import LaplaceState
@@ -188,6 +188,13 @@ class GPPreferenceModel(PreferenceRewardModel):
         if self.n_train == 0:
             return np.zeros(X.shape[0]), self._kernel_now().diag(self.model.transform(X))
         return self.model.predict(X)
+
+    def predict_mean(self, X) -> np.ndarray:
+        """The predictive mean of :meth:`predict` without its variance (``O(n q)`` instead of ``O(m^2 q)``)."""
+        X = as_matrix(X, "X", self.input_dim)
+        if self.n_train == 0:
+            return np.zeros(X.shape[0])
+        return self.model.predict_mean(X)
 
     def prob_prefer(self, Xa, Xb) -> np.ndarray:
         return self.model.prob_prefer(np.asarray(Xa, float), np.asarray(Xb, float))

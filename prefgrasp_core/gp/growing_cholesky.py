@@ -21,7 +21,7 @@ import scipy.linalg
 from prefgrasp_core.errors import InvalidData
 from prefgrasp_core.gp.linalg import cho_solve, cholesky_jitter
 
-__all__ = ["extend_cholesky", "solve_with_factor", "GrowingCholesky"]
+__all__ = ["extend_cholesky", "solve_with_factor", "GrowingCholesky", "GrowingMatrix"]
 
 
 def extend_cholesky(
@@ -132,3 +132,46 @@ class GrowingCholesky:
     def solve(self, b: np.ndarray) -> np.ndarray:
         """``A^-1 b`` with the current factor (:func:`solve_with_factor`)."""
         return solve_with_factor(self.L, b)
+
+
+class GrowingMatrix:
+    """A symmetric matrix (n, n) that gains rows and columns in place, in a buffer that doubles when full.
+
+    :meth:`extended` writes the new blocks next to the leading ``n x n`` block and returns a view (n + k, n + k)
+    of the buffer: no copy of the old block (``O(n k)`` writes) except when the buffer grows. Views handed out
+    earlier stay valid as long as they are not larger than the leading block that is extended (the new rows lie
+    outside them). The views are not contiguous: fine for NumPy, not for routines that need contiguous input.
+    """
+
+    def __init__(self, A: np.ndarray, capacity: int | None = None):
+        A = np.asarray(A, dtype=float)
+        n = A.shape[0]
+        self._buf = np.empty((max(capacity or 0, 2 * n, 16),) * 2)
+        self._buf[:n, :n] = A
+        self.n = n
+
+    def view(self, n: int | None = None) -> np.ndarray:
+        """The leading block (n, n) (default: all rows written so far)."""
+        n = self.n if n is None else n
+        return self._buf[:n, :n]
+
+    def holds(self, A: np.ndarray) -> bool:
+        """Whether ``A`` is a leading block of this buffer (so that :meth:`extended` may grow it in place)."""
+        return A.base is self._buf and A.shape[0] <= self.n and A.ctypes.data == self._buf.ctypes.data
+
+    def extended(self, n: int, A12: np.ndarray, A22: np.ndarray) -> np.ndarray:
+        """The leading ``n x n`` block extended by ``A12`` (n, k) and ``A22`` (k, k): a view (n + k, n + k)."""
+        k = A22.shape[0]
+        if A12.shape != (n, k) or n > self.n:
+            raise InvalidData(
+                f"extended needs A12 ({n}, k) for a leading block of at most {self.n} rows, got {A12.shape}."
+            )
+        if n + k > self._buf.shape[0]:
+            bigger = np.empty((max(2 * self._buf.shape[0], n + k),) * 2)
+            bigger[:n, :n] = self._buf[:n, :n]
+            self._buf = bigger
+        self._buf[:n, n : n + k] = A12
+        self._buf[n : n + k, :n] = A12.T
+        self._buf[n : n + k, n : n + k] = A22
+        self.n = n + k
+        return self._buf[: n + k, : n + k]

@@ -28,7 +28,7 @@ import numpy as np
 import scipy.linalg
 
 from prefgrasp_core.errors import InvalidData
-from prefgrasp_core.gp.growing_cholesky import extend_cholesky
+from prefgrasp_core.gp.growing_cholesky import GrowingMatrix, extend_cholesky
 from prefgrasp_core.gp.laplace import _chord_steps, _factorise, _newton, _objective, _solved_state, comparison_rows
 from prefgrasp_core.gp.laplace_state import LaplaceState
 from prefgrasp_core.gp.probit import _diff, _scatter, pair_cross_gram
@@ -55,14 +55,21 @@ def extend_points(state: LaplaceState, K_cross: np.ndarray) -> LaplaceState:
 
 
 def add_comparisons(
-    K: Any, state: LaplaceState, new_pairs: Any, new_ties: Any = None, tol: float = 1e-8, max_iter: int = 100
+    K: Any,
+    state: LaplaceState,
+    new_pairs: Any,
+    new_ties: Any = None,
+    tol: float = 1e-8,
+    max_iter: int = 100,
+    gram: GrowingMatrix | None = None,
 ) -> LaplaceState:
     """The Laplace solution after appending ``new_pairs`` (k, 2) and then ``new_ties`` (t, 2) to ``state``'s rows,
     ``K`` (n, n), noise and likelihood unchanged (see the module docstring for what is kept of the old Hessian).
 
     Returns a state whose ``f`` and ``a`` are the MAP to the decrement tolerance ``tol`` of
     :func:`~prefgrasp_core.gp.laplace.laplace_posterior`; ``n_factor`` counts the full factorisations of ``B`` (0
-    when the chord steps converged).
+    when the chord steps converged). ``gram``: a buffer holding ``state.gram`` in which the gram of the comparisons
+    grows in place (:class:`~prefgrasp_core.gp.growing_cholesky.GrowingMatrix`; default: a new array).
     """
     K = np.asarray(K, dtype=float)
     n = state.n_points
@@ -75,11 +82,14 @@ def add_comparisons(
     m0 = state.n_pairs
     rl = state.row_likelihood().extend(m0, new_rl._tie_rows(k))
     pairs = np.vstack([state.pairs, new_pairs])
-    C = np.empty((m0 + k, m0 + k))
-    C[:m0, :m0] = state.gram
     C_new = pair_cross_gram(K, new_pairs, pairs)  # (k, m0 + k)
-    C[m0:, :] = C_new
-    C[:m0, m0:] = C_new[:, :m0].T
+    if gram is not None and gram.holds(state.gram) and state.gram.shape[0] == m0:
+        C = gram.extended(m0, C_new[:, :m0].T, C_new[:, m0:])
+    else:
+        C = np.empty((m0 + k, m0 + k))
+        C[:m0, :m0] = state.gram
+        C[m0:, :] = C_new
+        C[:m0, m0:] = C_new[:, :m0].T
     s = rl.s
     f, a = state.f, state.a
     log_new, _, h_new, _ = new_rl.terms(_diff(f, new_pairs) / s)

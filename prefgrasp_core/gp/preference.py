@@ -39,12 +39,14 @@ pairs are allowed.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
 
 from prefgrasp_core.errors import ConfigError, InvalidData, ModelFittingError
 from prefgrasp_core.gp.evidence import _Evidence, laplace_evidence_gradient
+from prefgrasp_core.gp.growing_cholesky import GrowingMatrix
 from prefgrasp_core.gp.hyperopt import optimise_hyperparameters
 from prefgrasp_core.gp.hyperprior import (
     WEAK_LENGTHSCALE_PRIOR,
@@ -175,6 +177,9 @@ class GPPreference:
         self._Z: np.ndarray | None = None
         self._K: np.ndarray | None = None
         self._state: LaplaceState | None = None
+        # buffers in which the incremental path grows K and the comparisons' gram A K A^T (extend_fit)
+        self._K_grow: GrowingMatrix | None = None
+        self._C_grow: GrowingMatrix | None = None
 
     def _set_newton_settings(self, newton_tol: float, max_newton_iter: int, jitter: float) -> None:
         if not (newton_tol > 0.0):
@@ -352,12 +357,9 @@ class GPPreference:
         Z_new = self._transform(X[n:], "X")
         K12 = kernel(Z, Z_new)
         K22, _ = self._gram(kernel, Z_new, False)
-        K = np.empty((X.shape[0], X.shape[0]))
-        K[:n, :n] = self._K
-        K[:n, n:] = K12
-        K[n:, :n] = K12.T
-        K[n:, n:] = K22
-        return K, extend_points(state, K12)
+        if self._K_grow is None or not self._K_grow.holds(self._K):
+            self._K_grow = GrowingMatrix(self._K)
+        return self._K_grow.extended(n, K12, K22), extend_points(state, K12)
 
     def extend_fit(self, X: Any, pairs: Any, ties: Any = None) -> GPPreference:
         """The posterior after data were appended (:meth:`extends_fit` must hold), hyperparameters and input
@@ -373,7 +375,12 @@ class GPPreference:
         K, state = self.extended(X)
         new_pairs, new_ties = pairs[self.pairs_.shape[0] :], ties[self.ties_.shape[0] :]
         if new_pairs.shape[0] + new_ties.shape[0]:
-            state = add_comparisons(K, state, new_pairs, new_ties, tol=self.newton_tol, max_iter=self.max_newton_iter)
+            if self._C_grow is None or not self._C_grow.holds(state.gram):
+                self._C_grow = GrowingMatrix(state.gram)
+                state = dataclasses.replace(state, gram=self._C_grow.view())
+            state = add_comparisons(
+                K, state, new_pairs, new_ties, self.newton_tol, self.max_newton_iter, gram=self._C_grow
+            )
         self.X_train_, self.pairs_, self.ties_ = X, pairs, ties
         self._Z = self._transform(X, "X")
         self._K, self._state = K, state
@@ -469,6 +476,11 @@ class GPPreference:
         kappa = kernel(Z, Zs)
         K_test = kernel(Zs) if full_cov else kernel.diag(Zs)
         return laplace_predictive(state, kappa, K_test, full_cov)
+
+    def predict_mean(self, Xs: Any) -> np.ndarray:
+        """The predictive latent mean (q,) of :meth:`predict` (Eq. 3.4, ``kappa^T a``) without the variance."""
+        state, kernel, Z = self._fitted()
+        return kernel(Z, self._transform(Xs, "Xs")).T @ state.a
 
     def prob_prefer(self, Xa: Any, Xb: Any, chunk: int = 512) -> np.ndarray:
         """``p(Xa[i] > Xb[i] | D)`` (q,) from the joint predictive of each pair (Eq. 3.6): with a tie band the

@@ -50,8 +50,8 @@ def _incidence(pairs: np.ndarray, n: int) -> scipy.sparse.csr_matrix:
 def pair_cross_gram(K: np.ndarray, pairs_a: np.ndarray, pairs_b: np.ndarray) -> np.ndarray:
     """``A_a K A_b^T`` (m_a, m_b) by gathering rows and columns:
     ``K[v_k, v_l] - K[v_k, u_l] - K[u_k, v_l] + K[u_k, u_l]``."""
-    rows = np.take(K, pairs_a[:, 0], axis=0)
-    rows -= np.take(K, pairs_a[:, 1], axis=0)
+    rows = K[pairs_a[:, 0]]  # indexing, not np.take: a strided K (a view of a growing buffer) is not copied
+    rows -= K[pairs_a[:, 1]]
     out = np.take(rows, pairs_b[:, 0], axis=1)
     out -= np.take(rows, pairs_b[:, 1], axis=1)
     return out

@@ -84,6 +84,10 @@ class RewardModel(ABC):
     @abstractmethod
     def _predict(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
 
+    def predict_mean(self, X: Any) -> np.ndarray:
+        """Predictive mean (q,) alone at X (q, d); a model may skip the variance's cost (default: ``predict``)."""
+        return self.predict(X)[0]
+
     @abstractmethod
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe state for checkpoints."""

@@ -100,7 +100,7 @@ class PreferenceEstimation(RewardEstimation):
     def outcome_reward(self, items: Sequence[int]) -> np.ndarray:
         """Predicted mean reward (len(items),) of stored items: the targets of policy updates and query schemes."""
         X = self.data.item_matrix()[items]
-        return self.preference_model.predict(X)[0]
+        return self.preference_model.predict_mean(X)
 
     @property
     def models_ties(self) -> bool:
