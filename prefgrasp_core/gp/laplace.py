@@ -330,13 +330,14 @@ def _solved_state(C, pairs, rl, f, a, factors, dec2, n_steps, converged, n_facto
     )
 
 
-def _chord_steps(K, pairs, rl, f, a, S, factors, tol, max_steps):
+def _chord_steps(K, pairs, rl, f, a, S, factors, tol, max_steps, decrement=None):
     """Newton steps with the Hessian ``K^-1 + Gamma_0`` of an earlier point (its ``B`` factor in
     ``factors``): ``da = -(u - L0^T B0^-1 L0 K u)``, ``df = K da`` for the gradient
     ``u = a - A^T r / s`` of ``S`` at ``f``. ``O(n^2 + m^2)`` each instead of ``O(m^3)``; they
     converge linearly, fast when ``Gamma`` has changed little. Stops when ``-u^T df`` (the
     decrement for that Hessian) is below the Newton tolerance, or when a step fails to decrease
-    ``S`` or to shrink the decrement by ``_CHORD_RATE``. Returns ``(f, a, S, steps taken)``.
+    ``S`` or to shrink the decrement by ``_CHORD_RATE``. Returns ``(f, a, S, steps taken)``; a list given as
+    ``decrement`` receives the decrement at the returned point when it was computed there (nothing otherwise).
     """
     n = f.shape[0]
     s = rl.s
@@ -353,9 +354,13 @@ def _chord_steps(K, pairs, rl, f, a, S, factors, tol, max_steps):
         df = K @ da
         dec = -float(u @ df)
         if not np.isfinite(dec) or dec <= tol * tol * (1.0 + abs(S)) or dec > _CHORD_RATE * dec_prev:
+            if decrement is not None and np.isfinite(dec):
+                decrement.append(dec)
             break
         S_new = _objective(f + df, a + da, pairs, rl)
         if not S_new <= S:
+            if decrement is not None:
+                decrement.append(dec)
             break
         f, a, S, dec_prev = f + df, a + da, S_new, dec
         steps += 1

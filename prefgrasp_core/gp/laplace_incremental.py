@@ -100,8 +100,9 @@ def add_comparisons(
     sw = np.concatenate([state.sqrt_w, sw_new])
     S = state.objective - float(np.sum(log_new))
     factors = (None, None, None, None, None, None, sw, chol)  # what the chord steps read: sqrt w and the factor
-    f, a, S, steps = _chord_steps(K, pairs, rl, f, a, S, factors, tol, max_iter)
-    dec = _chord_decrement(K, pairs, rl, f, a, sw, chol)
+    last: list[float] = []
+    f, a, S, steps = _chord_steps(K, pairs, rl, f, a, S, factors, tol, max_iter, decrement=last)
+    dec = last[0] if last else _chord_decrement(K, pairs, rl, f, a, sw, chol)
     if not dec <= tol * tol * (1.0 + abs(S)):  # stalled: full Newton steps from here (they refactorise)
         return _newton(K, C, pairs, rl, f, a, S, tol, max_iter)
     z = _diff(f, pairs) / s
