@@ -14,7 +14,8 @@ evaluation. Checkpoints and metrics files are not written (the experiment's I/O,
 The run uses the incremental learner (``learner.incremental = true``); a reference run with it off, in the same
 process, is timed up to the smallest size and printed under the table with the ratio of the learner's costs
 (``--no-reference`` skips it). The machine's load average is printed before and after: on a shared machine the
-wall times include waiting for a core.
+wall times include waiting for a core, so the learner's CPU time (``cpu``, this process's, one BLAS thread) is
+printed beside them.
 """
 
 from __future__ import annotations
@@ -62,14 +63,22 @@ def run(raw: dict, out: Path, rollouts: int, trial: int = 0):
     return profile, learner, t_init
 
 
-def _rows(profile, sizes: list[int], window: int, parts: list[str]) -> list[tuple[str, dict[str, float], float]]:
-    """(label, mean ms per part, learner ms) over the ``window`` rollouts up to each size."""
+def _rows(profile, sizes: list[int], window: int, parts: list[str]) -> list[tuple[str, dict[str, float], float, float]]:
+    """(label, mean wall ms per part, learner wall ms, learner CPU ms) over the ``window`` rollouts up to each size."""
     rows = []
     for n in sizes:
-        chunk = profile.steps[max(n - window, 0) : n]
+        lo = max(n - window, 0)
+        chunk, cpu = profile.steps[lo:n], profile.cpu_steps[lo:n]
         mean = {p: 1000 * float(np.mean([s[p] for s in chunk])) for p in [*parts, "total"]}
-        rows.append((f"{max(n - window, 0) + 1:>5}-{n:<5}", mean, sum(mean[p] for p in LEARNER_PARTS)))
+        cpu_ms = 1000 * float(np.mean([sum(s[p] for p in LEARNER_PARTS) for s in cpu]))
+        rows.append((f"{lo + 1:>5}-{n:<5}", mean, sum(mean[p] for p in LEARNER_PARTS), cpu_ms))
     return rows
+
+
+def _print_row(row, parts: list[str]) -> None:
+    label, mean, learner_ms, cpu_ms = row
+    cells = " ".join(f"{mean[p]:8.2f}" for p in parts)
+    print(f"{label} {cells} {learner_ms:8.2f} {mean['total']:8.2f} {cpu_ms:8.2f}")
 
 
 def main() -> None:
@@ -109,19 +118,22 @@ def main() -> None:
     print(f"wall time: {wall:.1f} s ({t_init:.1f} s initialisation, {len(learner.rollouts)} rollouts in all)")
     print(f"questions answered: {learner.n_queries - learner.n_skipped}  (ms per rollout, mean over the window)")
     parts = [p for p in PARTS if p != "other"] + ["other"]
-    header = f"{'rollouts':>11} " + " ".join(f"{p:>8}" for p in parts) + f" {'learner':>8} {'step':>8}"
+    header = f"{'rollouts':>11} " + " ".join(f"{p:>8}" for p in parts) + f" {'learner':>8} {'step':>8} {'cpu':>8}"
     print("learner.incremental = true")
     print(header)
     rows = _rows(profile, sizes, window, parts)
-    for label, mean, learner_ms in rows:
-        print(label + " " + " ".join(f"{mean[p]:8.2f}" for p in parts) + f" {learner_ms:8.2f} {mean['total']:8.2f}")
+    for row in rows:
+        _print_row(row, parts)
     if reference is not None:
         print(f"reference, learner.incremental = false (same process, {sizes[0]} rollouts)")
         print(header)
-        label, mean, ref_ms = _rows(reference, sizes[:1], window, parts)[0]
-        print(label + " " + " ".join(f"{mean[p]:8.2f}" for p in parts) + f" {ref_ms:8.2f} {mean['total']:8.2f}")
-        print(f"learner cost at {sizes[0]}: incremental off / on = {ref_ms / max(rows[0][2], 1e-9):.2f}")
-    print("learner = " + " + ".join(LEARNER_PARTS) + " (not rollout, oracle, evaluate)")
+        ref = _rows(reference, sizes[:1], window, parts)[0]
+        _print_row(ref, parts)
+        print(
+            f"learner cost at {sizes[0]}: incremental off / on = {ref[2] / max(rows[0][2], 1e-9):.2f} (wall), "
+            f"{ref[3] / max(rows[0][3], 1e-9):.2f} (CPU)"
+        )
+    print("learner = " + " + ".join(LEARNER_PARTS) + " (not rollout, oracle, evaluate); cpu = the learner's CPU time")
 
 
 if __name__ == "__main__":

@@ -34,11 +34,15 @@ LEARNER_PARTS = ("plan", "store", "query", "gate", "refit", "update", "log", "ot
 
 
 class StepProfile:
-    """Seconds per part of each profiled step: ``steps[i]`` is ``{part: seconds}`` of learning rollout ``i + 1``."""
+    """Seconds per part of each profiled step: ``steps[i]`` is ``{part: seconds}`` of learning rollout ``i + 1``
+    (wall clock); ``cpu_steps[i]`` the same in this process's CPU time, which on a shared machine leaves out the
+    waits for a core (and includes the CPU time of BLAS threads, one in the benchmarks)."""
 
     def __init__(self) -> None:
         self.steps: list[dict[str, float]] = []
+        self.cpu_steps: list[dict[str, float]] = []
         self._current: dict[str, float] | None = None
+        self._cpu: dict[str, float] = {}
         self._depth = 0
 
     def learner_cost(self, step: dict[str, float]) -> float:
@@ -51,11 +55,12 @@ class StepProfile:
             if self._current is None or self._depth:  # outside a step, or inside another timed part
                 return fn(*args, **kwargs)
             self._depth += 1
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             try:
                 return fn(*args, **kwargs)
             finally:
                 self._current[part] += time.perf_counter() - t0
+                self._cpu[part] += time.process_time() - c0
                 self._depth -= 1
 
         return timed
@@ -63,16 +68,17 @@ class StepProfile:
     def _timed_step(self, step: Callable[[], Any]) -> Callable[[], Any]:
         @functools.wraps(step)
         def timed_step():
-            self._current = dict.fromkeys(PARTS, 0.0)
-            t0 = time.perf_counter()
+            self._current, self._cpu = dict.fromkeys(PARTS, 0.0), dict.fromkeys(PARTS, 0.0)
+            t0, c0 = time.perf_counter(), time.process_time()
             try:
                 return step()
             finally:
-                total = time.perf_counter() - t0
+                total, cpu_total = time.perf_counter() - t0, time.process_time() - c0
                 parts, self._current = self._current, None
-                parts["other"] = max(total - sum(parts.values()), 0.0)
-                parts["total"] = total
-                self.steps.append(parts)
+                for record, whole, out in ((parts, total, self.steps), (self._cpu, cpu_total, self.cpu_steps)):
+                    record["other"] = max(whole - sum(record.values()), 0.0)
+                    record["total"] = whole
+                    out.append(record)
 
         return timed_step
 

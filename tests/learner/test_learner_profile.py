@@ -61,6 +61,11 @@ def test_the_profile_times_every_part_and_adds_up_to_the_step(learner):
     assert total["oracle"] >= 10 * WAIT_S
     assert profile.learner_cost(profile.steps[0]) == pytest.approx(sum(profile.steps[0][p] for p in LEARNER_PARTS))
     assert total["other"] < 0.5 * total["total"]  # the parts name where the time goes
+    assert len(profile.cpu_steps) == 12
+    for step, cpu in zip(profile.steps, profile.cpu_steps, strict=True):
+        assert set(cpu) == set(step) and min(cpu.values()) >= 0
+        assert sum(cpu[p] for p in PARTS) == pytest.approx(cpu["total"], rel=1e-9, abs=1e-9)
+    assert sum(s["oracle"] for s in profile.cpu_steps) < total["oracle"]  # the oracle's wait sleeps: no CPU
 
 
 def test_an_unprofiled_learner_runs_no_timing_wrappers(learner):
