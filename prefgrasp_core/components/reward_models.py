@@ -20,7 +20,7 @@ from ..gp.likelihoods import Likelihood
 from ..gp.preference import GPPreference, laplace_posterior
 from ..gp.regression import GPRegression
 from ..interfaces import PreferenceRewardModel, RegressionRewardModel, as_pairs
-from ..validation import as_ties
+from ..validation import as_matrix, as_ties
 
 if TYPE_CHECKING:
     from ..gp.laplace_state import LaplaceState
@@ -111,6 +111,8 @@ class GPPreferenceModel(PreferenceRewardModel):
         self._X = np.zeros((0, input_dim))
         self._pairs = np.zeros((0, 2), dtype=np.int64)
         self._ties = np.zeros((0, 2), dtype=np.int64)
+        # hyperparameters optimised once: the incremental path keeps them (and their input scaling) between refits
+        self._optimised = False
         # (X, pairs, ties, K, state) of the last information-gain call: a query scheme asks many
         self._before: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, LaplaceState | None] | None = None
 
@@ -144,6 +146,11 @@ class GPPreferenceModel(PreferenceRewardModel):
         self._fit_with_ties(X, pairs, np.zeros((0, 2), dtype=np.int64), rng, optimize)
 
     def _fit_with_ties(self, X: np.ndarray, pairs: np.ndarray, ties: np.ndarray, rng, optimize: bool) -> None:
+        if self.incremental and self._optimised and not optimize and self.model.extends_fit(X, pairs, ties):
+            self.model.extend_fit(X, pairs, ties)  # hyperparameters and scaling kept: no refactorisation
+            self._X, self._pairs, self._ties = X.copy(), pairs.copy(), ties.copy()
+            self._before = None
+            return
         f_init = None
         if self.n_train and X.shape[0] >= self.n_train and np.array_equal(X[: self.n_train], self._X):
             old = self.model.latent_
@@ -153,7 +160,10 @@ class GPPreferenceModel(PreferenceRewardModel):
             else:
                 f_init = old
         compared = pairs.shape[0] + ties.shape[0] > 0
+        if self.incremental and self._optimised:
+            rng = None  # a refit: the previous hyperparameters alone are the start (no random restarts)
         self.model.fit(X, pairs, rng=rng, f_init=f_init, optimize=optimize and compared, ties=ties)
+        self._optimised = self._optimised or (optimize and compared)
         self._X, self._pairs, self._ties = X.copy(), pairs.copy(), ties.copy()
         self._before = None
 
@@ -178,6 +188,13 @@ class GPPreferenceModel(PreferenceRewardModel):
         if self.n_train == 0:
             return np.zeros(X.shape[0]), self._kernel_now().diag(self.model.transform(X))
         return self.model.predict(X)
+
+    def predict_mean(self, X) -> np.ndarray:
+        """The predictive mean of :meth:`predict` without its variance (``O(n q)`` instead of ``O(m^2 q)``)."""
+        X = as_matrix(X, "X", self.input_dim)
+        if self.n_train == 0:
+            return np.zeros(X.shape[0])
+        return self.model.predict_mean(X)
 
     def prob_prefer(self, Xa, Xb) -> np.ndarray:
         return self.model.prob_prefer(np.asarray(Xa, float), np.asarray(Xb, float))
@@ -216,11 +233,14 @@ class GPPreferenceModel(PreferenceRewardModel):
         ):
             K, state = cached[3], cached[4]
         else:
-            K = self._gram(X)
             state = None
             n = self.n_train
             same_data = np.array_equal(pairs, self._pairs) and np.array_equal(ties, self._ties)
-            if n and X.shape[0] >= n and np.array_equal(X[:n], self._X) and same_data:
+            if self.incremental and n and same_data and self.model.extends_fit(X, pairs, ties):
+                K, state = self.model.extended(X, exact_hessian=True)  # the fitted MAP on the new points: no solve
+            else:
+                K = self._gram(X)
+            if state is None and n and X.shape[0] >= n and np.array_equal(X[:n], self._X) and same_data:
                 # the fitted MAP extended to new, not yet compared points (their a = K^-1 f is exactly 0)
                 a0 = np.concatenate([self.model.state_.a, np.zeros(X.shape[0] - n)])
                 state = laplace_posterior(K, pairs, self.model.noise_, a_init=a0, ties=ties, likelihood=likelihood)
@@ -275,6 +295,9 @@ class GPRegressionModel(RegressionRewardModel):
         self.fitted = False
 
     def _fit(self, X, y, rng) -> None:
+        self.model.lean_evidence = self.incremental
+        if self.incremental and self.fitted and self.model.optimize:
+            rng = None  # a refit: the previous hyperparameters alone are the start (no random restarts)
         self.model.fit(X, y, rng=rng)
         self.fitted = True
 

@@ -36,6 +36,7 @@ import numpy as np
 import scipy.linalg
 
 from prefgrasp_core.errors import ConfigError, InvalidData, ModelFittingError
+from prefgrasp_core.gp.growing_cholesky import extend_cholesky
 from prefgrasp_core.gp.laplace_state import LaplaceState, _prior_state
 from prefgrasp_core.gp.likelihoods import PROBIT, Likelihood, RowLikelihood
 from prefgrasp_core.gp.linalg import check_finite_1d, cholesky_jitter
@@ -97,20 +98,9 @@ def _cholesky_B(C: np.ndarray, sw: np.ndarray) -> np.ndarray:
 
 
 def _extend_cholesky(L11: np.ndarray, B12: np.ndarray, B22: np.ndarray) -> np.ndarray:
-    """Block Cholesky: the lower factor of ``[[L11 L11^T, B12], [B12^T, B22]]`` from ``L11``.
-
-    ``L21 = (L11^-1 B12)^T`` and ``L22 = chol(B22 - L21 L21^T)``; ``O(m^2 k)`` for ``k`` new rows.
-    """
-    m, k = B12.shape
-    out = np.zeros((m + k, m + k), order="F")
-    out[:m, :m] = L11
-    if m:
-        L21t = scipy.linalg.solve_triangular(L11, B12, lower=True, check_finite=False)
-        out[m:, :m] = L21t.T
-        B22 = B22 - L21t.T @ L21t
-    L22, _ = cholesky_jitter(0.5 * (B22 + B22.T))
-    out[m:, m:] = L22
-    return out
+    """Block Cholesky: the lower factor of ``[[L11 L11^T, B12], [B12^T, B22]]`` from ``L11``
+    (:func:`~prefgrasp_core.gp.growing_cholesky.extend_cholesky`); ``O(m^2 k)`` for ``k`` new rows."""
+    return extend_cholesky(L11, B12, B22)[0]
 
 
 def _factorise(K, C, pairs, rl, f, chol=None):
@@ -340,13 +330,14 @@ def _solved_state(C, pairs, rl, f, a, factors, dec2, n_steps, converged, n_facto
     )
 
 
-def _chord_steps(K, pairs, rl, f, a, S, factors, tol, max_steps):
+def _chord_steps(K, pairs, rl, f, a, S, factors, tol, max_steps, decrement=None):
     """Newton steps with the Hessian ``K^-1 + Gamma_0`` of an earlier point (its ``B`` factor in
     ``factors``): ``da = -(u - L0^T B0^-1 L0 K u)``, ``df = K da`` for the gradient
     ``u = a - A^T r / s`` of ``S`` at ``f``. ``O(n^2 + m^2)`` each instead of ``O(m^3)``; they
     converge linearly, fast when ``Gamma`` has changed little. Stops when ``-u^T df`` (the
     decrement for that Hessian) is below the Newton tolerance, or when a step fails to decrease
-    ``S`` or to shrink the decrement by ``_CHORD_RATE``. Returns ``(f, a, S, steps taken)``.
+    ``S`` or to shrink the decrement by ``_CHORD_RATE``. Returns ``(f, a, S, steps taken)``; a list given as
+    ``decrement`` receives the decrement at the returned point when it was computed there (nothing otherwise).
     """
     n = f.shape[0]
     s = rl.s
@@ -363,9 +354,13 @@ def _chord_steps(K, pairs, rl, f, a, S, factors, tol, max_steps):
         df = K @ da
         dec = -float(u @ df)
         if not np.isfinite(dec) or dec <= tol * tol * (1.0 + abs(S)) or dec > _CHORD_RATE * dec_prev:
+            if decrement is not None and np.isfinite(dec):
+                decrement.append(dec)
             break
         S_new = _objective(f + df, a + da, pairs, rl)
         if not S_new <= S:
+            if decrement is not None:
+                decrement.append(dec)
             break
         f, a, S, dec_prev = f + df, a + da, S_new, dec
         steps += 1

@@ -73,6 +73,9 @@ class RewardModel(ABC):
     """A probabilistic reward model with a Gaussian predictive distribution."""
 
     input_dim: int
+    #: set by the learner from ``learner.incremental``: a model may then update its fit incrementally between
+    #: hyperparameter refits (growing factors, warm starts) instead of refitting from scratch; others ignore it
+    incremental: bool = False
 
     def predict(self, X: Any) -> tuple[np.ndarray, np.ndarray]:
         """Predictive mean (q,) and variance (q,) of the latent reward at X (q, d)."""
@@ -80,6 +83,10 @@ class RewardModel(ABC):
 
     @abstractmethod
     def _predict(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def predict_mean(self, X: Any) -> np.ndarray:
+        """Predictive mean (q,) alone at X (q, d); a model may skip the variance's cost (default: ``predict``)."""
+        return self.predict(X)[0]
 
     @abstractmethod
     def to_dict(self) -> dict[str, Any]:
