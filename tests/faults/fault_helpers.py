@@ -42,10 +42,13 @@ def lines_of(run_dir: Path) -> list[str]:
 
 
 def results(run_dir: Path) -> tuple[list, dict]:
-    """(every event without its clock and checksum, summary without provenance) — what "identical" compares."""
+    """(every event without its clock, checksum and provenance, summary without provenance) — what "identical"
+    compares: the provenance says whether the tree had uncommitted changes when the run started, which a file saved
+    between two runs of a test changes."""
     from prefgrasp_core.runs.events import read_events
 
-    events = [{k: v for k, v in e.items() if k != "time"} for e in read_events(run_dir / "events.jsonl")]
+    dropped = {"time", "chk", "provenance"}
+    events = [{k: v for k, v in e.items() if k not in dropped} for e in read_events(run_dir / "events.jsonl")]
     summary = json.loads((run_dir / "summary.json").read_text())
     summary.pop("provenance")
     return events, summary
