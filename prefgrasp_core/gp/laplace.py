@@ -386,6 +386,21 @@ def laplace_add_pairs(
         tol, max_iter: Newton settings (:func:`laplace_posterior`).
         new_ties: "equal" answers to append after ``new_pairs`` (needs ``state.likelihood`` with a band).
     """
+    start = _extended_start(K, state, new_pairs, new_ties)
+    if start is None:
+        return state
+    pairs, rl, C, S, _, chol = start
+    K = np.asarray(K, dtype=float)
+    f, a = state.f, state.a
+    return _newton(K, C, pairs, rl, f, a, S, tol, max_iter, first_chol=chol)
+
+
+def _extended_start(K: Any, state: LaplaceState, new_pairs: Any, new_ties: Any = None, gram: Any = None):
+    """What a solve after appending ``new_pairs`` (then ``new_ties``) to ``state`` starts from, at ``state``'s
+    MAP: ``(pairs (m, 2), row likelihood, gram C (m, m), objective S, sqrt w (m,), factor of B (m, m))`` with the
+    old rows' weights and factor kept and one block appended (:func:`_extend_cholesky`, ``O(m^2 k)``); None when
+    nothing is appended. ``gram``: a :class:`~prefgrasp_core.gp.growing_cholesky.GrowingMatrix` holding
+    ``state.gram`` in which C grows in place (default: a new array)."""
     K = np.asarray(K, dtype=float)
     n = state.n_points
     if K.shape != (n, n):
@@ -393,25 +408,26 @@ def laplace_add_pairs(
     new_pairs, new_rl = comparison_rows(new_pairs, new_ties, n, state.noise, state.likelihood)
     k = new_pairs.shape[0]
     if k == 0:
-        return state
+        return None
     m0 = state.n_pairs
     rl = state.row_likelihood().extend(m0, new_rl._tie_rows(k))
     pairs = np.vstack([state.pairs, new_pairs])
-    C = np.empty((m0 + k, m0 + k))
-    C[:m0, :m0] = state.gram
     C_new = pair_cross_gram(K, new_pairs, pairs)  # (k, m0 + k)
-    C[m0:, :] = C_new
-    C[:m0, m0:] = C_new[:, :m0].T
+    if gram is not None and gram.holds(state.gram) and state.gram.shape[0] == m0:
+        C = gram.extended(m0, C_new[:, :m0].T, C_new[:, m0:])
+    else:
+        C = np.empty((m0 + k, m0 + k))
+        C[:m0, :m0] = state.gram
+        C[m0:, :] = C_new
+        C[:m0, m0:] = C_new[:, :m0].T
     s = rl.s
-    f, a = state.f, state.a
-    z_new = _diff(f, new_pairs) / s
-    log_new, _, h_new, _ = new_rl.terms(z_new)
+    log_new, _, h_new, _ = new_rl.terms(_diff(state.f, new_pairs) / s)
     sw_new = np.sqrt(h_new) / s
     B12 = state.sqrt_w[:, None] * C[:m0, m0:] * sw_new[None, :]
     B22 = sw_new[:, None] * C[m0:, m0:] * sw_new[None, :] + np.eye(k)
     chol = _extend_cholesky(state.chol_B, B12, B22)
     S = state.objective - float(np.sum(log_new))
-    return _newton(K, C, pairs, rl, f, a, S, tol, max_iter, first_chol=chol)
+    return pairs, rl, C, S, np.concatenate([state.sqrt_w, sw_new]), chol
 
 
 def laplace_predictive(

@@ -28,10 +28,10 @@ import numpy as np
 import scipy.linalg
 
 from prefgrasp_core.errors import InvalidData
-from prefgrasp_core.gp.growing_cholesky import GrowingMatrix, extend_cholesky
-from prefgrasp_core.gp.laplace import _chord_steps, _factorise, _newton, _objective, _solved_state, comparison_rows
+from prefgrasp_core.gp.growing_cholesky import GrowingMatrix
+from prefgrasp_core.gp.laplace import _chord_steps, _extended_start, _factorise, _newton, _objective, _solved_state
 from prefgrasp_core.gp.laplace_state import LaplaceState
-from prefgrasp_core.gp.probit import _diff, _scatter, pair_cross_gram
+from prefgrasp_core.gp.probit import _diff, _scatter
 
 __all__ = ["extend_points", "add_comparisons", "refresh_hessian"]
 
@@ -71,34 +71,12 @@ def add_comparisons(
     when the chord steps converged). ``gram``: a buffer holding ``state.gram`` in which the gram of the comparisons
     grows in place (:class:`~prefgrasp_core.gp.growing_cholesky.GrowingMatrix`; default: a new array).
     """
-    K = np.asarray(K, dtype=float)
-    n = state.n_points
-    if K.shape != (n, n):
-        raise InvalidData(f"K has shape {K.shape} but the state is for {n} points.")
-    new_pairs, new_rl = comparison_rows(new_pairs, new_ties, n, state.noise, state.likelihood)
-    k = new_pairs.shape[0]
-    if k == 0:
+    start = _extended_start(K, state, new_pairs, new_ties, gram)
+    if start is None:
         return state
-    m0 = state.n_pairs
-    rl = state.row_likelihood().extend(m0, new_rl._tie_rows(k))
-    pairs = np.vstack([state.pairs, new_pairs])
-    C_new = pair_cross_gram(K, new_pairs, pairs)  # (k, m0 + k)
-    if gram is not None and gram.holds(state.gram) and state.gram.shape[0] == m0:
-        C = gram.extended(m0, C_new[:, :m0].T, C_new[:, m0:])
-    else:
-        C = np.empty((m0 + k, m0 + k))
-        C[:m0, :m0] = state.gram
-        C[m0:, :] = C_new
-        C[:m0, m0:] = C_new[:, :m0].T
-    s = rl.s
-    f, a = state.f, state.a
-    log_new, _, h_new, _ = new_rl.terms(_diff(f, new_pairs) / s)
-    sw_new = np.sqrt(h_new) / s
-    B12 = state.sqrt_w[:, None] * C[:m0, m0:] * sw_new[None, :]
-    B22 = sw_new[:, None] * C[m0:, m0:] * sw_new[None, :] + np.eye(k)
-    chol, _ = extend_cholesky(state.chol_B, B12, B22)
-    sw = np.concatenate([state.sqrt_w, sw_new])
-    S = state.objective - float(np.sum(log_new))
+    pairs, rl, C, S, sw, chol = start
+    K = np.asarray(K, dtype=float)
+    s, f, a = rl.s, state.f, state.a
     factors = (None, None, None, None, None, None, sw, chol)  # what the chord steps read: sqrt w and the factor
     last: list[float] = []
     f, a, S, steps = _chord_steps(K, pairs, rl, f, a, S, factors, tol, max_iter, decrement=last)
