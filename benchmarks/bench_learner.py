@@ -14,7 +14,7 @@ evaluation. Checkpoints and metrics files are not written (the experiment's I/O,
 The run uses the incremental learner (``learner.incremental = true``); a reference run with it off, in the same
 process, is timed up to the smallest size and printed under the table with the ratio of the learner's costs
 (``--no-reference`` skips it). The machine's load average is printed before and after: on a shared machine the
-wall times include waiting for a core, so the learner's CPU time (``cpu``, this process's, one BLAS thread) is
+wall times include waiting for a core, so the learner's CPU time (``cpu``, its thread's, one BLAS thread) is
 printed beside them.
 """
 

@@ -35,8 +35,9 @@ LEARNER_PARTS = ("plan", "store", "query", "gate", "refit", "update", "log", "ot
 
 class StepProfile:
     """Seconds per part of each profiled step: ``steps[i]`` is ``{part: seconds}`` of learning rollout ``i + 1``
-    (wall clock); ``cpu_steps[i]`` the same in this process's CPU time, which on a shared machine leaves out the
-    waits for a core (and includes the CPU time of BLAS threads, one in the benchmarks)."""
+    (wall clock); ``cpu_steps[i]`` the same in the CPU time of the learner's thread, which on a shared machine leaves
+    out the waits for a core. With one BLAS thread (as in the benchmarks) BLAS runs in that thread; the CPU of other
+    threads (a BLAS pool spinning while the oracle waits, a server) is not the step's and is not counted."""
 
     def __init__(self) -> None:
         self.steps: list[dict[str, float]] = []
@@ -55,12 +56,12 @@ class StepProfile:
             if self._current is None or self._depth:  # outside a step, or inside another timed part
                 return fn(*args, **kwargs)
             self._depth += 1
-            t0, c0 = time.perf_counter(), time.process_time()
+            t0, c0 = time.perf_counter(), time.thread_time()
             try:
                 return fn(*args, **kwargs)
             finally:
                 self._current[part] += time.perf_counter() - t0
-                self._cpu[part] += time.process_time() - c0
+                self._cpu[part] += time.thread_time() - c0
                 self._depth -= 1
 
         return timed
@@ -69,11 +70,11 @@ class StepProfile:
         @functools.wraps(step)
         def timed_step():
             self._current, self._cpu = dict.fromkeys(PARTS, 0.0), dict.fromkeys(PARTS, 0.0)
-            t0, c0 = time.perf_counter(), time.process_time()
+            t0, c0 = time.perf_counter(), time.thread_time()
             try:
                 return step()
             finally:
-                total, cpu_total = time.perf_counter() - t0, time.process_time() - c0
+                total, cpu_total = time.perf_counter() - t0, time.thread_time() - c0
                 parts, self._current = self._current, None
                 for record, whole, out in ((parts, total, self.steps), (self._cpu, cpu_total, self.cpu_steps)):
                     record["other"] = max(whole - sum(record.values()), 0.0)
