@@ -177,9 +177,27 @@ class LearnerConfig(StrictModel):
         description="update the reward models incrementally between the scheduled hyperparameter refits: after an "
         "answer the preference model keeps its hyperparameters and input scaling, extends its prior covariance "
         "and the factor of its Laplace system by the new rows and finds the MAP by chord steps (no "
-        "refactorisation); the gate reuses that solution; the refits every schedule.model_update_every rollouts "
-        "start from the previous hyperparameters alone (no random restarts once fitted). Faster at many "
-        "rollouts; results differ from false within run-to-run noise",
+        "refactorisation); the gate reuses that solution; after the first model update the refit after an answer "
+        "is deferred until the preference model is next read (a policy update, the gate, a query scheme), so that "
+        "the answers between two reads are added in one solve. Faster at many rollouts; results differ from false "
+        "within run-to-run noise",
+    )
+    refit_growth: float = Field(
+        0.0,
+        ge=0.0,
+        le=10.0,
+        description="re-optimise the reward models' hyperparameters at a scheduled update only once the stored "
+        "items have grown by this fraction since the last optimisation (0.25: at 100, 125, 157, ... items); the "
+        "updates between refit the models with their hyperparameters and input scaling kept. 0: at every update, "
+        "as the thesis does. Hyperparameters settle as data accumulate, so a geometric schedule keeps the cost of "
+        "refits per rollout flat",
+    )
+    refit_subset: int | None = Field(
+        None,
+        ge=16,
+        description="optimise hyperparameters on the evidence of at most this many data (points of a GP "
+        "regression, comparisons of a preference GP), evenly spread over the data, then fit every datum at the "
+        "optimum (subset of data for the hyperparameters only). None: all data",
     )
 
 

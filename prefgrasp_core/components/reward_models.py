@@ -160,8 +160,7 @@ class GPPreferenceModel(PreferenceRewardModel):
             else:
                 f_init = old
         compared = pairs.shape[0] + ties.shape[0] > 0
-        if self.incremental and self._optimised:
-            rng = None  # a refit: the previous hyperparameters alone are the start (no random restarts)
+        self.model.max_evidence_pairs = self.evidence_subset
         self.model.fit(X, pairs, rng=rng, f_init=f_init, optimize=optimize and compared, ties=ties)
         self._optimised = self._optimised or (optimize and compared)
         self._X, self._pairs, self._ties = X.copy(), pairs.copy(), ties.copy()
@@ -294,11 +293,13 @@ class GPRegressionModel(RegressionRewardModel):
         )
         self.fitted = False
 
-    def _fit(self, X, y, rng) -> None:
-        self.model.lean_evidence = self.incremental
-        if self.incremental and self.fitted and self.model.optimize:
-            rng = None  # a refit: the previous hyperparameters alone are the start (no random restarts)
-        self.model.fit(X, y, rng=rng)
+    def _fit(self, X, y, rng, optimize) -> None:
+        self.model.lean_evidence = self.model.grow_factor = self.incremental
+        self.model.max_evidence_points = self.evidence_subset
+        # random restarts at every optimisation, on the incremental path too: warm-started alone, a refit can follow
+        # the changing targets into a degenerate optimum (every lengthscale at its lower bound, no noise) and never
+        # leave it, which stalled learning in 5 of 10 ball-throw trials
+        self.model.fit(X, y, rng=rng, optimize=None if optimize else False)
         self.fitted = True
 
     def _predict(self, X):

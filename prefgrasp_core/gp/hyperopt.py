@@ -87,6 +87,11 @@ def optimise_hyperparameters(
     """
     starts = _optimiser_starts(model.n_restarts, rng, x0, bounds)
     info["n_starts"] = len(starts)
+    cap = model.max_evidence_pairs
+    capped = cap is not None and pairs.shape[0] > cap
+    if cap is not None and capped:
+        Z, pairs, tie, f_init = _capped(Z, pairs, tie, f_init, cap)
+        info["evidence_pairs"] = int(pairs.shape[0])
     levels = _subset_levels(pairs, Z.shape[0], tie)
     objectives = _LevelObjectives(model, kernel, Z, levels, banded)
     if len(levels) == 1:
@@ -99,7 +104,17 @@ def optimise_hyperparameters(
     objectives.count_into(info)
     best_x, best_solved, messages = _best_result(results)
     info["optimizer_message"] = "; ".join(messages)
-    return best_x, best_solved
+    return best_x, None if capped else best_solved  # a capped search solved a subset only
+
+
+def _capped(Z, rows, tie, f_init, cap: int):
+    """``(Z, rows, tie, f_init)`` of ``cap`` evenly spread comparison rows and the points they compare, the rows
+    indexing into those points."""
+    keep = np.unique(np.linspace(0, rows.shape[0] - 1, cap).round().astype(np.int64))
+    sub = rows[keep]
+    points = np.unique(sub.ravel())
+    f_sub = None if f_init is None else np.asarray(f_init, dtype=float)[points]
+    return Z[points], np.searchsorted(points, sub), None if tie is None else tie[keep], f_sub
 
 
 def _optimiser_starts(n_restarts: int, rng, x0, bounds) -> list:

@@ -180,6 +180,9 @@ class GPPreference:
         # buffers in which the incremental path grows K and the comparisons' gram A K A^T (extend_fit)
         self._K_grow: GrowingMatrix | None = None
         self._C_grow: GrowingMatrix | None = None
+        #: optimise the hyperparameters on the evidence of at most this many comparisons, evenly spread over them
+        #: (None: all); the posterior is then solved on all comparisons at the optimum
+        self.max_evidence_pairs: int | None = None
 
     def _set_newton_settings(self, newton_tol: float, max_newton_iter: int, jitter: float) -> None:
         if not (newton_tol > 0.0):
@@ -627,5 +630,6 @@ def _fit_summary(state: LaplaceState, x_best: np.ndarray, noise: float, info: di
         "n_starts": int(info["n_starts"]),
         "converged": bool(state.converged),
         "optimizer_message": str(info["optimizer_message"]),
+        **({"evidence_pairs": int(info["evidence_pairs"])} if "evidence_pairs" in info else {}),
         **band_info,
     }

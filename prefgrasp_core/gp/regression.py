@@ -29,6 +29,7 @@ import scipy.linalg
 import scipy.optimize
 
 from prefgrasp_core.errors import ConfigError, InvalidData, ModelFittingError
+from prefgrasp_core.gp.growing_cholesky import GrowingCholesky
 from prefgrasp_core.gp.kernels import Kernel, SquaredExponential
 from prefgrasp_core.gp.linalg import (
     Standardizer,
@@ -110,6 +111,12 @@ class GPRegression:
         #: (LAPACK ``potri``), never forming the (n, n, P) tensor ``dK``: the same values up to rounding, several
         #: times cheaper for large n (the incremental learner path turns it on)
         self.lean_evidence = False
+        #: a fit with ``optimize=False`` on inputs that extend the last fit's by appended rows extends the Cholesky
+        #: factor of ``K_y`` by those rows (``O(n^2 k)``, :class:`GrowingCholesky`) instead of refactorising
+        self.grow_factor = False
+        #: maximise Eq. 2.6 of at most this many training points, evenly spread over them (None: all); the factor
+        #: for prediction is then computed on all points at the optimum
+        self.max_evidence_points: int | None = None
         self._reset_fit()
 
     def _reset_fit(self) -> None:
@@ -125,6 +132,8 @@ class GPRegression:
         self._t: np.ndarray | None = None  # model-space training targets
         self._L: np.ndarray | None = None
         self._alpha: np.ndarray | None = None
+        self._growing: GrowingCholesky | None = None  # the factor's buffer when it was grown (grow_factor)
+        self._grown: np.ndarray | None = None  # the _L that _growing holds
 
     # ---- properties ------------------------------------------------------------------------
     @property
@@ -144,14 +153,17 @@ class GPRegression:
         return np.append(self.kernel_.theta, np.log(self.noise_variance_))
 
     # ---- fitting ---------------------------------------------------------------------------
-    def fit(self, X: Any, y: Any, rng: np.random.Generator | None = None) -> GPRegression:
+    def fit(self, X: Any, y: Any, rng: np.random.Generator | None = None, optimize: bool | None = None) -> GPRegression:
         """Fit to ``X`` (n, d) and ``y`` (n,), maximising Eq. 2.6 when ``optimize``.
 
         Starts from the previous fit's hyperparameters when refitting on inputs of the same
         dimension (warm start), else from the constructor values; with ``rng``, ``n_restarts``
         further starts are drawn log-uniformly within the bounds. The best finite optimum is
         kept; if every optimisation fails the starting hyperparameters are kept and
-        ``fit_info_["warning"]`` says so.
+        ``fit_info_["warning"]`` says so. ``optimize`` overrides the constructor's for this call; ``False`` on a
+        fitted model of the same input dimension keeps its hyperparameters and its input scaling too (the
+        hyperparameters are lengthscales of the scaled inputs), and with :attr:`grow_factor` extends the factor
+        when ``X`` extends the training inputs. :attr:`max_evidence_points` caps the points of the evidence.
 
         Raises:
             InvalidData: empty, mis-shaped or non-finite ``X``/``y``.
@@ -165,8 +177,15 @@ class GPRegression:
 
         kernel = self._starting_kernel(d)
         noise = self.noise_variance_ if self.kernel_ is not None and self._same_dim(d) else self.noise_variance
+        kept = optimize is False and self.is_fitted and self._same_dim(d)  # hyperparameters and scaling kept
+        old_n, old_L = self.n_train, self._L
+        old_X = self.X_train_
+        grows = kept and self.grow_factor and old_X is not None and n >= old_n and np.array_equal(X[:old_n], old_X)
 
-        scaler = Standardizer().fit(X) if self.standardize_x else None
+        if kept:
+            scaler = self.x_scaler_
+        else:
+            scaler = Standardizer().fit(X) if self.standardize_x else None
         Z = scaler.transform(X) if scaler is not None else X.copy()
         y_mean, y_std = self._target_scaling(y)
         t = (y - y_mean) / y_std
@@ -180,15 +199,24 @@ class GPRegression:
         start = np.append(kernel.theta, np.log(noise))
         bounds = self._theta_bounds()
         start = np.clip(start, bounds[:, 0], bounds[:, 1])
-        if self.optimize and n >= 2:
+        optimize = self.optimize if optimize is None else bool(optimize)
+        if optimize and n >= 2:
             theta, info = self._optimize(start, bounds, rng)
+        elif kept:
+            theta, info = start, {"n_iter": 0, "restarts": 0, "converged": True, "warning": None, "skipped": "kept"}
         else:
             lml = self._safe_lml(start)
-            reason = "optimize=False" if not self.optimize else "a single training point"
+            reason = "optimize=False" if not optimize else "a single training point"
             theta = start
             info = {"lml": lml, "n_iter": 0, "restarts": 0, "converged": True, "warning": None, "skipped": reason}
         self._set_hyperparameters(theta)
-        self._factorise()
+        if grows and old_L is not None:
+            self._grow_factor(old_L, old_n)
+        else:
+            self._factorise()
+        if "lml" not in info or "evidence_points" in info:  # of all points, from the factor just computed
+            assert self._L is not None and self._alpha is not None
+            info["lml"] = -0.5 * float(t @ self._alpha) - 0.5 * logdet_from_cholesky(self._L) - 0.5 * n * _LOG_2PI
         info["theta"] = theta.tolist()
         info["hyperparameter_names"] = self.kernel_.hyperparameter_names + ["noise_variance"]
         self.fit_info_ = info
@@ -224,6 +252,22 @@ class GPRegression:
         self.noise_variance_ = float(np.exp(theta[-1]))
 
     def _optimize(self, start: np.ndarray, bounds: np.ndarray, rng: np.random.Generator | None):
+        """The best optimum of Eq. 2.6 (on at most :attr:`max_evidence_points` evenly spread points) and its info."""
+        assert self._Z is not None and self._t is not None
+        cap, n = self.max_evidence_points, self._t.shape[0]
+        if cap is None or n <= cap:
+            return self._optimize_on_all(start, bounds, rng)
+        Z, t = self._Z, self._t
+        rows = np.unique(np.linspace(0, n - 1, cap).round().astype(np.int64))
+        self._Z, self._t = Z[rows], t[rows]
+        try:
+            theta, info = self._optimize_on_all(start, bounds, rng)
+        finally:
+            self._Z, self._t = Z, t
+        info["evidence_points"] = int(rows.shape[0])
+        return theta, info
+
+    def _optimize_on_all(self, start: np.ndarray, bounds: np.ndarray, rng: np.random.Generator | None):
         starts = [start]
         if rng is not None:
             starts += [rng.uniform(bounds[:, 0], bounds[:, 1]) for _ in range(self.n_restarts)]
@@ -279,6 +323,21 @@ class GPRegression:
         Ky = self.kernel_(self._Z)
         Ky[np.diag_indices_from(Ky)] += self.noise_variance_
         self._L, _ = cholesky_jitter(Ky, jitter=self.jitter)
+        self._growing = None
+        self._alpha = cho_solve(self._L, self._t)
+
+    def _grow_factor(self, old_L: np.ndarray, old_n: int) -> None:
+        """The factor of ``K_y`` on all training points from ``old_L`` on the first ``old_n``, hyperparameters kept."""
+        assert self.kernel_ is not None and self._Z is not None and self._t is not None
+        if self._growing is None or old_L is not self._grown:
+            self._growing = GrowingCholesky(old_L)
+        if self._Z.shape[0] > old_n:
+            Z_old, Z_new = self._Z[:old_n], self._Z[old_n:]
+            K22 = self.kernel_(Z_new)
+            K22[np.diag_indices_from(K22)] += self.noise_variance_
+            self._growing.extend(self.kernel_(Z_old, Z_new), K22, jitter=self.jitter)
+        # a compact copy: LAPACK would copy the strided view of the buffer at every solve
+        self._L = self._grown = np.asfortranarray(self._growing.L)
         self._alpha = cho_solve(self._L, self._t)
 
     # ---- evidence --------------------------------------------------------------------------

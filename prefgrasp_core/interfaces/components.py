@@ -76,6 +76,9 @@ class RewardModel(ABC):
     #: set by the learner from ``learner.incremental``: a model may then update its fit incrementally between
     #: hyperparameter refits (growing factors, warm starts) instead of refitting from scratch; others ignore it
     incremental: bool = False
+    #: set by the learner from ``learner.refit_subset``: a model may optimise its hyperparameters on the evidence
+    #: of at most this many data (None: all), then fit all data at the optimum; others ignore it
+    evidence_subset: int | None = None
 
     def predict(self, X: Any) -> tuple[np.ndarray, np.ndarray]:
         """Predictive mean (q,) and variance (q,) of the latent reward at X (q, d)."""
@@ -184,16 +187,20 @@ _Regression = TypeVar("_Regression", bound="RegressionRewardModel")
 class RegressionRewardModel(RewardModel):
     """Learns R(x) from noisy reward targets (thesis Eq. 3.1–3.2)."""
 
-    def fit(self: _Regression, X: Any, y: Any, rng: np.random.Generator | None = None) -> _Regression:
+    def fit(
+        self: _Regression, X: Any, y: Any, rng: np.random.Generator | None = None, optimize: bool = True
+    ) -> _Regression:
+        """Fit to targets ``y`` (n,) at ``X`` (n, d); ``optimize=False`` keeps the hyperparameters (and any input
+        scaling) of the previous fit, where there is one."""
         X = as_matrix(X, "X", self.input_dim, min_rows=1)
         y = np.asarray(y, dtype=float)
         if y.shape != (X.shape[0],) or not np.all(np.isfinite(y)):
             raise InvalidData(f"targets y must be finite with shape ({X.shape[0]},), got {y.shape}")
-        self._fit(X, y, rng)
+        self._fit(X, y, rng, optimize)
         return self
 
     @abstractmethod
-    def _fit(self, X: np.ndarray, y: np.ndarray, rng: np.random.Generator | None) -> None: ...
+    def _fit(self, X: np.ndarray, y: np.ndarray, rng: np.random.Generator | None, optimize: bool) -> None: ...
 
 
 class LowerPolicy(ABC):

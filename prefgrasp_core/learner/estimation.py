@@ -82,8 +82,9 @@ class RewardEstimation(ABC):
         """Refit to all items and answered pairs (hyperparameters too if ``optimize``)."""
 
     @abstractmethod
-    def update_models(self) -> dict[str, Any]:
-        """Refit every reward model with its hyperparameters; returns the ``model_update`` event's payload."""
+    def update_models(self, optimize: bool = True) -> dict[str, Any]:
+        """Refit every reward model, with its hyperparameters unless ``optimize`` is False (then they are kept);
+        returns the ``model_update`` event's payload."""
 
     @abstractmethod
     def to_dict(self) -> dict[str, Any]:
@@ -96,9 +97,21 @@ class PreferenceEstimation(RewardEstimation):
     def __init__(self, preference_model: PreferenceRewardModel, data: PreferenceData, fit_rng: np.random.Generator):
         super().__init__(data, fit_rng)
         self.preference_model = preference_model
+        #: after the first model update, refits with the hyperparameters kept wait until the model is next read (set
+        #: with ``learner.incremental``): the answers given in between are then added in one solve, to the same MAP
+        self.defer_refits = False
+        self._stale = False
+        self._updated = False
+
+    def fresh(self) -> None:
+        """Carry out a deferred refit (:attr:`defer_refits`) before the preference model is read."""
+        if self._stale:
+            self._stale = False
+            self._fit(optimize=False)
 
     def outcome_reward(self, items: Sequence[int]) -> np.ndarray:
         """Predicted mean reward (len(items),) of stored items: the targets of policy updates and query schemes."""
+        self.fresh()
         X = self.data.item_matrix()[items]
         return self.preference_model.predict_mean(X)
 
@@ -114,6 +127,7 @@ class PreferenceEstimation(RewardEstimation):
     def predictive(self, items: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
         """Joint predictive of stored items' latent rewards: mean (q,) and covariance (q, q) (see
         :meth:`PreferenceRewardModel.predict_joint`)."""
+        self.fresh()
         return self.preference_model.predict_joint(self.data.item_matrix()[list(items)])
 
     @property
@@ -122,22 +136,32 @@ class PreferenceEstimation(RewardEstimation):
 
     def information_gain(self, a: int, b: int, criterion: str | None = None) -> float:
         """Eq. 3.7 (``criterion``: see :meth:`PreferenceRewardModel.information_gain`)."""
+        self.fresh()
         return self.preference_model.information_gain(
             self.data.item_matrix(), self.data.pair_array(), (a, b), criterion=criterion, **self._ties()
         )
 
     def refit_preferences(self, optimize: bool) -> None:
         """Refit the preference model to all items, pairs and (if it models them) ties; hyperparameters too if
-        ``optimize``."""
+        ``optimize`` (a refit without is deferred with :attr:`defer_refits`)."""
         if not self.data.items:
             return
+        if self.defer_refits and self._updated and not optimize:
+            self._stale = True
+            return
+        self._stale = False
+        self._fit(optimize)
+
+    def _fit(self, optimize: bool) -> None:
         self.preference_model.fit(
             self.data.item_matrix(), self.data.pair_array(), rng=self.fit_rng, optimize=optimize, **self._ties()
         )
 
-    def update_models(self) -> dict[str, Any]:
-        self.refit_preferences(optimize=True)
-        self._refit_others()
+    def update_models(self, optimize: bool = True) -> dict[str, Any]:
+        self.refit_preferences(optimize=optimize)
+        self.fresh()
+        self._updated = True
+        self._refit_others(optimize)
         ties = {"ties": len(self.data.ties)} if self.data.ties else {}  # no key when there are none
         return {
             "pairs": len(self.data.pairs),
@@ -146,21 +170,26 @@ class PreferenceEstimation(RewardEstimation):
             "fit": plain_info(self.preference_model.fit_info),
         }
 
-    def _refit_others(self) -> None:  # noqa: B027  (an optional hook: empty by default)
-        """Models fitted after the preference model (default: none)."""
+    def _refit_others(self, optimize: bool) -> None:  # noqa: B027  (an optional hook: empty by default)
+        """Models fitted after the preference model, with their hyperparameters if ``optimize`` (default: none)."""
 
     def to_dict(self) -> dict[str, Any]:
+        self.fresh()
         return {"outcome_model": self.preference_model.to_dict(), "parameter_models": {}}
 
 
 def _fit_parameter_models(
-    models: Mapping[int, RegressionRewardModel], data: PreferenceData, targets, fit_rng: np.random.Generator
+    models: Mapping[int, RegressionRewardModel],
+    data: PreferenceData,
+    targets,
+    fit_rng: np.random.Generator,
+    optimize: bool = True,
 ) -> None:
     """Eq. 3.1–3.2: each option's GP regresses ``targets(items)`` of its items on their (s, omega)."""
     for k, model in models.items():
         items = data.option_items(k)
         if items:
-            model.fit(np.hstack(data.contexts_and_motions(items)), targets(items), rng=fit_rng)
+            model.fit(np.hstack(data.contexts_and_motions(items)), targets(items), rng=fit_rng, optimize=optimize)
 
 
 class DualEstimation(PreferenceEstimation):
@@ -182,11 +211,12 @@ class DualEstimation(PreferenceEstimation):
     def predict_reward(self, option, S, W):
         return self.parameter_models[option].predict(np.hstack([S, W]))
 
-    def _refit_others(self) -> None:
+    def _refit_others(self, optimize: bool) -> None:
         """Eq. 3.1–3.2 on the outcome model's predicted means."""
-        _fit_parameter_models(self.parameter_models, self.data, self.outcome_reward, self.fit_rng)
+        _fit_parameter_models(self.parameter_models, self.data, self.outcome_reward, self.fit_rng, optimize)
 
     def to_dict(self) -> dict[str, Any]:
+        self.fresh()
         return {
             "outcome_model": self.preference_model.to_dict(),
             "parameter_models": {str(k): m.to_dict() for k, m in self.parameter_models.items()},
@@ -229,6 +259,7 @@ class JointPreferenceEstimation(PreferenceEstimation):
         return self.z(rollout.option, rollout.local.s[None], rollout.omega[None])[0]
 
     def predict_reward(self, option, S, W):
+        self.fresh()
         return self.preference_model.predict(self.z(option, S, W))
 
     def _initial_scale(self) -> tuple[np.ndarray, np.ndarray]:
@@ -284,8 +315,8 @@ class TrueRewardEstimation(RewardEstimation):
     def refit_preferences(self, optimize: bool) -> None:
         """Nothing to refit: there are no preferences."""
 
-    def update_models(self) -> dict[str, Any]:
-        _fit_parameter_models(self.parameter_models, self.data, self.outcome_reward, self.fit_rng)
+    def update_models(self, optimize: bool = True) -> dict[str, Any]:
+        _fit_parameter_models(self.parameter_models, self.data, self.outcome_reward, self.fit_rng, optimize)
         return {"pairs": 0, "items": len(self.data.items), "fit": {"reward_source": "true-reward"}}
 
     def to_dict(self) -> dict[str, Any]:
@@ -305,22 +336,30 @@ def make_estimation(
     fit_rng: np.random.Generator,
     reward_source: str = "preferences",
     incremental: bool = False,
+    evidence_subset: int | None = None,
 ) -> RewardEstimation:
     """The configured strategy. ``make(key, input_dim, **options)`` builds the reward model configured under ``key``
-    (``outcome_model`` or ``parameter_model``) for inputs of ``input_dim`` columns; ``incremental`` is set on
-    every model built (:attr:`~prefgrasp_core.interfaces.RewardModel.incremental`)."""
+    (``outcome_model`` or ``parameter_model``) for inputs of ``input_dim`` columns; ``incremental`` and
+    ``evidence_subset`` are set on every model built (:attr:`~prefgrasp_core.interfaces.RewardModel.incremental`,
+    :attr:`~prefgrasp_core.interfaces.RewardModel.evidence_subset`); ``incremental`` also defers the refits after
+    answers (:attr:`PreferenceEstimation.defer_refits`)."""
     ds, dw = task.context_dim, task.param_dim
 
     def build(key: str, input_dim: int, **kw) -> Any:
         model = make(key, input_dim, **kw)
         model.incremental = incremental
+        model.evidence_subset = evidence_subset
         return model
 
     if reward_source == "true-reward":
         return TrueRewardEstimation({k: build("parameter_model", ds + dw) for k in options}, data, fit_rng)
+    estimation: PreferenceEstimation
     if use_outcome_model:
         outcome_model = build("outcome_model", task.outcome_dim)
         parameter_models = {k: build("parameter_model", ds + dw) for k in options}
-        return DualEstimation(outcome_model, parameter_models, data, fit_rng)
-    model = build("outcome_model", 1 + ds + dw, option_dim=True)
-    return JointPreferenceEstimation(model, task, options, policies, data, fit_rng)
+        estimation = DualEstimation(outcome_model, parameter_models, data, fit_rng)
+    else:
+        model = build("outcome_model", 1 + ds + dw, option_dim=True)
+        estimation = JointPreferenceEstimation(model, task, options, policies, data, fit_rng)
+    estimation.defer_refits = incremental
+    return estimation

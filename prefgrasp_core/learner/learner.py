@@ -6,7 +6,9 @@ says it is infeasible (§3.3.2) — both in :mod:`.planning`; the rollout is exe
 stored; the query scheme picks a stored outcome to compare with, and the person (oracle) is asked only if the gate
 says so (:mod:`.gate`: the expected information gain exceeds lambda, Eq. 3.7, within optional limits); each answer
 updates the preference model's MAP. Every n rollouts of option k its policy is updated by contextual REPS on rewards
-predicted by the reward model; every m rollouts all reward models are refitted with their hyperparameters. How
+predicted by the reward model; every m rollouts all reward models are refitted with their hyperparameters
+(``learner.refit_growth``: only once the data grew by that fraction since the last optimisation; in between they are
+refitted with the hyperparameters kept). How
 rewards are estimated from preferences — with an outcome reward model (the thesis) or without one (its no-ORM
 baseline) — is the :mod:`.estimation` strategy.
 
@@ -101,7 +103,9 @@ class HierarchicalLearner:
             self.streams.fit,
             reward_source=cfg.reward_source,
             incremental=cfg.learner.incremental,
+            evidence_subset=cfg.learner.refit_subset,
         )
+        self.items_at_optimisation = 0  # stored items at the last hyperparameter optimisation (refit_growth)
         self.gate = QueryGate(
             cfg.active, self.estimation.information_gain, self.estimation.outcome_reward, lambda: len(self.data.items)
         )
@@ -448,7 +452,12 @@ class HierarchicalLearner:
         stored = [self.rollouts[it.rollout] for it in self.data.items]
         if stored:
             self.guards.check_outcomes(np.stack([r.outcome for r in stored]), [r.index for r in stored])
-        self.log.append("model_update", **self.estimation.update_models())
+        growth, n = self.cfg.learner.refit_growth, len(self.data.items)
+        optimize = growth == 0.0 or self.items_at_optimisation == 0 or n >= (1.0 + growth) * self.items_at_optimisation
+        if optimize:
+            self.items_at_optimisation = n
+        schedule = {} if growth == 0.0 else {"optimised": optimize}  # the thesis's schedule logs as before
+        self.log.append("model_update", **self.estimation.update_models(optimize), **schedule)
         self.guards.check_bounds(getattr(self.estimation, "preference_model", None), len(self.data.pairs))
         self.guards.check_answers(self.answers)
 

@@ -646,3 +646,22 @@ def test_laplace_modules_keep_the_old_import_path():
     assert preference.LaplaceState is laplace_state.LaplaceState
     assert preference.laplace_evidence_gradient is evidence.laplace_evidence_gradient
     assert preference.predictive_preference is probit.predictive_preference
+
+
+def test_capped_evidence_optimises_on_a_subset_and_solves_on_all_pairs():
+    rng = np.random.default_rng(8)
+    X = rng.uniform(0.0, 3.0, size=(60, 2))
+    utility = np.sin(X[:, 0]) + X[:, 1]
+    pairs = _random_pairs(rng, 60, 150)
+    pairs = np.where((utility[pairs[:, 0]] >= utility[pairs[:, 1]])[:, None], pairs, pairs[:, ::-1])
+    capped = _gp()
+    capped.max_evidence_pairs = 40
+    capped.fit(X, pairs)
+    assert capped.fit_info_["evidence_pairs"] == 40
+    assert capped.pairs_.shape[0] == pairs.shape[0]
+    # the posterior is the MAP on all pairs at the hyperparameters found on the subset
+    again = _gp(kernel=capped.kernel_, noise=capped.noise_).fit(X, pairs, optimize=False)
+    np.testing.assert_allclose(capped.latent_, again.latent_, atol=1e-6)
+    full = _gp().fit(X, pairs)
+    assert "evidence_pairs" not in full.fit_info_
+    assert not np.allclose(capped.kernel_.theta, full.kernel_.theta)  # the subset's optimum, not all pairs'

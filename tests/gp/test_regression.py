@@ -303,3 +303,57 @@ def test_lean_evidence_gradient_equals_the_tensor_gradient():
         for e in np.eye(theta.size)
     ]
     np.testing.assert_allclose(lean_grad, fd, rtol=1e-5, atol=1e-6)
+
+
+def test_a_fit_without_optimising_keeps_hyperparameters_and_input_scaling():
+    X, y = _sine_data(n=30)
+    gp = _gp().fit(X, y)
+    theta, scaler = gp.theta_.copy(), gp.x_scaler_
+    X2 = np.vstack([X, X[:5] + 20.0])  # new points far away: refitting the scaling would move it
+    gp.fit(X2, np.append(y, np.zeros(5)), optimize=False)
+    assert np.array_equal(gp.theta_, theta)
+    assert gp.x_scaler_ is scaler
+    assert gp.fit_info_["skipped"] == "kept"
+    assert gp.fit_info_["lml"] == pytest.approx(gp.log_marginal_likelihood(), rel=1e-10)
+
+
+def test_a_grown_factor_predicts_as_a_refactorised_one():
+    X, y = _sine_data(n=60, seed=4)
+    grown, fresh = _gp(), _gp()
+    grown.grow_factor = True
+    grown.fit(X[:40], y[:40])
+    fresh.fit(X[:40], y[:40])
+    for n in (45, 60):  # two extensions in a row: the second grows the first's buffer
+        targets = y[:n] + 0.1  # the targets change between fits, as a reward model's predictions do
+        grown.fit(X[:n], targets, optimize=False)
+        fresh.fit(X[:n], targets, optimize=False)
+        assert grown._growing is not None and fresh._growing is None
+        np.testing.assert_allclose(grown._L, fresh._L, atol=1e-10)
+        Xq = np.linspace(0, 10, 7)[:, None]
+        for a, b in zip(grown.predict(Xq), fresh.predict(Xq)):
+            np.testing.assert_allclose(a, b, atol=1e-9)
+    grown.fit(X, y)  # optimising refactorises
+    assert grown._growing is None
+
+
+def test_hyperparameters_from_an_evenly_spread_subset_then_a_factor_on_all_points():
+    X, y = _sine_data(n=80, seed=5)
+    gp = _gp()
+    gp.max_evidence_points = 20
+    gp.fit(X, y)
+    assert gp.fit_info_["evidence_points"] == 20
+    assert gp.n_train == 80 and gp._L.shape == (80, 80)
+    assert gp.fit_info_["lml"] == pytest.approx(gp.log_marginal_likelihood(), rel=1e-10)  # of all points
+    rows = np.unique(np.linspace(0, 79, 20).round().astype(int))
+    on_subset = _gp().fit(X, y)
+    on_subset._Z, on_subset._t = on_subset._Z[rows], on_subset._t[rows]  # the subset's evidence, all-point scaling
+    assert gp.fit_info_["theta"] == pytest.approx(_optimum_of(on_subset), abs=1e-4)
+    full = _gp().fit(X, y)
+    assert abs(gp.theta_ - full.theta_).max() < 1.5  # close to the hyperparameters of all points, not equal
+
+
+def _optimum_of(gp: GPRegression) -> list[float]:
+    """The optimum that ``gp``'s own evidence (its current ``_Z``, ``_t``) has from its current hyperparameters."""
+    start = _gp().fit(gp.X_train_, gp.y_train_, optimize=False).theta_  # the capped fit's start: the defaults
+    theta, _ = gp._optimize_on_all(start, gp._theta_bounds(), None)
+    return list(theta)

@@ -266,7 +266,11 @@ class WebOracle(PreferenceOracle):
             if self.run_dir is not None:
                 for directory in dict.fromkeys([self.run_dir, run_root(self.run_dir)]):
                     path = directory / URL_FILE
-                    if path.exists() and path.read_text().strip() == self._url_written:
+                    try:  # another oracle of the run (a resumed one, a second trial) may remove it meanwhile
+                        ours = path.read_text().strip() == self._url_written
+                    except FileNotFoundError:
+                        continue
+                    if ours:
                         path.unlink(missing_ok=True)
 
     # -------------------------------------------------------------------------------------------- asking --
