@@ -182,6 +182,15 @@ class LearnerConfig(StrictModel):
         "the answers between two reads are added in one solve. Faster at many rollouts; results differ from false "
         "within run-to-run noise",
     )
+    policy_contexts: Literal["initial", "task"] = Field(
+        "initial",
+        description="the contexts each lower-level policy's context features are built from (the RBF centres and the "
+        "per-dimension scale of Eq. 3.12): 'initial', the initial rollouts' or demonstrations' (as the thesis); "
+        "'task', those and every candidate location of the task's objects (tried once before learning), so that "
+        "the features' scale is the spread of the contexts the policy meets, not of a few demonstrations (which "
+        "can be fractions of a millimetre in a contact coordinate, making the features indicators of the "
+        "demonstration objects' exact sizes)",
+    )
     refit_growth: float = Field(
         0.0,
         ge=0.0,

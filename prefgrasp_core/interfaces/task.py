@@ -109,6 +109,13 @@ class Task(ABC):
         candidate for some option, and evaluations report their results per context key."""
         return None
 
+    def learning_contexts(self) -> list[GlobalContext] | None:
+        """The global contexts presented while learning, when they are a finite set: those of
+        :meth:`global_contexts` that :meth:`sample_global_context` can draw (default: all of them). A task with
+        contexts used only in evaluations (held-out objects) leaves those out, so that nothing learnt is built on
+        them (``learner.policy_contexts = "task"``)."""
+        return self.global_contexts()
+
     @abstractmethod
     def candidates(self, context: GlobalContext, option: int, n: int, rng: np.random.Generator) -> list[LocalContext]:
         """The task's own local-context candidates (used by the built-in ``task`` candidate generator); an empty list

@@ -163,8 +163,16 @@ class HierarchicalLearner:
     def initialise(self) -> None:
         """Random initial rollouts (or demonstrations) per option, then a full model and policy update."""
         plans = {k: self._initial_plans(k) for k in self.options}
+        contexts = self.task.global_contexts()
+        task_contexts: dict[int, list[np.ndarray]] = {k: [] for k in self.options}
+        if contexts is not None and self.cfg.learner.policy_contexts == "task":
+            found = self._check_contexts(contexts)
+            presented = [c.key for c in self.task.learning_contexts() or []]  # never the evaluation-only ones
+            for key in presented:
+                for k, ss in found.get(key, {}).items():
+                    task_contexts[k].extend(ss)
         for k in self.options:
-            S0 = np.stack([local.s for _, local, _ in plans[k]])
+            S0 = np.stack([local.s for _, local, _ in plans[k]] + task_contexts.get(k, []))
             mean, cov = self.task.initial_policy(k)
             self.policies[k] = self._components.make(
                 "lower_policy",
@@ -191,12 +199,15 @@ class HierarchicalLearner:
             for rollout in executed:
                 if rollout.valid:
                     self._store(rollout)
-        contexts = self.task.global_contexts()
-        if contexts is not None:  # a stream of its own: the learner's streams are not touched
-            self.planner.check_contexts(contexts, np.random.default_rng([self.streams.sim_seed, 2**32 - 1]))
+        if contexts is not None and self.cfg.learner.policy_contexts == "initial":
+            self._check_contexts(contexts)
         self._update_models()
         for k in self.options:
             self._update_policy(k)
+
+    def _check_contexts(self, contexts) -> dict[str, dict[int, list[np.ndarray]]]:
+        """Every context's candidates tried once, in a stream of their own (the learner's streams are not touched)."""
+        return self.planner.check_contexts(contexts, np.random.default_rng([self.streams.sim_seed, 2**32 - 1]))
 
     def _initial_plans(self, k: int) -> list[Plan]:
         """(context, local context, omega or None: drawn from the initial policy) of option k's initial rollouts."""

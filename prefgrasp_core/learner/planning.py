@@ -78,11 +78,14 @@ class Planner:
             )
         return cands
 
-    def check_contexts(self, contexts, rng: np.random.Generator) -> None:
+    def check_contexts(self, contexts, rng: np.random.Generator) -> dict[str, dict[int, list[np.ndarray]]]:
         """Before learning: every context has a candidate for some option (NoCandidates naming the first that has
-        none); options without candidates at a context are logged (``no_candidates``) and left out there."""
-        for ctx in contexts:
-            self.candidates(ctx, rng)
+        none); options without candidates at a context are logged (``no_candidates``) and left out there. Returns
+        the candidates' local contexts s, ``{context key: {option: [s, ...]}}``."""
+        return {
+            ctx.key: {k: [np.asarray(c.s, float) for c in cands] for k, cands in self.candidates(ctx, rng).items()}
+            for ctx in contexts
+        }
 
     def _sample_omegas(self, k: int, S: np.ndarray, m: int, rng) -> np.ndarray:
         return self.policies[k].sample(S, rng)

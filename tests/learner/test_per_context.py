@@ -3,6 +3,7 @@
 import csv
 import json
 
+import numpy as np
 import pytest
 
 from prefgrasp_core.errors import NoCandidates
@@ -97,3 +98,24 @@ def test_summarise_groups_by_key_in_first_seen_order():
     assert res.per_context["a"]["mean_reward"] != res.per_context["a"]["mean_reward"]  # NaN: no finite reward
     assert res.success_rate == pytest.approx(1 / 3) and res.mean_reward == 2.0
     assert summarise(results, rollouts=5, queries=2).per_context is None
+
+
+@pytest.mark.parametrize("mode", ["initial", "task"])
+def test_policy_features_come_from_the_presented_contexts_only(tmp_path, short, run, monkeypatch, mode):
+    """``learner.policy_contexts = "task"``: each policy's context features (centres, scale) are built from the
+    initial contexts and every candidate of the contexts presented while learning, never of evaluation-only
+    ones (here the toy's goal 0.8 plays a held-out object: not a learning context)."""
+    from prefgrasp_core.testing.toy import ToyTask
+
+    monkeypatch.setattr(ToyTask, "learning_contexts", lambda self: self.global_contexts()[:2])
+    cfg = dict(_finite(short), learner={"policy_contexts": mode}, init={"type": "demonstrations"})
+    run(cfg, tmp_path / "run")
+    events = read_events(tmp_path / "run" / "events.jsonl")
+    checkpoint = sorted((tmp_path / "run" / "checkpoints").glob("*.json"))[-1]
+    policies = json.loads(checkpoint.read_text())["policies"]
+    for k in (0, 1):
+        initial = [e["s"][0] for e in events if e["type"] == "rollout" and e["phase"] == "init" and e["option"] == k]
+        contexts = initial + ([0.2, 0.5] if mode == "task" else [])
+        features = policies[str(k)]["policy"]["features"]
+        assert features["scale"] == pytest.approx([np.std(contexts)])
+        assert {c[0] for c in features["centres"]} <= set(contexts)

@@ -281,6 +281,10 @@ class GraspingTask(Task):
         report success and correct type per object."""
         return [self.context_for(o) for o in self.objects + self.evaluation_objects]
 
+    def learning_contexts(self):
+        """The objects presented while learning (``objects``) at the nominal pose, never the evaluation-only ones."""
+        return [self.context_for(o) for o in self.objects]
+
     def tested_objects(self) -> list[ObjectSpec]:
         """The objects the evaluations present: the presented and the evaluation-only ones, or with
         ``evaluate_presented = false`` the evaluation-only ones alone."""
