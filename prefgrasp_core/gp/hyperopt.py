@@ -18,6 +18,7 @@ import numpy as np
 from prefgrasp_core.errors import ConfigError, ModelFittingError
 from prefgrasp_core.gp.evidence import _Evidence
 from prefgrasp_core.gp.kernels import Kernel
+from prefgrasp_core.gp.linalg import evenly_spread
 from prefgrasp_core.gp.quasi_newton import _bounded_quasi_newton, _hessian_fd, _minimise
 
 if TYPE_CHECKING:
@@ -38,7 +39,7 @@ def _subset_levels(pairs: np.ndarray, n: int, tie: np.ndarray | None = None) -> 
     current = pairs  # in the original point indices
     while current.shape[0] > 2 * _SUBSET_PAIRS:
         size = max(current.shape[0] // 4, _SUBSET_PAIRS)
-        rows = np.unique(np.linspace(0, current.shape[0] - 1, size).round().astype(np.int64))
+        rows = evenly_spread(current.shape[0], size)
         current = current[rows]
         tie = None if tie is None else tie[rows]
         points = np.unique(current.ravel())
@@ -110,7 +111,7 @@ def optimise_hyperparameters(
 def _capped(Z, rows, tie, f_init, cap: int):
     """``(Z, rows, tie, f_init)`` of ``cap`` evenly spread comparison rows and the points they compare, the rows
     indexing into those points."""
-    keep = np.unique(np.linspace(0, rows.shape[0] - 1, cap).round().astype(np.int64))
+    keep = evenly_spread(rows.shape[0], cap)
     sub = rows[keep]
     points = np.unique(sub.ravel())
     f_sub = None if f_init is None else np.asarray(f_init, dtype=float)[points]

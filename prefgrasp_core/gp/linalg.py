@@ -15,6 +15,7 @@ from prefgrasp_core.errors import InvalidData, ModelFittingError
 from prefgrasp_core.validation import as_matrix
 
 __all__ = [
+    "evenly_spread",
     "cholesky_jitter",
     "cho_solve",
     "logdet_from_cholesky",
@@ -70,6 +71,11 @@ def cholesky_jitter(A: np.ndarray, jitter: float = 1e-10, max_tries: int = 8) ->
         "added to the diagonal. The matrix is far from positive definite: check for duplicated "
         "inputs with zero noise, or extreme kernel hyperparameters."
     )
+
+
+def evenly_spread(n: int, size: int) -> np.ndarray:
+    """Sorted indices (at most ``size``, int64) spread evenly over ``range(n)``, first and last included."""
+    return np.unique(np.linspace(0, n - 1, size).round().astype(np.int64))
 
 
 def cho_solve(L: np.ndarray, B: np.ndarray) -> np.ndarray:

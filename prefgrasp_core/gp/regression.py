@@ -37,6 +37,7 @@ from prefgrasp_core.gp.linalg import (
     check_finite_2d,
     cho_solve,
     cholesky_jitter,
+    evenly_spread,
     logdet_from_cholesky,
 )
 
@@ -258,7 +259,7 @@ class GPRegression:
         if cap is None or n <= cap:
             return self._optimize_on_all(start, bounds, rng)
         Z, t = self._Z, self._t
-        rows = np.unique(np.linspace(0, n - 1, cap).round().astype(np.int64))
+        rows = evenly_spread(n, cap)
         self._Z, self._t = Z[rows], t[rows]
         try:
             theta, info = self._optimize_on_all(start, bounds, rng)

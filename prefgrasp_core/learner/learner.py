@@ -164,15 +164,10 @@ class HierarchicalLearner:
         """Random initial rollouts (or demonstrations) per option, then a full model and policy update."""
         plans = {k: self._initial_plans(k) for k in self.options}
         contexts = self.task.global_contexts()
-        task_contexts: dict[int, list[np.ndarray]] = {k: [] for k in self.options}
-        if contexts is not None and self.cfg.learner.policy_contexts == "task":
-            found = self._check_contexts(contexts)
-            presented = [c.key for c in self.task.learning_contexts() or []]  # never the evaluation-only ones
-            for key in presented:
-                for k, ss in found.get(key, {}).items():
-                    task_contexts[k].extend(ss)
+        by_task = contexts is not None and self.cfg.learner.policy_contexts == "task"
+        task_contexts = self._presented_candidates(contexts) if by_task else {k: [] for k in self.options}
         for k in self.options:
-            S0 = np.stack([local.s for _, local, _ in plans[k]] + task_contexts.get(k, []))
+            S0 = np.stack([local.s for _, local, _ in plans[k]] + task_contexts[k])
             mean, cov = self.task.initial_policy(k)
             self.policies[k] = self._components.make(
                 "lower_policy",
@@ -199,7 +194,7 @@ class HierarchicalLearner:
             for rollout in executed:
                 if rollout.valid:
                     self._store(rollout)
-        if contexts is not None and self.cfg.learner.policy_contexts == "initial":
+        if contexts is not None and not by_task:
             self._check_contexts(contexts)
         self._update_models()
         for k in self.options:
@@ -208,6 +203,16 @@ class HierarchicalLearner:
     def _check_contexts(self, contexts) -> dict[str, dict[int, list[np.ndarray]]]:
         """Every context's candidates tried once, in a stream of their own (the learner's streams are not touched)."""
         return self.planner.check_contexts(contexts, np.random.default_rng([self.streams.sim_seed, 2**32 - 1]))
+
+    def _presented_candidates(self, contexts) -> dict[int, list[np.ndarray]]:
+        """Each option's candidate local contexts over ``contexts`` (all checked), kept only for the contexts presented
+        while learning (never the evaluation-only ones)."""
+        found = self._check_contexts(contexts)
+        out: dict[int, list[np.ndarray]] = {k: [] for k in self.options}
+        for ctx in self.task.learning_contexts() or []:
+            for k, ss in found.get(ctx.key, {}).items():
+                out[k].extend(ss)
+        return out
 
     def _initial_plans(self, k: int) -> list[Plan]:
         """(context, local context, omega or None: drawn from the initial policy) of option k's initial rollouts."""
