@@ -191,6 +191,14 @@ class LearnerConfig(StrictModel):
         "can be fractions of a millimetre in a contact coordinate, making the features indicators of the "
         "demonstration objects' exact sizes)",
     )
+    matching_prior: Literal["fixed", "evidence"] = Field(
+        "fixed",
+        description="how the candidates' matching error d weighs in the upper-level choice (Eq. 3.17): 'fixed', "
+        "gamma d at every rollout (the thesis); 'evidence', gamma d scaled by the least share of prior variance "
+        "that the options' reward models leave at the context's candidates, so that the prior decides where "
+        "nothing is known and the learned rewards where an option has been tried (prefgrasp_core.learner."
+        "matching_prior)",
+    )
     refit_growth: float = Field(
         0.0,
         ge=0.0,

@@ -305,5 +305,8 @@ class GPRegressionModel(RegressionRewardModel):
     def _predict(self, X):
         return self.model.predict(X)
 
+    def _prior_variance(self, X):
+        return self.model.prior_variance(X)
+
     def to_dict(self) -> dict[str, Any]:
         return {"type": "gp-regression", "config": self.config.model_dump(), "model": self.model.to_dict()}

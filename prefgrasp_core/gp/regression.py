@@ -414,6 +414,20 @@ class GPRegression:
         var = (self.kernel_.diag(Zs) - np.einsum("ij,ij->j", v, v)) * scale
         return mean, np.maximum(var, 0.0)
 
+    def prior_variance(self, X: Any) -> np.ndarray:
+        """Prior variance (m,) of the latent ``f`` at ``X`` (m, d), in the units of the training ``y``: the kernel's
+        variance at the fitted hyperparameters (before ``fit``, at the starting ones). :meth:`predict`'s variance
+        divided by it is the share of the prior's uncertainty that the data leave at ``X``."""
+        X = check_finite_2d(X, "X")
+        if not self.is_fitted:
+            kernel = self.kernel if self.kernel is not None else SquaredExponential(input_dim=X.shape[1])
+            return np.maximum(kernel.diag(X), 0.0)
+        assert self._Z is not None and self.kernel_ is not None
+        if X.shape[1] != self._Z.shape[1]:
+            raise InvalidData(f"X has {X.shape[1]} columns but the model was fitted on {self._Z.shape[1]}.")
+        Zs = self.x_scaler_.transform(X) if self.x_scaler_ is not None else X
+        return np.maximum(self.kernel_.diag(Zs), 0.0) * self.y_std_**2
+
     # ---- serialisation ---------------------------------------------------------------------
     def to_dict(self) -> dict:
         """JSON-safe state; :meth:`from_dict` rebuilds a model with identical predictions."""

@@ -202,6 +202,20 @@ class RegressionRewardModel(RewardModel):
     @abstractmethod
     def _fit(self, X: np.ndarray, y: np.ndarray, rng: np.random.Generator | None, optimize: bool) -> None: ...
 
+    def prior_variance(self, X: Any) -> np.ndarray:
+        """Prior variance (q,) of R at X (q, d), in the targets' units: :meth:`predict`'s variance over it is the share
+        of the prior's uncertainty that the data leave there.
+
+        Optional: ``learner.matching_prior = "evidence"`` needs it; the default refuses with
+        :class:`~prefgrasp_core.errors.ConfigError`."""
+        return self._prior_variance(as_matrix(X, "X", self.input_dim))
+
+    def _prior_variance(self, X: np.ndarray) -> np.ndarray:
+        raise ConfigError(
+            f"reward model {type(self).__name__} gives no prior variance (prior_variance); use "
+            'learner.matching_prior = "fixed" or a GP regression parameter model'
+        )
+
 
 class LowerPolicy(ABC):
     """pi^k(omega | s): a Gaussian over motion parameters given the local context (one per option)."""

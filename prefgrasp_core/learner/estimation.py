@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InvalidData
+from ..errors import ConfigError, InvalidData
 from ..interfaces import LowerPolicy, PreferenceRewardModel, RegressionRewardModel, Rollout
 from ..runs.serialize import plain_info
 from .data import PreferenceData
@@ -68,6 +68,14 @@ class RewardEstimation(ABC):
     @abstractmethod
     def predict_reward(self, option: int, S: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Context-parameter reward of ``option``: mean (q,) and variance (q,) of R_{s omega} at rows of (S, W)."""
+
+    def reward_prior_variance(self, option: int, S: np.ndarray, W: np.ndarray) -> np.ndarray:
+        """Prior variance (q,) of R_{s omega} of ``option`` at rows of (S, W) (``learner.matching_prior =
+        "evidence"``); a strategy without a regression per option refuses."""
+        raise ConfigError(
+            f'learner.matching_prior = "evidence" needs a reward model per option; {type(self).__name__} has none '
+            '(use_outcome_model = false fits one joint model): use matching_prior = "fixed"'
+        )
 
     @abstractmethod
     def outcome_reward(self, items: Sequence[int]) -> np.ndarray:
@@ -211,6 +219,9 @@ class DualEstimation(PreferenceEstimation):
     def predict_reward(self, option, S, W):
         return self.parameter_models[option].predict(np.hstack([S, W]))
 
+    def reward_prior_variance(self, option, S, W):
+        return self.parameter_models[option].prior_variance(np.hstack([S, W]))
+
     def _refit_others(self, optimize: bool) -> None:
         """Eq. 3.1–3.2 on the outcome model's predicted means."""
         _fit_parameter_models(self.parameter_models, self.data, self.outcome_reward, self.fit_rng, optimize)
@@ -308,6 +319,9 @@ class TrueRewardEstimation(RewardEstimation):
 
     def predict_reward(self, option, S, W):
         return self.parameter_models[option].predict(np.hstack([S, W]))
+
+    def reward_prior_variance(self, option, S, W):
+        return self.parameter_models[option].prior_variance(np.hstack([S, W]))
 
     def information_gain(self, a: int, b: int, criterion: str | None = None) -> float:
         return 0.0  # the true reward is known: an answer would add nothing

@@ -134,7 +134,14 @@ class HierarchicalLearner:
             self.estimation.predict_reward,
             self.counts,
             log,
+            prior_variance=self.estimation.reward_prior_variance if cfg.learner.matching_prior == "evidence" else None,
         )
+        self._weighs_evidence = cfg.learner.matching_prior == "evidence"
+        if self._weighs_evidence:  # refused now, not after the first answers
+            for k in self.options:
+                self.estimation.reward_prior_variance(
+                    k, np.zeros((1, self.task.context_dim)), np.zeros((1, self.task.param_dim))
+                )
         contexts = self.task.evaluation_contexts(cfg.evaluation.contexts, np.random.default_rng(cfg.evaluation.seed))
         self.evaluator = Evaluator(
             self.task,
@@ -205,12 +212,21 @@ class HierarchicalLearner:
         return self.planner.check_contexts(contexts, np.random.default_rng([self.streams.sim_seed, 2**32 - 1]))
 
     def _presented_candidates(self, contexts) -> dict[int, list[np.ndarray]]:
-        """Each option's candidate local contexts over ``contexts`` (all checked), kept only for the contexts presented
-        while learning (never the evaluation-only ones)."""
+        """Each option's candidate local contexts over the task's learning contexts (never the evaluation-only ones):
+        those among ``contexts`` (all checked) from the check, the others (e.g. a rest pose of their own) drawn in a
+        stream of their own."""
         found = self._check_contexts(contexts)
+        checked = {(c.key, tuple(np.asarray(c.features, float))) for c in contexts}
+        others = np.random.default_rng([self.streams.sim_seed, 2**32 - 2])
         out: dict[int, list[np.ndarray]] = {k: [] for k in self.options}
         for ctx in self.task.learning_contexts() or []:
-            for k, ss in found.get(ctx.key, {}).items():
+            if (ctx.key, tuple(np.asarray(ctx.features, float))) in checked:
+                by_option = found.get(ctx.key, {})
+            else:
+                by_option = {
+                    k: [np.asarray(c.s, float) for c in cs] for k, cs in self.planner.candidates(ctx, others).items()
+                }
+            for k, ss in by_option.items():
                 out[k].extend(ss)
         return out
 
@@ -261,6 +277,10 @@ class HierarchicalLearner:
         return rollout
 
     # ---------------------------------------------------------------------------------------------- rollouts --
+    def _choice_fields(self, phase: Phase) -> dict[str, Any]:
+        """Extra fields of a learning rollout's event: the weight of the matching error at its choice."""
+        return {"matching_weight": self.planner.matching_weight} if self._weighs_evidence and phase == "learn" else {}
+
     def _do_rollout(
         self,
         ctx: GlobalContext,
@@ -289,6 +309,7 @@ class HierarchicalLearner:
             true_reward=rollout.true_reward,
             success=rollout.success,
             info=plain_info(rollout.info),
+            **self._choice_fields(phase),
         )
         self.rollouts.append(rollout)
         self.counts[k] += 1

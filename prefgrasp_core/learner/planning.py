@@ -16,6 +16,7 @@ from ..config import ScheduleConfig
 from ..errors import NoCandidates
 from ..interfaces import CandidateGenerator, GlobalContext, LocalContext, LowerPolicy, UpperPolicy
 from ..runs.events import EventLog
+from .matching_prior import PriorVariance, evidence_weight, tempered_candidates
 
 __all__ = ["Planner"]
 
@@ -40,6 +41,7 @@ class Planner:
         predict_reward: Predictor,
         counts: Mapping[int, int],
         log: EventLog,
+        prior_variance: PriorVariance | None = None,
     ):
         self.task = task
         self.options = list(options)
@@ -52,12 +54,18 @@ class Planner:
         self.counts = counts
         self.log = log
         self._missing: set[tuple[str, int]] = set()  # (context key, option) already logged without candidates
+        self.prior_variance = prior_variance  # given: the matching error yields to evidence (.matching_prior)
+        self.matching_weight = 1.0  # the weight of d at the last choice (1 without prior_variance)
 
     def choose(self, ctx: GlobalContext, rng: np.random.Generator, explore: bool) -> tuple[int, LocalContext]:
         """(option k*, local context s*) for ``ctx``: exploring (learning) or greedy (evaluation)."""
         cands = self.candidates(ctx, rng)
         cands = self.screen(ctx, cands, rng if explore else None)
-        sel = self.upper.select(cands, self.predict_reward, self._sample_omegas, self.counts, rng, explore=explore)
+        shown = cands
+        if self.prior_variance is not None:
+            self.matching_weight = evidence_weight(cands, self.policies, self.predict_reward, self.prior_variance)
+            shown = tempered_candidates(cands, self.matching_weight)
+        sel = self.upper.select(shown, self.predict_reward, self._sample_omegas, self.counts, rng, explore=explore)
         return sel.option, cands[sel.option][sel.candidate]
 
     def candidates(self, ctx: GlobalContext, rng: np.random.Generator) -> dict[int, list[LocalContext]]:

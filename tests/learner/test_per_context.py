@@ -119,3 +119,20 @@ def test_policy_features_come_from_the_presented_contexts_only(tmp_path, short, 
         features = policies[str(k)]["policy"]["features"]
         assert features["scale"] == pytest.approx([np.std(contexts)])
         assert {c[0] for c in features["centres"]} <= set(contexts)
+
+
+def test_policy_features_also_come_from_learning_contexts_that_are_not_checked(tmp_path, short, run, monkeypatch):
+    """A learning context that is not one of the checked global contexts (a grasping object lying on its side at
+    the nominal pose) still gives its candidates to the policy features of ``policy_contexts = "task"``."""
+    from prefgrasp_core.testing.toy import ToyTask
+
+    monkeypatch.setattr(ToyTask, "learning_contexts", lambda self: [*self.global_contexts()[:1], self._context(0.35)])
+    cfg = dict(_finite(short), learner={"policy_contexts": "task"}, init={"type": "demonstrations"})
+    run(cfg, tmp_path / "run")
+    events = read_events(tmp_path / "run" / "events.jsonl")
+    checkpoint = sorted((tmp_path / "run" / "checkpoints").glob("*.json"))[-1]
+    policies = json.loads(checkpoint.read_text())["policies"]
+    for k in (0, 1):
+        initial = [e["s"][0] for e in events if e["type"] == "rollout" and e["phase"] == "init" and e["option"] == k]
+        features = policies[str(k)]["policy"]["features"]
+        assert features["scale"] == pytest.approx([np.std(initial + [0.2, 0.35])])

@@ -121,3 +121,15 @@ def test_generators_that_place_objects_standing_refuse_a_lying_one(lying, genera
     with pytest.raises(ConfigError, match=r"task.poses.lying"):
         world(ctx.features)
     assert world(make_task(poses=POSES).context_for(lying.library.get("rod"), np.random.default_rng(0)).features)
+
+
+def test_learning_contexts_include_each_object_lying_where_it_can(lying):
+    """With ``poses.lying`` the policies' task contexts (``learner.policy_contexts = "task"``) cover both rest poses:
+    every presented object standing at the nominal pose, and lying there where it has a stable lying pose."""
+    contexts = lying.learning_contexts()
+    standing = [c.key for c in contexts if lying.rest_of(c).standing]
+    lying_keys = [c.key for c in contexts if not lying.rest_of(c).standing]
+    assert standing == ["rod", "bar", "can", "small_ball"] and lying_keys == ["rod", "bar", "can"]
+    assert all(c.info.get("lying") for c in contexts if c.key in lying_keys and not lying.rest_of(c).standing)
+    flat = make_task(poses=POSES, omega_frame="grasp", objects=["rod", "bar"])
+    assert [c.key for c in flat.learning_contexts()] == ["rod", "bar"]

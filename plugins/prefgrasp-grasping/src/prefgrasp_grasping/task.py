@@ -246,18 +246,21 @@ class GraspingTask(Task):
         self._hand_points: dict[int, tuple] = {}
 
     # -- contexts ------------------------------------------------------------------------------------------------
-    def context_for(self, obj: ObjectSpec, rng=None) -> GlobalContext:
+    def context_for(self, obj: ObjectSpec, rng=None, rest: RestPose | None = None) -> GlobalContext:
         """``obj`` at the nominal pose or, with ``poses`` configured and an ``rng`` given, at a pose drawn from it
         (then ``info["pose"]`` = [x, y, z, yaw] as well). With ``poses.lying`` > 0 a fourth draw decides whether the
         object lies (where it has a stable lying pose; ``info["lying"]``), and the features end with the rest
-        orientation (4,) (:mod:`prefgrasp_scene.rest_poses`; the identity where it stands)."""
+        orientation (4,) (:mod:`prefgrasp_scene.rest_poses`; the identity where it stands); ``rest`` (without
+        ``rng``) places it at the nominal pose in that rest pose."""
         c = self.config
         pos, yaw, info = (
             np.asarray(c.object_pos, float),
             c.object_yaw,
             {"object": obj.name, "grasp_type": obj.grasp_type},
         )
-        rest = STANDING
+        if rest is not None and not rest.standing:
+            info["lying"] = True
+        rest = STANDING if rest is None else rest
         if c.poses is not None and rng is not None:
             dx, dy, dyaw = c.poses.draw(rng)
             pos, yaw = pos + [dx, dy, 0.0], float(c.object_yaw + dyaw)
@@ -282,8 +285,12 @@ class GraspingTask(Task):
         return [self.context_for(o) for o in self.objects + self.evaluation_objects]
 
     def learning_contexts(self):
-        """The objects presented while learning (``objects``) at the nominal pose, never the evaluation-only ones."""
-        return [self.context_for(o) for o in self.objects]
+        """The objects presented while learning (``objects``) at the nominal pose, never the evaluation-only ones;
+        with ``poses.lying`` > 0 each also lying there, where it has a stable lying pose."""
+        standing = [self.context_for(o) for o in self.objects]
+        if self.config.poses is None or self.config.poses.lying <= 0:
+            return standing
+        return standing + [self.context_for(o, rest=r) for o in self.objects if (r := lying_pose(o)) is not None]
 
     def tested_objects(self) -> list[ObjectSpec]:
         """The objects the evaluations present: the presented and the evaluation-only ones, or with
