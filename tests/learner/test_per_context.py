@@ -100,23 +100,33 @@ def test_summarise_groups_by_key_in_first_seen_order():
     assert summarise(results, rollouts=5, queries=2).per_context is None
 
 
-@pytest.mark.parametrize("mode", ["initial", "task"])
-def test_policy_features_come_from_the_presented_contexts_only(tmp_path, short, run, monkeypatch, mode):
-    """``learner.policy_contexts = "task"``: each policy's context features (centres, scale) are built from the
-    initial contexts and every candidate of the contexts presented while learning, never of evaluation-only
-    ones (here the toy's goal 0.8 plays a held-out object: not a learning context)."""
+def _initial_contexts_and_features(tmp_path, short, run, monkeypatch, learning, mode):
+    """Run with the toy's learning contexts ``learning(task)``: {option: (initial contexts s, policy features)}."""
     from prefgrasp_core.testing.toy import ToyTask
 
-    monkeypatch.setattr(ToyTask, "learning_contexts", lambda self: self.global_contexts()[:2])
+    monkeypatch.setattr(ToyTask, "learning_contexts", learning)
     cfg = dict(_finite(short), learner={"policy_contexts": mode}, init={"type": "demonstrations"})
     run(cfg, tmp_path / "run")
     events = read_events(tmp_path / "run" / "events.jsonl")
     checkpoint = sorted((tmp_path / "run" / "checkpoints").glob("*.json"))[-1]
     policies = json.loads(checkpoint.read_text())["policies"]
+    out = {}
     for k in (0, 1):
         initial = [e["s"][0] for e in events if e["type"] == "rollout" and e["phase"] == "init" and e["option"] == k]
+        out[k] = (initial, policies[str(k)]["policy"]["features"])
+    return out
+
+
+@pytest.mark.parametrize("mode", ["initial", "task"])
+def test_policy_features_come_from_the_presented_contexts_only(tmp_path, short, run, monkeypatch, mode):
+    """``learner.policy_contexts = "task"``: each policy's context features (centres, scale) are built from the
+    initial contexts and every candidate of the contexts presented while learning, never of evaluation-only
+    ones (here the toy's goal 0.8 plays a held-out object: not a learning context)."""
+    found = _initial_contexts_and_features(
+        tmp_path, short, run, monkeypatch, lambda self: self.global_contexts()[:2], mode
+    )
+    for initial, features in found.values():
         contexts = initial + ([0.2, 0.5] if mode == "task" else [])
-        features = policies[str(k)]["policy"]["features"]
         assert features["scale"] == pytest.approx([np.std(contexts)])
         assert {c[0] for c in features["centres"]} <= set(contexts)
 
@@ -124,15 +134,8 @@ def test_policy_features_come_from_the_presented_contexts_only(tmp_path, short, 
 def test_policy_features_also_come_from_learning_contexts_that_are_not_checked(tmp_path, short, run, monkeypatch):
     """A learning context that is not one of the checked global contexts (a grasping object lying on its side at
     the nominal pose) still gives its candidates to the policy features of ``policy_contexts = "task"``."""
-    from prefgrasp_core.testing.toy import ToyTask
-
-    monkeypatch.setattr(ToyTask, "learning_contexts", lambda self: [*self.global_contexts()[:1], self._context(0.35)])
-    cfg = dict(_finite(short), learner={"policy_contexts": "task"}, init={"type": "demonstrations"})
-    run(cfg, tmp_path / "run")
-    events = read_events(tmp_path / "run" / "events.jsonl")
-    checkpoint = sorted((tmp_path / "run" / "checkpoints").glob("*.json"))[-1]
-    policies = json.loads(checkpoint.read_text())["policies"]
-    for k in (0, 1):
-        initial = [e["s"][0] for e in events if e["type"] == "rollout" and e["phase"] == "init" and e["option"] == k]
-        features = policies[str(k)]["policy"]["features"]
+    found = _initial_contexts_and_features(
+        tmp_path, short, run, monkeypatch, lambda self: [*self.global_contexts()[:1], self._context(0.35)], "task"
+    )
+    for initial, features in found.values():
         assert features["scale"] == pytest.approx([np.std(initial + [0.2, 0.35])])
