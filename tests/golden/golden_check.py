@@ -5,9 +5,14 @@
     python tests/golden/golden_check.py --case ball_throw
     python tests/golden/golden_check.py --update        # re-record (only for a change that is meant to alter results)
 
-Floating-point results depend on the CPU and the BLAS build, so the recordings are bit-exact only on the kind of
-machine that made them (``machine.json``: CPU model, BLAS kernels, numpy and scipy versions); elsewhere the test is
-skipped and the script warns. Re-record on a new machine at a commit whose behaviour is the reference.
+Floating-point results depend on the CPU, the BLAS build and the SIMD kernels that numpy dispatches to at run time
+(one CPU model name covers hosts with and without AVX-512, whose transcendental functions differ in the last bit), so
+the recordings are bit-exact only on the kind of machine that made them. Each kind has its records in
+``records/<kind>/`` beside its ``machine.json`` (CPU model, BLAS kernels, numpy's dispatched SIMD targets, numpy and
+scipy versions); a check uses the kind whose fingerprint equals this machine's (or, for a record made before a field
+was fingerprinted, agrees on every field it has); with none the test is skipped and the script warns. ``--update``
+records this machine's kind, at a commit whose behaviour is the reference (check first that the commit reproduces
+the records of a kind it matches, or an older commit's records made on this machine).
 
 A case whose example config has changed since its recording runs a frozen copy of the recorded config
 (``tests/golden/configs/``), so that the check keeps measuring the code, not the example.
@@ -21,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import gzip
+import hashlib
 import json
 import sys
 import tempfile
@@ -28,6 +34,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
+RECORDS = HERE / "records"
 
 #: case -> (config, --set overrides, variant or None)
 CASES = {
@@ -112,23 +119,55 @@ def fingerprint() -> dict:
         "machine": platform.machine(),
         "cpu": cpu,
         "blas": blas,
+        "simd": _numpy_simd(),
         "numpy": numpy.__version__,
         "scipy": scipy.__version__,
     }
 
 
+def _numpy_simd() -> list[str]:
+    """The SIMD targets numpy dispatches to on this CPU (its baseline and the dispatched ones the CPU supports)."""
+    try:
+        from numpy._core._multiarray_umath import __cpu_baseline__, __cpu_dispatch__, __cpu_features__
+    except ImportError:  # pragma: no cover - numpy without runtime dispatch information
+        return []
+    return list(__cpu_baseline__) + [t for t in __cpu_dispatch__ if __cpu_features__.get(t)]
+
+
+def _kind(fp: dict) -> str:
+    return hashlib.sha256(json.dumps(fp, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def _known_kinds() -> list[tuple[Path, dict]]:
+    return [(p.parent, json.loads(p.read_text())) for p in sorted(RECORDS.glob("*/machine.json"))]
+
+
+def records_dir() -> Path | None:
+    """The records of this machine's kind: equal fingerprints first, else a record whose every field agrees."""
+    have = fingerprint()
+    kinds = _known_kinds()
+    for path, want in kinds:
+        if want == have:
+            return path
+    for path, want in kinds:
+        if all(have.get(k) == v for k, v in want.items()):
+            return path
+    return None
+
+
 def same_machine() -> tuple[bool, str]:
-    """Whether this machine is of the kind that recorded the golden files (and, if not, how it differs)."""
-    path = HERE / "machine.json"
-    if not path.exists():
-        return False, "no machine.json beside the golden files"
-    want, have = json.loads(path.read_text()), fingerprint()
-    diff = {k: (want.get(k), have.get(k)) for k in set(want) | set(have) if want.get(k) != have.get(k)}
-    return not diff, "" if not diff else f"recorded on {want}, this machine differs in {diff}"
+    """Whether golden records of this machine's kind exist (and, if not, what the recorded kinds are)."""
+    if records_dir() is not None:
+        return True, ""
+    kinds = [want for _, want in _known_kinds()]
+    return False, f"no records for this machine {fingerprint()}; recorded kinds: {kinds or 'none'}"
 
 
 def _path(name: str) -> Path:
-    return HERE / f"{name}.jsonl.gz"
+    found = records_dir()
+    if found is None:
+        raise FileNotFoundError(same_machine()[1])
+    return found / f"{name}.jsonl.gz"
 
 
 def _lines(record: list[dict]) -> list[str]:
@@ -154,16 +193,21 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     failed = 0
     if args.update:
-        (HERE / "machine.json").write_text(json.dumps(fingerprint(), indent=1) + "\n")
+        target = RECORDS / _kind(fingerprint())
+        target.mkdir(parents=True, exist_ok=True)
+        (target / "machine.json").write_text(json.dumps(fingerprint(), indent=1) + "\n")
     else:
         same, why = same_machine()
         if not same:
-            print(f"warning: results are bit-exact only on the recording machine: {why}")
+            print(f"no golden records for this kind of machine (results are bit-exact only on it): {why}")
+            print("record them with --update at a commit whose behaviour is the reference")
+            return 1
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.case or list(CASES):
             record = run_case(name, Path(tmp))
             if args.update:
-                _path(name).write_bytes(gzip.compress(("\n".join(_lines(record)) + "\n").encode(), mtime=0))
+                target = RECORDS / _kind(fingerprint()) / f"{name}.jsonl.gz"
+                target.write_bytes(gzip.compress(("\n".join(_lines(record)) + "\n").encode(), mtime=0))
                 print(f"{name}: recorded {len(record)} lines")
                 continue
             diff = compare(name, record)
