@@ -12,7 +12,7 @@ Base classes own the checks in public methods and call protected hooks that a pl
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -120,6 +120,12 @@ class Task(ABC):
     def candidates(self, context: GlobalContext, option: int, n: int, rng: np.random.Generator) -> list[LocalContext]:
         """The task's own local-context candidates (used by the built-in ``task`` candidate generator); an empty list
         or :class:`~prefgrasp_core.errors.NoCandidates` (saying why) where the option has none at the context."""
+
+    def policy_view(self, option: int) -> Callable[[np.ndarray], np.ndarray] | None:
+        """What ``option``'s lower-level policy conditions on: a map of local contexts S (n, d_s) to the inputs of
+        its context features (n, d_v) (:mod:`prefgrasp_core.policies.viewed`), or None for s itself (the thesis;
+        default). For a task whose s holds coordinates that omega does not depend on."""
+        return None
 
     # -- initialisation --------------------------------------------------------------------------------------
     @abstractmethod

@@ -34,6 +34,7 @@ from ..errors import InvalidData, ModelFittingError
 from ..evaluation import RECENT_ITEMS, Evaluator, ranking_concordance
 from ..interfaces import EvaluationResult, GlobalContext, LocalContext, Query, QueryView, Rollout, winner_index
 from ..interfaces.types import Phase
+from ..policies.viewed import ViewedPolicy
 from ..runs.events import EventLog
 from ..runs.replay import check_logged_query, logged_answer, logged_rollout
 from ..runs.serialize import plain_info
@@ -176,14 +177,16 @@ class HierarchicalLearner:
         for k in self.options:
             S0 = np.stack([local.s for _, local, _ in plans[k]] + task_contexts[k])
             mean, cov = self.task.initial_policy(k)
-            self.policies[k] = self._components.make(
+            view = self.task.policy_view(k)
+            policy = self._components.make(
                 "lower_policy",
                 np.asarray(mean, float),
                 np.asarray(cov, float),
-                S0,
+                S0 if view is None else np.asarray(view(S0), float),
                 self._components.params("lower_policy"),
                 self.streams.policy,
             )
+            self.policies[k] = policy if view is None else ViewedPolicy(policy, view, self.task.context_dim)
         # Demonstrations are all executed and checked before the first question about them: a person is never
         # asked about demonstrations that the task then refuses. Random initial rollouts are asked about as they come.
         demonstrations = self.cfg.init.type == "demonstrations"

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 from collections import Counter, OrderedDict
 from collections.abc import Sequence
+from functools import partial
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -69,6 +70,7 @@ from prefgrasp_scene.shapes import quat_angle, quat_to_matrix
 from .candidate_fit import side_pair_misfit
 from .geometry import PlacedObject, hand_sample_points
 from .grasp_frame import align_quaternions, from_world, to_world
+from .policy_view import grasp_view
 from .scripted import CANDIDATE_HEIGHTS, DEMO_VARIANTS, SideGrasp, TopGrasp, approach_kind, scripted_grasp
 from .words import context_words, grasp_summary
 
@@ -176,6 +178,14 @@ class GraspingConfig(StrictModel):
         "prefgrasp_grasping.grasp_frame), so that a grasp learnt at one object pose holds at every other",
     )
 
+    policy_view: Literal["contacts", "grasp"] = Field(
+        "contacts",
+        description='what the lower-level policies\' context features are computed on: "contacts", s itself (the '
+        'thesis), or "grasp", with omega_frame = "grasp", its shape in the grasp frame: contact width, heights above '
+        "the table and normals (prefgrasp_grasping.policy_view), which do not change with the object's position and "
+        "turn",
+    )
+
     @field_validator("demo_offset")
     @classmethod
     def _small_offsets(cls, v):
@@ -195,6 +205,15 @@ class GraspingConfig(StrictModel):
             raise ValueError(
                 "evaluate_presented = false evaluates only the evaluation_objects, and none are given: name the "
                 "held-out objects in evaluation_objects or leave evaluate_presented at true"
+            )
+        return self
+
+    @model_validator(mode="after")
+    def _view_needs_the_grasp_frame(self):
+        if self.policy_view == "grasp" and self.omega_frame != "grasp":
+            raise ValueError(
+                'policy_view = "grasp" describes the grasp in the frame the motion parameters are relative to; set '
+                'omega_frame = "grasp" too (in the world frame omega depends on where the grasp is)'
             )
         return self
 
@@ -432,6 +451,12 @@ class GraspingTask(Task):
     def policy_omega(self, s, omega_world: np.ndarray) -> np.ndarray:
         """World omega -> the policies' omega (``omega_frame``) at local context ``s`` (a standing demonstration)."""
         return omega_world if self.config.omega_frame == "world" else from_world(s, omega_world)
+
+    def policy_view(self, option):
+        """With ``policy_view = "grasp"`` the shape of the grasp in its frame (:func:`.policy_view.grasp_view`)."""
+        if self.config.policy_view == "contacts":
+            return None
+        return partial(grasp_view, table_top=self.table.top_z)
 
     def frame_up(self, context: GlobalContext | None, option: int | None) -> np.ndarray | None:
         """The z axis of the grasp frame (:mod:`.grasp_frame`) of ``option`` at ``context``: a lying object's own
