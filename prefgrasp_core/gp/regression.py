@@ -393,15 +393,13 @@ class GPRegression:
         """
         X = check_finite_2d(X, "X")
         if not self.is_fitted:
-            kernel = self.kernel if self.kernel is not None else SquaredExponential(input_dim=X.shape[1])
+            kernel = self._prior_kernel(X.shape[1])
             mean = np.zeros(X.shape[0])
             if return_cov:
                 return mean, kernel(X)
             return mean, np.maximum(kernel.diag(X), 0.0)
         assert self._Z is not None and self.kernel_ is not None
-        if X.shape[1] != self._Z.shape[1]:
-            raise InvalidData(f"X has {X.shape[1]} columns but the model was fitted on {self._Z.shape[1]}.")
-        Zs = self.x_scaler_.transform(X) if self.x_scaler_ is not None else X
+        Zs = self._standardised(X)
         kappa = self.kernel_(self._Z, Zs)  # (n, m)
         mean = kappa.T @ self._alpha * self.y_std_ + self.y_mean_
         v = scipy.linalg.solve_triangular(self._L, kappa, lower=True, check_finite=False)
@@ -420,13 +418,20 @@ class GPRegression:
         divided by it is the share of the prior's uncertainty that the data leave at ``X``."""
         X = check_finite_2d(X, "X")
         if not self.is_fitted:
-            kernel = self.kernel if self.kernel is not None else SquaredExponential(input_dim=X.shape[1])
-            return np.maximum(kernel.diag(X), 0.0)
-        assert self._Z is not None and self.kernel_ is not None
+            return np.maximum(self._prior_kernel(X.shape[1]).diag(X), 0.0)
+        assert self.kernel_ is not None
+        return np.maximum(self.kernel_.diag(self._standardised(X)), 0.0) * self.y_std_**2
+
+    def _prior_kernel(self, d: int) -> Kernel:
+        """The kernel before ``fit``: the configured one, or an SE kernel over ``d`` columns."""
+        return self.kernel if self.kernel is not None else SquaredExponential(input_dim=d)
+
+    def _standardised(self, X: np.ndarray) -> np.ndarray:
+        """``X`` (m, d) in the fitted model's input scaling (columns checked against the training inputs)."""
+        assert self._Z is not None
         if X.shape[1] != self._Z.shape[1]:
             raise InvalidData(f"X has {X.shape[1]} columns but the model was fitted on {self._Z.shape[1]}.")
-        Zs = self.x_scaler_.transform(X) if self.x_scaler_ is not None else X
-        return np.maximum(self.kernel_.diag(Zs), 0.0) * self.y_std_**2
+        return self.x_scaler_.transform(X) if self.x_scaler_ is not None else X
 
     # ---- serialisation ---------------------------------------------------------------------
     def to_dict(self) -> dict:

@@ -124,6 +124,7 @@ class HierarchicalLearner:
         self.evaluations: list[EvaluationResult] = []
         self.learning_rollouts = 0
         self.timing: list[dict[str, float]] = []
+        self._weighs_evidence = cfg.learner.matching_prior == "evidence"
         self.planner = Planner(
             self.task,
             self.options,
@@ -135,9 +136,8 @@ class HierarchicalLearner:
             self.estimation.predict_reward,
             self.counts,
             log,
-            prior_variance=self.estimation.reward_prior_variance if cfg.learner.matching_prior == "evidence" else None,
+            prior_variance=self.estimation.reward_prior_variance if self._weighs_evidence else None,
         )
-        self._weighs_evidence = cfg.learner.matching_prior == "evidence"
         if self._weighs_evidence:  # refused now, not after the first answers
             for k in self.options:
                 self.estimation.reward_prior_variance(

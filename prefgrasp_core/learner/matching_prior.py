@@ -23,10 +23,10 @@ from dataclasses import replace
 import numpy as np
 
 from ..interfaces import LocalContext, LowerPolicy
+from ..interfaces.components import Predictor
 
 __all__ = ["evidence_weight", "tempered_candidates"]
 
-Predictor = Callable[[int, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
 PriorVariance = Callable[[int, np.ndarray, np.ndarray], np.ndarray]
 
 

@@ -8,19 +8,18 @@ out there, logged once per (context, option) as a ``no_candidates`` event.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
 from ..config import ScheduleConfig
 from ..errors import NoCandidates
 from ..interfaces import CandidateGenerator, GlobalContext, LocalContext, LowerPolicy, UpperPolicy
+from ..interfaces.components import Predictor
 from ..runs.events import EventLog
 from .matching_prior import PriorVariance, evidence_weight, tempered_candidates
 
 __all__ = ["Planner"]
-
-Predictor = Callable[[int, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 
 class Planner:

@@ -56,8 +56,3 @@ class ViewedPolicy(LowerPolicy):
 
     def to_dict(self) -> dict[str, Any]:
         return {**self.inner.to_dict(), "viewed": True}
-
-    def __getattr__(self, name: str) -> Any:  # the inner policy's diagnostics (features, cov, ...)
-        if name == "inner":
-            raise AttributeError(name)
-        return getattr(self.inner, name)
