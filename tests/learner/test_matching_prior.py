@@ -12,6 +12,7 @@ from prefgrasp_core.config import parse_config
 from prefgrasp_core.errors import ConfigError
 from prefgrasp_core.interfaces import LocalContext
 from prefgrasp_core.learner.matching_prior import evidence_weight, tempered_candidates
+from prefgrasp_core.runs.events import read_events
 
 FITS, MISFITS = 0, 1  # option 0: its width suits the object (d = 0.01); option 1 does not (d = 1)
 
@@ -92,17 +93,17 @@ def test_evidence_needs_a_model_per_option(tmp_path, short):
     assert not (tmp_path / "events.jsonl").exists() or "rollout" not in (tmp_path / "events.jsonl").read_text()
 
 
-def test_a_run_with_the_evidence_weight_learns_and_the_weight_falls(tmp_path, short):
+def test_every_learning_rollout_logs_the_weight_of_its_choice(tmp_path, short):
+    """The toy's initial rollouts already cover its one-dimensional context, so the weight is below 1 from the first
+    learning rollout on; the demonstrations' and initial rollouts' events carry none."""
     learner = toy_learner(tmp_path, dict(short, learner={"matching_prior": "evidence"}))
     learner.initialise()
-    first = learner.planner.choose(
-        learner.task.sample_global_context(np.random.default_rng(0)), learner.streams.plan, True
-    )
-    w_start = learner.planner.matching_weight
     for _ in range(20):
         learner.step()
-    assert 0.0 <= learner.planner.matching_weight <= 1.0 and first is not None
-    assert learner.planner.matching_weight < w_start or w_start < 1.0
+    events = [e for e in read_events(tmp_path / "events.jsonl") if e["type"] == "rollout"]
+    weights = [e["matching_weight"] for e in events if e["phase"] == "learn"]
+    assert len(weights) == 20 and all(0.0 <= w < 1.0 for w in weights)
+    assert not any("matching_weight" in e for e in events if e["phase"] == "init")
 
 
 def test_unknown_setting_is_refused(short):
