@@ -199,6 +199,13 @@ class LearnerConfig(StrictModel):
         "nothing is known and the learned rewards where an option has been tried (prefgrasp_core.learner."
         "matching_prior)",
     )
+    reward_view: bool = Field(
+        False,
+        description="whether each option's context-parameter model (Eq. 3.1–3.2) regresses on the task's view of the "
+        "local context (Task.policy_view, what the lower-level policies condition on) instead of s itself: for a task "
+        "whose s holds coordinates the reward does not depend on (a grasp's contacts in the world at random object "
+        "poses), so that what is learnt at one pose holds at the others (prefgrasp_core.learner.viewed_regression)",
+    )
     refit_growth: float = Field(
         0.0,
         ge=0.0,

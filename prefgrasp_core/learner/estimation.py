@@ -26,6 +26,7 @@ from ..errors import ConfigError, InvalidData
 from ..interfaces import LowerPolicy, PreferenceRewardModel, RegressionRewardModel, Rollout
 from ..runs.serialize import plain_info
 from .data import PreferenceData
+from .viewed_regression import ViewedRegression
 
 __all__ = [
     "RewardEstimation",
@@ -351,12 +352,14 @@ def make_estimation(
     reward_source: str = "preferences",
     incremental: bool = False,
     evidence_subset: int | None = None,
+    reward_view: bool = False,
 ) -> RewardEstimation:
     """The configured strategy. ``make(key, input_dim, **options)`` builds the reward model configured under ``key``
     (``outcome_model`` or ``parameter_model``) for inputs of ``input_dim`` columns; ``incremental`` and
     ``evidence_subset`` are set on every model built (:attr:`~prefgrasp_core.interfaces.RewardModel.incremental`,
     :attr:`~prefgrasp_core.interfaces.RewardModel.evidence_subset`); ``incremental`` also defers the refits after
-    answers (:attr:`PreferenceEstimation.defer_refits`)."""
+    answers (:attr:`PreferenceEstimation.defer_refits`). ``reward_view``: each option's context-parameter model
+    regresses on the task's view of s (:class:`.viewed_regression.ViewedRegression`)."""
     ds, dw = task.context_dim, task.param_dim
 
     def build(key: str, input_dim: int, **kw) -> Any:
@@ -365,12 +368,30 @@ def make_estimation(
         model.evidence_subset = evidence_subset
         return model
 
+    def parameter_model(k: int) -> RegressionRewardModel:
+        view = task.policy_view(k) if reward_view else None
+        if view is None:
+            return build("parameter_model", ds + dw)
+        dv = int(np.asarray(view(np.zeros((1, ds)))).shape[1])  # a view is a map of rows: its width at any row
+        return ViewedRegression(build("parameter_model", dv + dw), view, ds, dv)
+
+    if reward_view and (reward_source != "true-reward" and not use_outcome_model):
+        raise ConfigError(
+            "learner.reward_view needs a context-parameter model per option; use_outcome_model = false fits one joint "
+            "model over (k, s, omega): set reward_view = false"
+        )
+    if reward_view and all(task.policy_view(k) is None for k in options):
+        raise ConfigError(
+            f"learner.reward_view needs a task with a view of its local contexts (Task.policy_view); task "
+            f"{task.name!r} has none for any option: set reward_view = false, or the task's view (for grasping: "
+            'task.policy_view = "grasp")'
+        )
     if reward_source == "true-reward":
-        return TrueRewardEstimation({k: build("parameter_model", ds + dw) for k in options}, data, fit_rng)
+        return TrueRewardEstimation({k: parameter_model(k) for k in options}, data, fit_rng)
     estimation: PreferenceEstimation
     if use_outcome_model:
         outcome_model = build("outcome_model", task.outcome_dim)
-        parameter_models = {k: build("parameter_model", ds + dw) for k in options}
+        parameter_models = {k: parameter_model(k) for k in options}
         estimation = DualEstimation(outcome_model, parameter_models, data, fit_rng)
     else:
         model = build("outcome_model", 1 + ds + dw, option_dim=True)

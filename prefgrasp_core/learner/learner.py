@@ -105,6 +105,7 @@ class HierarchicalLearner:
             reward_source=cfg.reward_source,
             incremental=cfg.learner.incremental,
             evidence_subset=cfg.learner.refit_subset,
+            reward_view=cfg.learner.reward_view,
         )
         self.items_at_optimisation = 0  # stored items at the last hyperparameter optimisation (refit_growth)
         self.gate = QueryGate(
