@@ -124,7 +124,8 @@ class Task(ABC):
     def policy_view(self, option: int) -> Callable[[np.ndarray], np.ndarray] | None:
         """What ``option``'s lower-level policy conditions on: a map of local contexts S (n, d_s) to the inputs of
         its context features (n, d_v) (:mod:`prefgrasp_core.policies.viewed`), or None for s itself (the thesis;
-        default). For a task whose s holds coordinates that omega does not depend on."""
+        default). For a task whose s holds coordinates that omega does not depend on. With ``learner.reward_view``
+        the option's context-parameter model regresses on it too (:mod:`prefgrasp_core.learner.viewed_regression`)."""
         return None
 
     # -- initialisation --------------------------------------------------------------------------------------
