@@ -354,19 +354,39 @@ def _coerce(value: str) -> Any:
 
 
 def apply_overrides(data: dict[str, Any], overrides: list[str] | Mapping[str, Any]) -> dict[str, Any]:
-    """Apply ``dotted.key=value`` overrides (values parsed as TOML, else kept as strings) to a raw config dict."""
+    """Apply ``dotted.key=value`` overrides (values parsed as TOML, else kept as strings) to a raw config dict.
+
+    A key that a variant sets is overridden in that variant too: an override holds in every variant it runs, where
+    the variant's own value would otherwise win over it when the variant is merged into the base."""
     data = copy.deepcopy(data)
     items = overrides.items() if isinstance(overrides, Mapping) else [_split(o) for o in overrides]
     for key, value in items:
-        parts = key.split(".")
-        node = data
-        for part in parts[:-1]:
-            nxt = node.setdefault(part, {})
-            if not isinstance(nxt, dict):
-                raise ConfigError(f"override {key!r}: {part!r} is not a table")
-            node = nxt
-        node[parts[-1]] = _coerce(value) if isinstance(value, str) and not isinstance(overrides, Mapping) else value
+        value = _coerce(value) if isinstance(value, str) and not isinstance(overrides, Mapping) else value
+        _set_dotted(data, key, value)
+        if key.split(".")[0] != "variants":
+            for table in (data.get("variants") or {}).values():
+                if isinstance(table, dict) and _sets(table, key):
+                    _set_dotted(table, key, copy.deepcopy(value))
     return data
+
+
+def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
+    parts = key.split(".")
+    node = data
+    for part in parts[:-1]:
+        nxt = node.setdefault(part, {})
+        if not isinstance(nxt, dict):
+            raise ConfigError(f"override {key!r}: {part!r} is not a table")
+        node = nxt
+    node[parts[-1]] = value
+
+
+def _sets(table: Mapping[str, Any], key: str) -> bool:
+    """Whether a variant's table sets dotted ``key`` (nested tables, or the dotted key itself)."""
+    if key in table:
+        return True
+    head, _, rest = key.partition(".")
+    return bool(rest) and isinstance(table.get(head), Mapping) and _sets(table[head], rest)
 
 
 def _split(item: str) -> tuple[str, str]:

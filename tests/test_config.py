@@ -117,6 +117,22 @@ def test_overrides_and_variants():
         expand_variants({**BASE, "variants": {"bad": {"rollouts": "many"}}})
 
 
+def test_an_override_holds_in_every_variant_even_one_that_sets_the_key():
+    """``--set active.threshold=0.1`` on a config whose variant sets its own threshold: the override wins there too
+    (merged after the base, the variant's value used to win silently), and a variant that does not set it is left
+    as it was."""
+    raw = {
+        **BASE,
+        "active": {"threshold": 0.5},
+        "variants": {"own": {"active": {"threshold": 0.3}, "trials": 2}, "dotted": {"active.threshold": 0.2}, "b": {}},
+    }
+    v = expand_variants(apply_overrides(raw, ["active.threshold=0.1"]))
+    assert [v[name]["active"]["threshold"] for name in ("own", "dotted", "b")] == [0.1, 0.1, 0.1]
+    assert v["own"]["trials"] == 2 and "active" not in apply_overrides(raw, ["active.threshold=0.1"])["variants"]["b"]
+    named = apply_overrides(raw, ["variants.own.trials=3"])  # a variant's own key: that variant alone
+    assert named["variants"]["own"]["trials"] == 3 and "trials" not in named["variants"]["b"]
+
+
 def test_toml_round_trip():
     import tomllib
 
