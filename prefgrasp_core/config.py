@@ -199,6 +199,21 @@ class LearnerConfig(StrictModel):
         "nothing is known and the learned rewards where an option has been tried (prefgrasp_core.learner."
         "matching_prior)",
     )
+    omega_choice: Literal["policy", "ucb"] = Field(
+        "policy",
+        description="how a learning rollout's motion parameters are drawn: 'policy', one sample of the lower-level "
+        "policy (Algorithm 1); 'ucb', the best of omega_samples draws from the policy widened by omega_widen, scored "
+        "by the option's context-parameter GP (Eq. 3.2) as mu + sqrt(omega_beta) sigma, so that what the reward "
+        "model has learnt at other contexts (with reward_view: other poses) steers where the policy explores "
+        "(prefgrasp_core.learner.omega_choice)",
+    )
+    omega_samples: int = Field(8, ge=2, le=256, description="draws scored per rollout with omega_choice = 'ucb'")
+    omega_widen: float = Field(
+        1.5, gt=0, le=10, description="factor on the draws' deviations from the policy mean (omega_choice = 'ucb')"
+    )
+    omega_beta: float = Field(
+        4.0, ge=0, description="exploration weight beta of the draws' scores (omega_choice = 'ucb')"
+    )
     reward_view: bool = Field(
         False,
         description="whether each option's context-parameter model (Eq. 3.1–3.2) regresses on the task's view of the "

@@ -138,6 +138,13 @@ class HierarchicalLearner:
             self.counts,
             log,
             prior_variance=self.estimation.reward_prior_variance if self._weighs_evidence else None,
+            omega_choice=None
+            if cfg.learner.omega_choice == "policy"
+            else {
+                "samples": cfg.learner.omega_samples,
+                "widen": cfg.learner.omega_widen,
+                "beta": cfg.learner.omega_beta,
+            },
         )
         if self._weighs_evidence:  # refused now, not after the first answers
             for k in self.options:
@@ -252,7 +259,7 @@ class HierarchicalLearner:
         rng = self.streams.plan
         ctx = self.task.sample_global_context(rng)
         k, local = self.planner.choose(ctx, rng, explore=True)
-        omega = self.planner.feasible_omega(k, ctx, local, rng)
+        omega = self.planner.feasible_omega(k, ctx, local, rng, choose=True)
         t1 = time.perf_counter()
         rollout = self._do_rollout(ctx, local, k, omega, phase="learn")
         t2 = time.perf_counter()

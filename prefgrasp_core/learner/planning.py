@@ -18,6 +18,7 @@ from ..interfaces import CandidateGenerator, GlobalContext, LocalContext, LowerP
 from ..interfaces.components import Predictor
 from ..runs.events import EventLog
 from .matching_prior import PriorVariance, evidence_weight, tempered_candidates
+from .omega_choice import ucb_omega
 
 __all__ = ["Planner"]
 
@@ -41,6 +42,7 @@ class Planner:
         counts: Mapping[int, int],
         log: EventLog,
         prior_variance: PriorVariance | None = None,
+        omega_choice: dict | None = None,
     ):
         self.task = task
         self.options = list(options)
@@ -55,6 +57,7 @@ class Planner:
         self._missing: set[tuple[str, int]] = set()  # (context key, option) already logged without candidates
         self.prior_variance = prior_variance  # given: the matching error yields to evidence (.matching_prior)
         self.matching_weight = 1.0  # the weight of d at the last choice (1 without prior_variance)
+        self.omega_choice = omega_choice  # {samples, widen, beta}: learning omegas picked by the reward model
 
     def choose(self, ctx: GlobalContext, rng: np.random.Generator, explore: bool) -> tuple[int, LocalContext]:
         """(option k*, local context s*) for ``ctx``: exploring (learning) or greedy (evaluation)."""
@@ -120,8 +123,22 @@ class Planner:
             for _ in range(self.schedule.screen_samples)
         )
 
-    def feasible_omega(self, k: int, ctx, local, rng) -> np.ndarray | None:
-        """§3.3.2: draw omega ~ pi^k(.|s) until the task accepts it; then the policy mean; None if neither is."""
+    def feasible_omega(self, k: int, ctx, local, rng, choose: bool = False) -> np.ndarray | None:
+        """§3.3.2: draw omega ~ pi^k(.|s) until the task accepts it; then the policy mean; None if neither is.
+        ``choose`` (a learning rollout) with ``omega_choice`` set: the reward model's pick among draws
+        (:mod:`.omega_choice`), falling back to the above if none of them is feasible."""
+        if choose and self.omega_choice is not None:
+            picked = ucb_omega(
+                self.policies[k],
+                self.predict_reward,
+                k,
+                local.s,
+                lambda w: self.task.is_feasible(ctx, local, k, w),
+                rng,
+                **self.omega_choice,
+            )
+            if picked is not None:
+                return picked
         for _ in range(self.schedule.max_resample):
             omega = self.policies[k].sample(local.s[None], rng)[0]
             if self.task.is_feasible(ctx, local, k, omega):
