@@ -117,25 +117,41 @@ def test_a_person_judges_grasps_in_3d(tmp_path, grasp_registry, live_oracles, in
         Select(driver.find_element("id", "speed")).select_by_value("0.25")  # slow motion
         driver.save_screenshot(str(tmp_path / "grasp.png"))
 
-        # answer by keyboard, then a second press 100 ms later: it must not answer the next question; nor must a
-        # key that comes right as the next question appears (dispatched in the page the moment it is shown)
+        # answer by keyboard; a second press 100 ms later must not answer the next question, nor a key that comes
+        # right as the next question appears, nor one pressed before it appeared that the page handles only 0.5 s
+        # after it (a page busy drawing handles keys late). The later presses are made in the page, each at the
+        # moment it stands for, because WebDriver's own key presses reach a busy page late: an event keeps the time
+        # it was made, as a person's key press keeps the time the keyboard reported.
         driver.execute_script(
-            """new MutationObserver((changes, observer) => {
+            """const ignored = () => Number(document.body.dataset.ignoredKeys || 0);
+               let pressedEarly = null;
+               document.addEventListener("keydown", (ev) => {
+                 if (ev.key !== "1" || pressedEarly) return;
+                 pressedEarly = new KeyboardEvent("keydown", {key: "2"});
+                 const again = new KeyboardEvent("keydown", {key: "2"});
+                 setTimeout(() => document.dispatchEvent(again), 100);
+               }, {capture: true});
+               new MutationObserver((changes, observer) => {
                  if (document.body.dataset.questionId !== "1") return;
                  observer.disconnect();
                  document.dispatchEvent(new KeyboardEvent("keydown", {key: "2"}));
+                 setTimeout(() => {
+                   const before = ignored();
+                   document.dispatchEvent(pressedEarly);
+                   document.body.dataset.earlyKeyIgnored = String(ignored() - before);
+                 }, 500);
                }).observe(document.body, {attributes: true, attributeFilter: ["data-question-id"]});"""
         )
         keys("1")
-        time.sleep(0.1)
-        keys("2")
         wait.until(lambda d: body(d, "question-id") == "1")
         latency_ms = int(body(driver, "answer-to-next-ms"))  # the page's own clock: answer sent -> next shown
         assert body(driver, "answered-id") == "0"
         first = answers(out)[0]
         assert first["answer"] == first["shown"][0]  # "1" picks the left side, whichever rollout it shows
-        time.sleep(0.6)
-        assert 1 not in answers(out) and int(body(driver, "ignored-keys") or 0) >= 1
+        wait.until(lambda d: body(d, "early-key-ignored") is not None)
+        assert body(driver, "early-key-ignored") == "1"
+        time.sleep(0.3)
+        assert 1 not in answers(out) and body(driver, "answered-id") == "0"
         assert "ignored" in driver.find_element("id", "status").text.lower()
 
         # answer question 1, then undo it: logged as a retraction, its rollouts asked again

@@ -37,7 +37,12 @@
     el.className = cls || "";
   }
 
-  function ready() { return question && !answered && performance.now() - shownAt >= minViewMs; }
+  // `at`: when the person acted (an event's timeStamp, on performance.now()'s clock). A key pressed before this
+  // question appeared but handled after it (a page busy drawing) is as early as it was pressed, not as it is handled.
+  function ready(at) {
+    const t = at === undefined ? performance.now() : at;
+    return question && !answered && t - shownAt >= minViewMs;
+  }
 
   function setButtons(on) {
     for (const b of document.querySelectorAll(".compare button[data-choice]")) b.disabled = !on;
@@ -345,12 +350,12 @@
     return [res, await res.json()];
   }
 
-  async function send(choice) {
+  async function send(choice, at) {
     if (!question || answered) return;
-    if (!ready()) {
+    if (!ready(at)) {
       ignored += 1;
       document.body.dataset.ignoredKeys = String(ignored);
-      say("Ignored: that came less than 0.3 s after this question appeared (meant for the last one?). Watch, then choose.", "warn");
+      say("Ignored: that came before or less than 0.3 s after this question appeared (meant for the last one?). Watch, then choose.", "warn");
       return;
     }
     // the panel that was chosen (left = 0, right = 1, or its position for k > 2), or null for equal / skip
@@ -426,7 +431,7 @@
     if (action === "replay") play(true);
     else if (action === "pause") (clock.playing ? pause() : play(false));
     else if (action === "undo") undo();
-    else send(action);
+    else send(action, ev.timeStamp);
   }
 
   document.addEventListener("DOMContentLoaded", () => {
@@ -434,10 +439,10 @@
     pairMarkup = compare.innerHTML;
     compare.addEventListener("click", (ev) => {
       const btn = ev.target.closest("button[data-choice]");
-      if (btn && !btn.disabled) send(btn.dataset.choice);
+      if (btn && !btn.disabled) send(btn.dataset.choice, ev.timeStamp);
     });
-    $("btn-equal").addEventListener("click", () => send("equal"));
-    $("btn-skip").addEventListener("click", () => send("skip"));
+    $("btn-equal").addEventListener("click", (ev) => send("equal", ev.timeStamp));
+    $("btn-skip").addEventListener("click", (ev) => send("skip", ev.timeStamp));
     $("btn-replay").addEventListener("click", () => play(true));
     $("btn-undo").addEventListener("click", undo);
     $("btn-play").addEventListener("click", () => (clock.playing ? pause() : play(false)));
